@@ -1,0 +1,61 @@
+//! The scene model of the pathtracer and the loaders that fill it.
+//!
+//! A [`Scene`] is what every later stage reads: triangle [`Mesh`]es and [`Sphere`]s in world
+//! space, their [`Material`]s, the [`Light`]s and the file's [`CameraDesc`]. Loaders do all
+//! unit and axis conversion, so the renderer never sees a file's conventions.
+//!
+//! # Conventions
+//! - World space is right-handed and **Y up**. COLLADA files declaring `Z_UP` are turned with
+//!   (x, y, z) → (−x, z, y) and `X_UP` with (x, y, z) → (y, x, −z), the rotations CS184 applies
+//!   (see [`collada`]); `Y_UP` needs nothing.
+//! - Transforms are composed in `f64` (parent × child, column vectors) and positions are
+//!   rounded to `f32` once, in world space.
+//! - Colours, reflectances and radiances are linear RGB; light colours are radiance
+//!   (area, directional, ambient) or radiant intensity (point, spot), in the files' units.
+//! - Directions stored in lights point the way the light *travels* (from the light into the
+//!   scene), except [`Light::Area::normal`], which is the side that emits.
+//!
+//! # Example
+//! ```no_run
+//! let scene = pathtracer_scene::load(std::path::Path::new("scenes/cornell.dae")).unwrap();
+//! println!("{} triangles, {} spheres", scene.triangle_count(), scene.spheres.len());
+//! ```
+#![warn(missing_docs)]
+
+pub mod collada;
+mod error;
+mod model;
+
+pub use error::{LoadError, Location};
+pub use model::*;
+
+use std::path::Path;
+
+/// Loads a scene file, choosing the loader by the file's extension (`.dae`: CS184 COLLADA).
+///
+/// # Errors
+/// Any [`LoadError`]: the file cannot be read, its format is unknown, or its content is
+/// malformed. The error names the file and, where there is one, the line and element.
+pub fn load(path: &Path) -> Result<Scene, LoadError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("dae") => collada::load(path),
+        _ => {
+            // Check readability first so that a missing file is reported as such.
+            std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+            Err(LoadError::UnsupportedFormat { path: path.to_path_buf(), ext: ext.unwrap_or_default() })
+        }
+    }
+}
+
+/// The folder of shared test scenes: `$PATHTRACER_SCENES` if set, else `../shared/scenes` beside
+/// the workspace root. `None` when it does not exist (tests that need it then skip, saying so).
+/// Used by tests and benchmarks, not by the renderer.
+#[must_use]
+pub fn shared_scenes_dir() -> Option<std::path::PathBuf> {
+    let dir = match std::env::var_os("PATHTRACER_SCENES") {
+        Some(d) => std::path::PathBuf::from(d),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/scenes"),
+    };
+    dir.is_dir().then_some(dir)
+}
