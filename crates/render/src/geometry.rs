@@ -1,0 +1,125 @@
+//! The scene's geometry as the renderer traces it: one BVH over every triangle and sphere,
+//! and the surface description at a hit.
+use pathtracer_accel::{BuildOptions, Bvh, Shape};
+use pathtracer_math::{Ray, Vec2, Vec3};
+use pathtracer_scene::{MaterialId, Scene};
+
+/// The geometric description of a ray's hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceInteraction {
+    /// Hit point.
+    pub p: Vec3,
+    /// Ray parameter of the hit.
+    pub t: f32,
+    /// Unit geometric normal (from the triangle's winding, or outward for spheres).
+    pub n: Vec3,
+    /// Unit shading normal (interpolated vertex normal; the geometric one where there is none).
+    pub ns: Vec3,
+    /// Texture coordinates (zero where the mesh has none).
+    pub uv: Vec2,
+    /// The material.
+    pub material: MaterialId,
+    /// The primitive index (triangles first, in mesh order, then spheres).
+    pub prim: u32,
+}
+
+/// Every primitive of a [`Scene`] in one BVH.
+pub struct SceneGeometry {
+    bvh: Bvh,
+    /// For each triangle primitive: its mesh.
+    tri_mesh: Vec<u32>,
+    /// First primitive index of each mesh.
+    mesh_start: Vec<u32>,
+    n_tris: u32,
+}
+
+impl SceneGeometry {
+    /// Builds the BVH of `scene`.
+    #[must_use]
+    pub fn new(scene: &Scene, opts: &BuildOptions) -> Self {
+        let mut shapes = Vec::with_capacity(scene.triangle_count() + scene.spheres.len());
+        let mut tri_mesh = Vec::with_capacity(scene.triangle_count());
+        let mut mesh_start = Vec::with_capacity(scene.meshes.len());
+        for (mi, m) in scene.meshes.iter().enumerate() {
+            mesh_start.push(shapes.len() as u32);
+            for t in &m.indices {
+                shapes.push(Shape::Triangle(t.map(|i| m.positions[i as usize])));
+                tri_mesh.push(mi as u32);
+            }
+        }
+        let n_tris = shapes.len() as u32;
+        shapes.extend(scene.spheres.iter().map(|s| Shape::Sphere {
+            center: s.center,
+            radius: s.radius,
+        }));
+        Self {
+            bvh: Bvh::build(&shapes, opts),
+            tri_mesh,
+            mesh_start,
+            n_tris,
+        }
+    }
+
+    /// The BVH.
+    #[must_use]
+    pub fn bvh(&self) -> &Bvh {
+        &self.bvh
+    }
+
+    /// The closest hit along `ray`, with its surface description.
+    #[inline]
+    #[must_use]
+    pub fn intersect(&self, scene: &Scene, ray: &Ray) -> Option<SurfaceInteraction> {
+        let hit = self.bvh.intersect(ray)?;
+        let p_ray = ray.at(hit.t);
+        if hit.prim < self.n_tris {
+            let mi = self.tri_mesh[hit.prim as usize];
+            let mesh = &scene.meshes[mi as usize];
+            let local = (hit.prim - self.mesh_start[mi as usize]) as usize;
+            let idx = mesh.indices[local];
+            let [p0, p1, p2] = idx.map(|i| mesh.positions[i as usize]);
+            let (u, v) = (hit.u, hit.v);
+            let w = 1.0 - u - v;
+            let n = (p1 - p0).cross(p2 - p0).normalize();
+            let [n0, n1, n2] = idx.map(|i| mesh.normals[i as usize]);
+            let ns = (w * n0 + u * n1 + v * n2).try_normalize().unwrap_or(n);
+            let uv = mesh.uvs.as_ref().map_or(Vec2::ZERO, |uvs| {
+                let [a, b, c] = uvs[local];
+                w * a + u * b + v * c
+            });
+            Some(SurfaceInteraction {
+                p: w * p0 + u * p1 + v * p2,
+                t: hit.t,
+                n,
+                ns,
+                uv,
+                material: mesh.material,
+                prim: hit.prim,
+            })
+        } else {
+            let s = &scene.spheres[(hit.prim - self.n_tris) as usize];
+            let n = ((p_ray - s.center) / s.radius).normalize();
+            // Re-project onto the surface to remove the error of o + t·d.
+            let p = s.center + s.radius * n;
+            let theta = n.y.clamp(-1.0, 1.0).acos();
+            let phi = n.z.atan2(n.x).rem_euclid(std::f32::consts::TAU);
+            let uv = Vec2::new(phi / std::f32::consts::TAU, theta / std::f32::consts::PI);
+            Some(SurfaceInteraction {
+                p,
+                t: hit.t,
+                n,
+                ns: n,
+                uv,
+                material: s.material,
+                prim: hit.prim,
+            })
+        }
+    }
+
+    /// Whether anything blocks `ray` in its interval.
+    #[inline]
+    #[must_use]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.bvh.occluded(ray)
+    }
+}
