@@ -30,7 +30,7 @@ pub enum LoadError {
         source: std::io::Error,
     },
     /// No loader reads files with this extension.
-    #[error("{}: unsupported scene format '.{ext}' (supported: .dae)", path.display())]
+    #[error("{}: unsupported scene format '.{ext}' (supported: .dae, .ply)", path.display())]
     UnsupportedFormat {
         /// The file.
         path: PathBuf,

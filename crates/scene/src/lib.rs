@@ -23,6 +23,7 @@
 #![warn(missing_docs)]
 
 pub mod collada;
+pub mod ply;
 mod error;
 mod model;
 
@@ -31,7 +32,7 @@ pub use model::*;
 
 use std::path::Path;
 
-/// Loads a scene file, choosing the loader by the file's extension (`.dae`: CS184 COLLADA).
+/// Loads a scene file, choosing the loader by the file's extension (`.dae`: CS184 COLLADA, `.ply`: PLY).
 ///
 /// # Errors
 /// Any [`LoadError`]: the file cannot be read, its format is unknown, or its content is
@@ -40,6 +41,7 @@ pub fn load(path: &Path) -> Result<Scene, LoadError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("dae") => collada::load(path),
+        Some("ply") => ply::load(path),
         _ => {
             // Check readability first so that a missing file is reported as such.
             std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
