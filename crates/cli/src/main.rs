@@ -1,1 +1,63 @@
-fn main() {}
+//! `pathtracer`: the command line. CS184's flags (`-s -l -m -t -r -f …`) with long names, plus
+//! the `info`, `bench` and `rays` subcommands.
+//!
+//! Run `pathtracer --help` for the options.
+mod bench;
+mod bvh_args;
+mod info;
+mod mesh_input;
+mod rayfile;
+mod rays_cmd;
+mod render_cmd;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// A physically based path tracer that reads CS184 PathTracer scenes (COLLADA `.dae`).
+///
+/// The flags are those of CS184's `pathtracer`; each also has a long name. Without `-f`, the
+/// image is written to `<scene name>.png` in the current directory. PNG output is sRGB-encoded
+/// 8-bit; EXR output is linear 32-bit float.
+#[derive(Parser, Debug)]
+#[command(
+    name = "pathtracer",
+    version,
+    about,
+    after_help = render_cmd::AFTER_HELP,
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    render: render_cmd::RenderArgs,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print a scene's counts and its BVH's statistics (build time, nodes, depth, leaf sizes,
+    /// SAH cost, memory per primitive).
+    Info(info::InfoArgs),
+    /// Measure ray-query throughput on a ray set (shared/formats/rays.md).
+    Bench(bench::BenchArgs),
+    /// Write the primary, diffuse and shadow ray sets of a mesh (shared/formats/rays.md).
+    Rays(rays_cmd::RaysArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        None => render_cmd::run(&cli.render),
+        Some(Command::Info(a)) => info::run(a),
+        Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::Rays(a)) => rays_cmd::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

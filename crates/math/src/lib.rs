@@ -23,6 +23,7 @@ mod bounds;
 mod frame;
 mod ray;
 mod rng;
+pub mod warp;
 
 pub use bounds::Bounds3;
 pub use frame::Frame;

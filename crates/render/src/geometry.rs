@@ -1,6 +1,6 @@
 //! The scene's geometry as the renderer traces it: one BVH over every triangle and sphere,
 //! and the surface description at a hit.
-use pathtracer_accel::{BuildOptions, Bvh, Shape};
+use pathtracer_accel::{BuildOptions, Bvh, Shape, TraversalCounters};
 use pathtracer_math::{Ray, Vec2, Vec3};
 use pathtracer_scene::{MaterialId, Scene};
 
@@ -21,6 +21,26 @@ pub struct SurfaceInteraction {
     pub material: MaterialId,
     /// The primitive index (triangles first, in mesh order, then spheres).
     pub prim: u32,
+}
+
+/// Rays traced and, when asked for, the traversal work they took.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayCounters {
+    /// Rays traced (camera, bounce and shadow rays).
+    pub rays: u64,
+    /// Whether to count BVH nodes and primitive tests (a little slower).
+    pub count_traversal: bool,
+    /// BVH nodes visited and primitives tested, when `count_traversal` is set.
+    pub traversal: TraversalCounters,
+}
+
+impl RayCounters {
+    /// Adds another thread's counts.
+    pub fn merge(&mut self, o: &Self) {
+        self.rays += o.rays;
+        self.traversal.nodes += o.traversal.nodes;
+        self.traversal.prims += o.traversal.prims;
+    }
 }
 
 /// Every primitive of a [`Scene`] in one BVH.
@@ -69,8 +89,13 @@ impl SceneGeometry {
     /// The closest hit along `ray`, with its surface description.
     #[inline]
     #[must_use]
-    pub fn intersect(&self, scene: &Scene, ray: &Ray) -> Option<SurfaceInteraction> {
-        let hit = self.bvh.intersect(ray)?;
+    pub fn intersect(&self, scene: &Scene, ray: &Ray, counters: &mut RayCounters) -> Option<SurfaceInteraction> {
+        counters.rays += 1;
+        let hit = if counters.count_traversal {
+            self.bvh.intersect_counted(ray, &mut counters.traversal)
+        } else {
+            self.bvh.intersect(ray)
+        }?;
         let p_ray = ray.at(hit.t);
         if hit.prim < self.n_tris {
             let mi = self.tri_mesh[hit.prim as usize];
@@ -119,7 +144,8 @@ impl SceneGeometry {
     /// Whether anything blocks `ray` in its interval.
     #[inline]
     #[must_use]
-    pub fn occluded(&self, ray: &Ray) -> bool {
+    pub fn occluded(&self, ray: &Ray, counters: &mut RayCounters) -> bool {
+        counters.rays += 1;
         self.bvh.occluded(ray)
     }
 }

@@ -4,7 +4,7 @@
 //! - Radiance is linear RGB.
 //! - Depth counts bounces as CS184 does: camera rays carry depth = `max_depth`; `0` shows
 //!   emitted light only, `1` direct light, each further unit one more bounce.
-use crate::geometry::SceneGeometry;
+use crate::geometry::{RayCounters, SceneGeometry};
 use crate::sampler::IndependentSampler;
 use pathtracer_math::{Ray, Vec3};
 use pathtracer_scene::Scene;
@@ -30,13 +30,6 @@ impl IntegratorKind {
     }
 }
 
-/// Per-thread counters an integrator updates.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct RayCounters {
-    /// Rays traced (camera, bounce and shadow rays).
-    pub rays: u64,
-}
-
 /// Everything an integrator reads.
 pub struct IntegratorContext<'a> {
     /// The scene model (materials, lights, meshes).
@@ -57,9 +50,8 @@ impl IntegratorKind {
     ) -> Vec3 {
         match self {
             Self::Normals => {
-                counters.rays += 1;
                 ctx.geometry
-                    .intersect(ctx.scene, ray)
+                    .intersect(ctx.scene, ray, counters)
                     .map_or(Vec3::ZERO, |si| si.ns * 0.5 + Vec3::splat(0.5))
             }
         }

@@ -15,7 +15,7 @@
 //! let ctx = IntegratorContext { scene: &scene, geometry: &geometry };
 //! let settings = RenderSettings { spp: 4, integrator: IntegratorKind::Normals, ..Default::default() };
 //! let (film, stats) = render(&ctx, &camera, &settings, &|_| {}, &AtomicBool::new(false));
-//! println!("{} rays", stats.rays);
+//! println!("{} rays", stats.counters.rays);
 //! ```
 #![warn(missing_docs)]
 
@@ -26,7 +26,7 @@ pub mod renderer;
 pub mod sampler;
 
 pub use camera::Camera;
-pub use geometry::{SceneGeometry, SurfaceInteraction};
-pub use integrator::{IntegratorContext, IntegratorKind, RayCounters};
+pub use geometry::{RayCounters, SceneGeometry, SurfaceInteraction};
+pub use integrator::{IntegratorContext, IntegratorKind};
 pub use renderer::{RenderSettings, RenderStats, TILE_SIZE, render};
 pub use sampler::IndependentSampler;

@@ -1,6 +1,7 @@
 //! The render loop: tiles over threads, samples per pixel, into a [`Film`].
 use crate::camera::Camera;
-use crate::integrator::{IntegratorContext, IntegratorKind, RayCounters};
+use crate::geometry::RayCounters;
+use crate::integrator::{IntegratorContext, IntegratorKind};
 use crate::sampler::IndependentSampler;
 use pathtracer_film::Film;
 use pathtracer_math::{Vec2, Vec3};
@@ -25,6 +26,8 @@ pub struct RenderSettings {
     pub seed: u64,
     /// The integrator.
     pub integrator: IntegratorKind,
+    /// Count BVH nodes visited and primitives tested (see [`RenderStats::counters`]).
+    pub count_traversal: bool,
 }
 
 impl Default for RenderSettings {
@@ -35,6 +38,7 @@ impl Default for RenderSettings {
             max_depth: 1,
             seed: 0,
             integrator: IntegratorKind::default(),
+            count_traversal: false,
         }
     }
 }
@@ -42,8 +46,8 @@ impl Default for RenderSettings {
 /// Counters and timings of a render.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RenderStats {
-    /// Rays traced.
-    pub rays: u64,
+    /// Rays traced (and traversal work, if it was counted).
+    pub counters: RayCounters,
     /// Wall-clock time of the render loop.
     pub time: Duration,
     /// Whether the render was stopped before every pixel was done.
@@ -73,7 +77,7 @@ pub fn render(
         .collect();
     let done = AtomicU64::new(0);
     let spp = settings.spp.max(1);
-    let results: Vec<Option<(u32, u32, u32, u32, Vec<Vec3>, u64)>> = tiles
+    let results: Vec<Option<(u32, u32, u32, u32, Vec<Vec3>, RayCounters)>> = tiles
         .par_iter()
         .map(|&(x0, y0)| {
             if cancel.load(Ordering::Relaxed) {
@@ -81,7 +85,7 @@ pub fn render(
             }
             let (x1, y1) = ((x0 + TILE_SIZE).min(w), (y0 + TILE_SIZE).min(h));
             let mut sampler = IndependentSampler::new(settings.seed);
-            let mut counters = RayCounters::default();
+            let mut counters = RayCounters { count_traversal: settings.count_traversal, ..Default::default() };
             let mut sums = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
             for y in y0..y1 {
                 for x in x0..x1 {
@@ -98,19 +102,19 @@ pub fn render(
             }
             let n = done.fetch_add(sums.len() as u64, Ordering::Relaxed) + sums.len() as u64;
             progress(n);
-            Some((x0, y0, x1, y1, sums, counters.rays))
+            Some((x0, y0, x1, y1, sums, counters))
         })
         .collect();
     let mut film = Film::new(w, h);
     let mut stats = RenderStats::default();
-    for (x0, y0, x1, y1, sums, rays) in results.into_iter().flatten() {
+    for (x0, y0, x1, y1, sums, counters) in results.into_iter().flatten() {
         let mut it = sums.into_iter();
         for y in y0..y1 {
             for x in x0..x1 {
                 film.set_pixel(x, y, it.next().unwrap_or_default(), spp as f32);
             }
         }
-        stats.rays += rays;
+        stats.counters.merge(&counters);
         stats.pixels_done += u64::from((x1 - x0) * (y1 - y0));
     }
     stats.cancelled = stats.pixels_done < u64::from(w) * u64::from(h);

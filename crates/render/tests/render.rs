@@ -18,7 +18,7 @@ fn render_with_threads(scene: &Scene, settings: &RenderSettings, w: u32, h: u32,
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     let (film, stats) = pool.install(|| render(&ctx, &camera, settings, &|_| {}, &AtomicBool::new(false)));
     assert!(!stats.cancelled);
-    assert_eq!(stats.rays, u64::from(w * h * settings.spp));
+    assert_eq!(stats.counters.rays, u64::from(w * h * settings.spp));
     film.to_image().pixels
 }
 

@@ -68,10 +68,24 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Scene, LoadError> {
     }
     let opts = roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() };
     let doc = Document::parse_with_options(text, opts).map_err(|e| {
-        let pos = e.pos();
-        LoadError::Xml { path: path.to_path_buf(), loc: Location { line: pos.row, col: pos.col }, message: e.to_string() }
+        let loc = match e {
+            // roxmltree reports 1:1 for these; the parser stopped at the end of the text.
+            roxmltree::Error::UnclosedRootNode | roxmltree::Error::UnexpectedEndOfStream => end_of(text),
+            _ => Location { line: e.pos().row, col: e.pos().col },
+        };
+        // The location is already in front of the message; drop roxmltree's own " at L:C".
+        let message = e.to_string().replacen(&format!(" at {}", e.pos()), "", 1);
+        LoadError::Xml { path: path.to_path_buf(), loc, message }
     })?;
     Parser::new(&doc, path).run()
+}
+
+/// The location just past the last character of `text`.
+fn end_of(text: &str) -> Location {
+    let last_line = text.rsplit('\n').next().unwrap_or("");
+    let line = text.bytes().filter(|&b| b == b'\n').count() + 1;
+    let col = last_line.chars().count() + 1;
+    Location { line: u32::try_from(line).unwrap_or(u32::MAX), col: u32::try_from(col).unwrap_or(u32::MAX) }
 }
 
 /// The up axis a file declares.
@@ -129,6 +143,10 @@ struct Parser<'a, 'input> {
     materials: HashMap<roxmltree::NodeId, MaterialId>,
     default_material: Option<MaterialId>,
     cameras_seen: usize,
+    /// Document index of every `<geometry>`.
+    geometry_index: HashMap<roxmltree::NodeId, u32>,
+    /// `<instance_geometry>` elements met so far (document order of the nodes).
+    instances: u32,
 }
 
 type Res<T> = Result<T, LoadError>;
@@ -155,6 +173,8 @@ fn cgl_technique<'a, 'i>(n: Node<'a, 'i>) -> Option<Node<'a, 'i>> {
 impl<'a, 'input> Parser<'a, 'input> {
     fn new(doc: &'a Document<'input>, path: &'a Path) -> Self {
         let ids = doc.descendants().filter_map(|n| n.attribute("id").map(|id| (id, n))).collect();
+        let geometry_index =
+            doc.descendants().filter(|n| is(n, "geometry")).enumerate().map(|(i, n)| (n.id(), i as u32)).collect();
         Self {
             doc,
             path,
@@ -165,6 +185,8 @@ impl<'a, 'input> Parser<'a, 'input> {
             materials: HashMap::new(),
             default_material: None,
             cameras_seen: 0,
+            geometry_index,
+            instances: 0,
         }
     }
 
@@ -565,6 +587,7 @@ impl<'a, 'input> Parser<'a, 'input> {
             return Err(self.err(inst, "<instance_geometry> does not point to a <geometry>"));
         }
         let name = geom.attribute("name").or(geom.attribute("id")).unwrap_or("geometry").to_string();
+        self.instances += 1;
         if let Some(mesh) = child(geom, "mesh") {
             return self.mesh(inst, mesh, &name, world);
         }
@@ -636,7 +659,11 @@ impl<'a, 'input> Parser<'a, 'input> {
             sources.insert(src.id(), s.clone());
             Ok(s)
         };
-        for prim in mesh.children().filter(Node::is_element) {
+        let geometry_order = mesh
+            .parent()
+            .and_then(|g| self.geometry_index.get(&g.id()).copied())
+            .unwrap_or(0);
+        for (list_order, prim) in mesh.children().filter(Node::is_element).enumerate() {
             let kind = prim.tag_name().name();
             match kind {
                 "polylist" | "triangles" | "polygons" => {}
@@ -794,7 +821,12 @@ impl<'a, 'input> Parser<'a, 'input> {
             let normal_in = inputs.iter().find(|i| i.0 == Semantic::Normal).cloned();
             let uv_in = inputs.iter().find(|i| i.0 == Semantic::TexCoord).cloned();
 
-            let mut out = Mesh { name: name.to_string(), material, ..Default::default() };
+            let mut out = Mesh {
+                name: name.to_string(),
+                material,
+                source_order: [geometry_order, self.instances, list_order as u32],
+                ..Default::default()
+            };
             let mut remap = vec![u32::MAX; positions.count];
             let mut file_normals = normal_in.as_ref().map(|_| Vec::new());
             let mut uvs = uv_in.as_ref().map(|_| Vec::new());

@@ -67,6 +67,10 @@ pub struct Mesh {
     pub uvs: Option<Vec<[Vec2; 3]>>,
     /// The material.
     pub material: MaterialId,
+    /// Where the mesh came from, for the canonical triangle order of `shared/formats/rays.md`:
+    /// (document index of its `<geometry>`, document index of the instancing node, index of the
+    /// primitive list within the geometry). Sorting meshes by it gives that order.
+    pub source_order: [u32; 3],
 }
 
 impl Mesh {

@@ -1,0 +1,157 @@
+//! `pathtracer bench`: ray-query throughput on the ray sets of `shared/formats/rays.md`.
+use crate::bvh_args::BvhArgs;
+use crate::mesh_input;
+use crate::rayfile::{self, HitRecord, NO_HIT};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use pathtracer_accel::{Bvh, Shape};
+use pathtracer_math::Ray;
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Options of `bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// The triangles: a `.tris` file, a PLY, or a CS184 `.dae` (taken in the canonical order of
+    /// rays.md, so primitive indices match the ray sets made from it).
+    #[arg(long)]
+    pub mesh: PathBuf,
+    /// The rays (`.rays`).
+    #[arg(long)]
+    pub rays: PathBuf,
+    /// Write the results here (`.hits`).
+    #[arg(long, value_name = "OUT")]
+    pub hits: Option<PathBuf>,
+    /// Compare the results with this reference `.hits` file and report the agreement.
+    #[arg(long, value_name = "HITS")]
+    pub reference: Option<PathBuf>,
+    /// Occlusion queries (any hit) instead of closest hit.
+    #[arg(long)]
+    pub occlusion: bool,
+    /// Threads tracing rays (the build always uses every core).
+    #[arg(short = 't', long, default_value_t = 1)]
+    pub threads: usize,
+    /// Timed passes over all rays; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub passes: usize,
+    /// Print one JSON object on the last line.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub bvh: BvhArgs,
+}
+
+fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool) -> Vec<HitRecord> {
+    const CHUNK: usize = 1024;
+    rays.par_chunks(CHUNK)
+        .flat_map_iter(|chunk| {
+            chunk.iter().map(|r| {
+                if occlusion {
+                    // Only the flag is meaningful for an occlusion query (rays.md).
+                    if bvh.occluded(r) { HitRecord { t: 0.0, prim: 0 } } else { HitRecord { t: f32::INFINITY, prim: NO_HIT } }
+                } else {
+                    bvh.intersect(r).map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
+                }
+            })
+        })
+        .collect()
+}
+
+/// Agreement of `got` with `want` in the sense of rays.md.
+pub struct Agreement {
+    /// Rays compared.
+    pub rays: usize,
+    /// Same hit/miss (occlusion flag) answer.
+    pub flag: usize,
+    /// Same primitive (closest hit; both misses count).
+    pub prim: usize,
+    /// Distances agree: both miss, or |t − t_ref| ≤ 1e-4·t_ref.
+    pub t: usize,
+}
+
+/// Compares two result sets.
+pub fn compare(got: &[HitRecord], want: &[HitRecord]) -> Agreement {
+    let mut a = Agreement { rays: want.len(), flag: 0, prim: 0, t: 0 };
+    for (g, w) in got.iter().zip(want) {
+        let (gh, wh) = (g.prim != NO_HIT, w.prim != NO_HIT);
+        a.flag += usize::from(gh == wh);
+        a.prim += usize::from(g.prim == w.prim);
+        a.t += usize::from((!gh && !wh) || (gh && wh && (g.t - w.t).abs() <= 1e-4 * w.t));
+    }
+    a
+}
+
+/// Runs the benchmark.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.threads == 0 || args.passes == 0 {
+        bail!("--threads and --passes must be at least 1");
+    }
+    let mesh = mesh_input::load(&args.mesh)?;
+    let rays = rayfile::read_rays(&args.rays)?;
+    let shapes: Vec<Shape> = mesh.tris.iter().map(|t| Shape::Triangle(*t)).collect();
+    let t0 = Instant::now();
+    let bvh = Bvh::build(&shapes, &args.bvh.options());
+    let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("cannot start threads")?;
+    let mut times = Vec::with_capacity(args.passes);
+    let mut hits = Vec::new();
+    for _ in 0..args.passes {
+        let t = Instant::now();
+        hits = pool.install(|| trace(&bvh, &rays, args.occlusion));
+        times.push(t.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    let mrays = rays.len() as f64 / median / 1e6;
+    let query = if args.occlusion { "occlusion" } else { "closest" };
+    let hit_count = hits.iter().filter(|h| h.prim != NO_HIT).count();
+    println!(
+        "{}: {} triangles, BVH {:?} built in {build_ms:.1} ms; {} {query} rays ({} hit), {} thread(s): {mrays:.2} Mrays/s (median of {} passes, {:.1} ms)",
+        args.mesh.display(),
+        mesh.tris.len(),
+        args.bvh.bvh,
+        rays.len(),
+        hit_count,
+        args.threads,
+        args.passes,
+        median * 1e3
+    );
+    if let Some(out) = &args.hits {
+        rayfile::write_hits(out, &hits)?;
+    }
+    let mut agreement = None;
+    if let Some(r) = &args.reference {
+        let want = rayfile::read_hits(r)?;
+        if want.len() != hits.len() {
+            bail!("{}: {} records for {} rays", r.display(), want.len(), hits.len());
+        }
+        let a = compare(&hits, &want);
+        let pct = |n: usize| 100.0 * n as f64 / a.rays.max(1) as f64;
+        if args.occlusion {
+            println!("agreement with {}: occlusion {:.3} %", r.display(), pct(a.flag));
+        } else {
+            println!(
+                "agreement with {}: hit/miss {:.3} %, primitive {:.3} %, distance {:.3} %",
+                r.display(),
+                pct(a.flag),
+                pct(a.prim),
+                pct(a.t)
+            );
+        }
+        agreement = Some(if args.occlusion { pct(a.flag) } else { pct(a.prim) });
+    }
+    if args.json {
+        let esc = |s: String| s.replace('\\', "\\\\").replace('"', "\\\"");
+        println!(
+            "{{\"mesh\":\"{}\",\"triangles\":{},\"build_ms\":{build_ms:.3},\"rays\":{},\"query\":\"{query}\",\"threads\":{},\"mrays_per_s\":{mrays:.4}{}}}",
+            esc(args.mesh.display().to_string()),
+            mesh.tris.len(),
+            rays.len(),
+            args.threads,
+            agreement.map_or(String::new(), |a| format!(",\"agreement_pct\":{a:.4}"))
+        );
+    }
+    Ok(())
+}

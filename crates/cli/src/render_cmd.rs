@@ -1,0 +1,234 @@
+//! The default command: render a scene to an image.
+use crate::bvh_args::BvhArgs;
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use pathtracer_render::{Camera, IntegratorContext, IntegratorKind, RenderSettings, SceneGeometry, render};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// The largest image this program renders (pixels), so that a typo cannot allocate gigabytes.
+const MAX_PIXELS: u64 = 1 << 28;
+
+/// Rendering options (the default command).
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// The scene file (`.dae`, `.ply`).
+    #[arg(required = true)]
+    pub scene: Option<PathBuf>,
+
+    #[command(flatten)]
+    pub bvh: BvhArgs,
+
+    /// Print traversal statistics: BVH nodes visited and primitives tested per ray.
+    #[arg(long)]
+    pub stats: bool,
+
+    /// Camera rays per pixel. With 1 the ray goes through the pixel centre (as CS184); otherwise
+    /// through uniformly random points in the pixel, averaged (box filter).
+    #[arg(short = 's', long = "spp", value_name = "N", default_value_t = 1)]
+    pub spp: u32,
+
+    /// Samples per area light (used by the lighting integrators).
+    #[arg(short = 'l', long = "light-samples", value_name = "N", default_value_t = 1)]
+    pub light_samples: u32,
+
+    /// Maximum ray depth: 0 = emitted light only, 1 = direct light, each more one more bounce
+    /// (CS184's convention; Mitsuba's max_depth is this + 1).
+    #[arg(short = 'm', long = "max-depth", value_name = "N", default_value_t = 1)]
+    pub max_depth: u32,
+
+    /// Render threads [default: all cores]. The image does not depend on it.
+    #[arg(short = 't', long = "threads", value_name = "N")]
+    pub threads: Option<usize>,
+
+    /// Output size. CS184 fits the field of view to 800×600 and keeps the pixel focal length,
+    /// so a smaller size renders the central crop of that view.
+    #[arg(short = 'r', long = "resolution", num_args = 2, value_names = ["W", "H"], default_values_t = [800, 600])]
+    pub resolution: Vec<u32>,
+
+    /// Output image (`.png` or `.exr`) [default: `<scene name>.png`].
+    #[arg(short = 'f', long = "output", value_name = "FILE")]
+    pub output: Option<PathBuf>,
+
+    /// Seed of the random streams. The same scene, settings and seed give the same image.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub seed: u64,
+
+    /// What to compute: `normals` (the shading normal as a colour, n·0.5 + 0.5).
+    #[arg(long, value_name = "NAME", default_value = "normals", value_parser = integrator_names())]
+    pub integrator: String,
+
+    /// Adaptive sampling: check every BATCH samples, stop at tolerance TOL. (Not implemented yet.)
+    #[arg(short = 'a', num_args = 2, value_names = ["BATCH", "TOL"])]
+    pub adaptive: Option<Vec<f32>>,
+
+    /// Uniform hemisphere sampling for direct light. (Not implemented yet.)
+    #[arg(short = 'H')]
+    pub hemisphere: bool,
+
+    /// Thin-lens aperture radius. (Not implemented yet.)
+    #[arg(short = 'b', value_name = "R")]
+    pub lens_radius: Option<f32>,
+
+    /// Thin-lens focal distance. (Not implemented yet.)
+    #[arg(short = 'd', value_name = "D")]
+    pub focal_distance: Option<f32>,
+
+    /// Environment map (lat-long EXR). (Not implemented yet.)
+    #[arg(short = 'e', value_name = "FILE")]
+    pub envmap: Option<PathBuf>,
+
+    /// Camera settings file written by CS184's `D` key. (Not implemented yet.)
+    #[arg(short = 'c', value_name = "FILE")]
+    pub camera_file: Option<PathBuf>,
+
+    /// Render only the cell X Y DX DY. (Not implemented yet.)
+    #[arg(short = 'p', num_args = 4, value_names = ["X", "Y", "DX", "DY"])]
+    pub cell: Option<Vec<u32>>,
+}
+
+pub const AFTER_HELP: &str = "Examples:
+  pathtracer scenes/cornell.dae -f cornell.png
+  pathtracer --integrator normals -s 4 -r 480 360 -f gems.png CBgems.dae";
+
+fn integrator_names() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(IntegratorKind::ALL.iter().map(|(n, _)| *n))
+}
+
+fn refuse_unimplemented(args: &RenderArgs) -> Result<()> {
+    let pending = [
+        (args.adaptive.is_some(), "-a (adaptive sampling)"),
+        (args.hemisphere, "-H (hemisphere sampling)"),
+        (args.lens_radius.is_some(), "-b (thin-lens aperture)"),
+        (args.focal_distance.is_some(), "-d (focal distance)"),
+        (args.envmap.is_some(), "-e (environment map)"),
+        (args.camera_file.is_some(), "-c (camera settings file)"),
+        (args.cell.is_some(), "-p (partial render)"),
+    ];
+    if let Some((_, what)) = pending.iter().find(|(set, _)| *set) {
+        bail!("{what} is not implemented yet");
+    }
+    Ok(())
+}
+
+fn default_output(scene: &Path) -> PathBuf {
+    let stem = scene
+        .file_stem()
+        .map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}.png"))
+}
+
+/// Renders a scene as the arguments ask.
+pub fn run(args: &RenderArgs) -> Result<()> {
+    refuse_unimplemented(args)?;
+    let scene_path = args.scene.as_deref().context("a scene file is required")?;
+    let (width, height) = (args.resolution[0], args.resolution[1]);
+    if width == 0 || height == 0 || u64::from(width) * u64::from(height) > MAX_PIXELS {
+        bail!("-r {width} {height}: the image must have between 1 and {MAX_PIXELS} pixels");
+    }
+    if args.spp == 0 {
+        bail!("-s 0: at least one sample per pixel is needed");
+    }
+    let output = args.output.clone().unwrap_or_else(|| default_output(scene_path));
+    pathtracer_film::check_writable(&output)?;
+    let threads = match args.threads {
+        Some(0) => bail!("-t 0: at least one thread is needed"),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the render threads")?;
+
+    let t0 = Instant::now();
+    let scene = pathtracer_scene::load(scene_path)?;
+    let load_time = t0.elapsed();
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    if scene.camera.is_none() {
+        eprintln!(
+            "warning: {}: the scene has no camera; viewing it from +z",
+            scene_path.display()
+        );
+    }
+
+    let t1 = Instant::now();
+    let geometry = pool.install(|| SceneGeometry::new(&scene, &args.bvh.options()));
+    let build_time = t1.elapsed();
+
+    let camera = Camera::cs184(scene.camera.as_ref(), scene.bounds(), width, height);
+    let integrator = IntegratorKind::from_name(&args.integrator).context("unknown integrator")?;
+    let settings = RenderSettings {
+        spp: args.spp,
+        light_samples: args.light_samples,
+        max_depth: args.max_depth,
+        seed: args.seed,
+        integrator,
+        count_traversal: args.stats,
+    };
+    let ctx = IntegratorContext {
+        scene: &scene,
+        geometry: &geometry,
+    };
+
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let cancel = cancel.clone();
+        // If a handler cannot be installed, Ctrl-C simply ends the process as usual.
+        let _ = ctrlc::set_handler(move || {
+            if cancel.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let total = u64::from(width) * u64::from(height);
+    let bar = ProgressBar::new(total).with_style(
+        ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent:>3}% {elapsed_precise} ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let (film, stats) = pool.install(|| render(&ctx, &camera, &settings, &|done| bar.set_position(done), &cancel));
+    bar.finish_and_clear();
+
+    pathtracer_film::write_image(&film.to_image(), &output)?;
+    let secs = stats.time.as_secs_f64();
+    eprintln!(
+        "{}: {} triangles, {} spheres, {} lights | load {:.3} s, BVH {:.3} s, render {:.3} s ({} threads) | {} rays, {:.2} Mrays/s",
+        scene_path.display(),
+        scene.triangle_count(),
+        scene.spheres.len(),
+        scene.lights.len(),
+        load_time.as_secs_f64(),
+        build_time.as_secs_f64(),
+        secs,
+        threads,
+        stats.counters.rays,
+        stats.counters.rays as f64 / secs.max(1e-9) / 1e6
+    );
+    if args.stats {
+        let c = &stats.counters;
+        let per = |x: u64| x as f64 / c.rays.max(1) as f64;
+        eprintln!(
+            "traversal: {:.1} BVH nodes visited and {:.2} primitives tested per closest-hit ray ({} rays)",
+            per(c.traversal.nodes),
+            per(c.traversal.prims),
+            c.rays
+        );
+    }
+    if stats.cancelled {
+        eprintln!(
+            "interrupted: wrote the {} of {} pixels that were finished to {} (the rest are black)",
+            stats.pixels_done,
+            total,
+            output.display()
+        );
+        return Err(anyhow::anyhow!("the render was interrupted"));
+    }
+    eprintln!("wrote {}", output.display());
+    Ok(())
+}
