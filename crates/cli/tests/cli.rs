@@ -1,0 +1,401 @@
+//! The `pathtracer` binary on bad input: exit code 2, one `error:` line on stderr that names
+//! the file and what is wrong, never a panic; bad options are refused before rendering; a tiny
+//! valid scene renders to PNG and EXR.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// A minimal CS184-style scene (Z up, a camera, a CGL area light, one material, one triangle).
+const BASE: &str = r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset>
+    <up_axis>Z_UP</up_axis>
+  </asset>
+  <library_cameras>
+    <camera id="cam">
+      <optics><technique_common><perspective><xfov>40</xfov><aspect_ratio>1.333333</aspect_ratio></perspective></technique_common></optics>
+    </camera>
+  </library_cameras>
+  <library_lights>
+    <light id="lamp">
+      <extra><technique profile="CGL"><area><color>5 5 5</color></area></technique></extra>
+    </light>
+  </library_lights>
+  <library_effects>
+    <effect id="white-effect">
+      <profile_COMMON><technique sid="common"><lambert><diffuse><color>0.8 0.8 0.8 1</color></diffuse></lambert></technique></profile_COMMON>
+    </effect>
+  </library_effects>
+  <library_materials>
+    <material id="white-material" name="white"><instance_effect url="#white-effect"/></material>
+  </library_materials>
+  <library_geometries>
+    <geometry id="tri-mesh" name="tri">
+      <mesh>
+        <source id="tri-positions">
+          <float_array id="tri-positions-array" count="9">-1 0 -1 1 0 -1 0 0 1</float_array>
+          <technique_common><accessor source="#tri-positions-array" count="3" stride="3"/></technique_common>
+        </source>
+        <source id="tri-normals">
+          <float_array id="tri-normals-array" count="3">0 -1 0</float_array>
+          <technique_common><accessor source="#tri-normals-array" count="1" stride="3"/></technique_common>
+        </source>
+        <vertices id="tri-vertices">
+          <input semantic="POSITION" source="#tri-positions"/>
+        </vertices>
+        <polylist material="white-material" count="1">
+          <input semantic="VERTEX" source="#tri-vertices" offset="0"/>
+          <input semantic="NORMAL" source="#tri-normals" offset="1"/>
+          <vcount>3</vcount>
+          <p>0 0 1 0 2 0</p>
+        </polylist>
+      </mesh>
+    </geometry>
+  </library_geometries>
+  <library_visual_scenes>
+    <visual_scene id="Scene">
+      <node id="Camera">
+        <matrix>1 0 0 0 0 0 -1 -5 0 1 0 0 0 0 0 1</matrix>
+        <instance_camera url="#cam"/>
+      </node>
+      <node id="Lamp">
+        <matrix>1 0 0 0 0 1 0 -3 0 0 1 2 0 0 0 1</matrix>
+        <instance_light url="#lamp"/>
+      </node>
+      <node id="Tri">
+        <matrix>1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1</matrix>
+        <instance_geometry url="#tri-mesh">
+          <bind_material><technique_common>
+            <instance_material symbol="white-material" target="#white-material"/>
+          </technique_common></bind_material>
+        </instance_geometry>
+      </node>
+    </visual_scene>
+  </library_visual_scenes>
+  <scene>
+    <instance_visual_scene url="#Scene"/>
+  </scene>
+</COLLADA>
+"##;
+
+/// [`BASE`] with `old` (which must occur once) replaced by `new`.
+fn base_with(old: &str, new: &str) -> String {
+    assert_eq!(BASE.matches(old).count(), 1, "{old:?} must occur exactly once");
+    BASE.replacen(old, new, 1)
+}
+
+/// The 1-based `line:col` of the one occurrence of `needle`.
+fn line_col(text: &str, needle: &str) -> String {
+    assert_eq!(text.matches(needle).count(), 1, "{needle:?} must occur exactly once");
+    let before = &text[..text.find(needle).unwrap()];
+    format!(
+        "{}:{}",
+        before.matches('\n').count() + 1,
+        before.rsplit('\n').next().unwrap().chars().count() + 1
+    )
+}
+
+/// A fresh empty folder for one test.
+fn tmp_dir(test: &str) -> PathBuf {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let n = N.fetch_add(1, Ordering::Relaxed);
+    let dir = std::env::temp_dir()
+        .join(format!("pt-cli-{}", std::process::id()))
+        .join(format!("{test}-{n}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `pathtracer` in `dir`.
+fn pathtracer(dir: &Path, args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_pathtracer"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("the binary runs");
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(
+        !stdout.contains("panicked") && !stderr.contains("panicked"),
+        "a panic:\n{stdout}\n{stderr}"
+    );
+    out
+}
+
+/// Expects exit code 2 and a stderr that starts with `error:` and contains every one of `parts`.
+/// Returns stderr.
+fn assert_fails(out: &Output, parts: &[&str]) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "exit code; stderr:\n{stderr}");
+    assert!(
+        stderr.starts_with("error:"),
+        "stderr should start with 'error:':\n{stderr}"
+    );
+    for p in parts {
+        assert!(stderr.contains(p), "stderr should contain {p:?}:\n{stderr}");
+    }
+    assert!(!stderr.contains("wrote"), "nothing is written:\n{stderr}");
+    stderr
+}
+
+/// Writes `text` to `<dir>/scene.dae` and runs `pathtracer scene.dae -r 16 12 -f out.png`.
+fn run_scene(test: &str, text: impl AsRef<[u8]>) -> (PathBuf, Output) {
+    let dir = tmp_dir(test);
+    let scene = dir.join("scene.dae");
+    std::fs::write(&scene, text).unwrap();
+    let out = pathtracer(
+        &dir,
+        &[
+            scene.to_str().unwrap(),
+            "-r",
+            "16",
+            "12",
+            "-f",
+            dir.join("out.png").to_str().unwrap(),
+        ],
+    );
+    (scene, out)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad scene files.
+
+#[test]
+fn a_missing_scene_file_is_an_error_naming_it() {
+    let dir = tmp_dir("missing");
+    let scene = dir.join("nowhere.dae");
+    let out = pathtracer(&dir, &[scene.to_str().unwrap(), "-f", "out.png"]);
+    let stderr = assert_fails(&out, &[&format!("error: {}: cannot read the file: ", scene.display())]);
+    // The OS error is given once, not once by the message and again as its cause.
+    assert_eq!(stderr.matches("(os error 2)").count(), 1, "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+}
+
+#[test]
+fn a_file_that_is_not_xml_is_an_error() {
+    let (scene, out) = run_scene("not-xml", "ply\nformat ascii 1.0\nend_header\n");
+    assert_fails(
+        &out,
+        &[&format!(
+            "error: {}: not an XML document: it starts with \"ply",
+            scene.display()
+        )],
+    );
+}
+
+#[test]
+fn an_xml_syntax_error_gives_its_line_and_column() {
+    let text = base_with("<up_axis>Z_UP</up_axis>", "<up_axis>Z_UP");
+    let at = line_col(&text, "</asset>");
+    let (scene, out) = run_scene("xml", &text);
+    assert_fails(
+        &out,
+        &[&format!(
+            "error: {}:{at}: XML syntax error: expected 'up_axis' tag, not 'asset'",
+            scene.display()
+        )],
+    );
+}
+
+#[test]
+fn an_unresolved_reference_is_named() {
+    let text = base_with(r##"url="#tri-mesh""##, r##"url="#no-such-mesh""##);
+    let at = line_col(&text, "<instance_geometry");
+    let (scene, out) = run_scene("unresolved", &text);
+    assert_fails(
+        &out,
+        &[&format!(
+            "error: {}:{at}: <instance_geometry>: reference '#no-such-mesh' does not resolve",
+            scene.display()
+        )],
+    );
+}
+
+#[test]
+fn an_out_of_range_index_is_refused() {
+    let text = base_with("<p>0 0 1 0 2 0</p>", "<p>0 0 1 0 7 0</p>");
+    let at = line_col(&text, "<p>");
+    let (scene, out) = run_scene("index", &text);
+    assert_fails(
+        &out,
+        &[&format!(
+            "error: {}:{at}: <p>: VERTEX index 7 (vertex 3) is out of range: the source has 3 elements",
+            scene.display()
+        )],
+    );
+}
+
+#[test]
+fn an_absurd_count_is_refused_quickly() {
+    let text = base_with(
+        r#"id="tri-positions-array" count="9""#,
+        r#"id="tri-positions-array" count="18446744073709551615""#,
+    );
+    let at = line_col(&text, "<float_array id=\"tri-positions");
+    let t0 = std::time::Instant::now();
+    let (scene, out) = run_scene("absurd", &text);
+    assert_fails(
+        &out,
+        &[&format!(
+            "error: {}:{at}: <float_array>: count is 18446744073709551615 but the array holds only 9 numbers",
+            scene.display()
+        )],
+    );
+    assert!(t0.elapsed().as_secs() < 5, "took {:?}", t0.elapsed());
+
+    let text = base_with(
+        r##"<accessor source="#tri-positions-array" count="3" stride="3"/>"##,
+        r##"<accessor source="#tri-positions-array" count="6148914691236517206" stride="3"/>"##,
+    );
+    let (_, out) = run_scene("absurd-accessor", &text);
+    assert_fails(&out, &["<accessor>: count 6148914691236517206 × stride 3"]);
+}
+
+#[test]
+fn an_unsupported_element_is_warned_about_once() {
+    let lines = r##"<lines count="1"><input semantic="VERTEX" source="#tri-vertices" offset="0"/><p>0 1</p></lines>"##;
+    let text = base_with("</polylist>", &format!("</polylist>\n{lines}\n{lines}\n{lines}"));
+    let at = line_col(
+        &text,
+        "<lines count=\"1\"><input semantic=\"VERTEX\" source=\"#tri-vertices\" offset=\"0\"/><p>0 1</p></lines>\n<lines",
+    );
+    let (scene, out) = run_scene("warning", &text);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let warnings: Vec<&str> = stderr.lines().filter(|l| l.starts_with("warning:")).collect();
+    assert_eq!(warnings.len(), 1, "{stderr}");
+    assert!(
+        warnings[0].starts_with(&format!(
+            "warning: {}:{at}: <lines> primitives are not supported",
+            scene.display()
+        )),
+        "{stderr}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Options.
+
+/// A valid scene in a fresh folder.
+fn valid_scene(test: &str) -> (PathBuf, String) {
+    let dir = tmp_dir(test);
+    let scene = dir.join("scene.dae");
+    std::fs::write(&scene, BASE).unwrap();
+    (dir, scene.to_str().unwrap().to_string())
+}
+
+#[test]
+fn an_unwritable_output_is_refused_before_rendering() {
+    let (dir, scene) = valid_scene("unwritable");
+    let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-f", "/nonexistent-dir/out.png"]);
+    let stderr = assert_fails(
+        &out,
+        &["error: /nonexistent-dir/out.png: cannot write the output file: No such file or directory"],
+    );
+    assert_eq!(stderr.matches("(os error 2)").count(), 1, "{stderr}");
+    assert!(
+        !stderr.contains("triangles") && !stderr.contains("render"),
+        "nothing was rendered:\n{stderr}"
+    );
+
+    // A folder is not a file either.
+    let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-f", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn an_unknown_output_format_is_refused() {
+    let (dir, scene) = valid_scene("jpg");
+    let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-f", "out.jpg"]);
+    assert_fails(
+        &out,
+        &["error: out.jpg: unsupported output format '.jpg' (use .png or .exr)"],
+    );
+    assert!(!dir.join("out.jpg").exists());
+}
+
+#[test]
+fn zero_samples_sizes_or_threads_are_refused() {
+    let (dir, scene) = valid_scene("zero");
+    let cases: &[(&[&str], &str)] = &[
+        (&["-s", "0"], "error: -s 0: at least one sample per pixel is needed"),
+        (&["-r", "0", "10"], "error: -r 0 10: the image must have between 1 and"),
+        (&["-r", "10", "0"], "error: -r 10 0: the image must have between 1 and"),
+        (
+            &["-r", "100000", "100000"],
+            "error: -r 100000 100000: the image must have between 1 and",
+        ),
+        (&["-t", "0"], "error: -t 0: at least one thread is needed"),
+    ];
+    for (flags, msg) in cases {
+        let mut args = vec![scene.as_str(), "-f", "out.png"];
+        args.extend_from_slice(flags);
+        let out = pathtracer(&dir, &args);
+        assert_fails(&out, &[msg]);
+    }
+    // Malformed options are clap's errors, with the same exit code.
+    for flags in [&["-s", "many"][..], &["--bogus"], &["-r", "16"]] {
+        let mut args = vec![scene.as_str(), "-f", "out.png"];
+        args.extend_from_slice(flags);
+        assert_fails(&pathtracer(&dir, &args), &[]);
+    }
+}
+
+#[test]
+fn flags_not_implemented_yet_are_refused() {
+    let (dir, scene) = valid_scene("pending");
+    let cases: &[(&[&str], &str)] = &[
+        (&["-a", "32", "0.05"], "-a (adaptive sampling)"),
+        (&["-H"], "-H (hemisphere sampling)"),
+        (&["-b", "0.1"], "-b (thin-lens aperture)"),
+        (&["-d", "1"], "-d (focal distance)"),
+        (&["-e", "x.exr"], "-e (environment map)"),
+        (&["-c", "cam.txt"], "-c (camera settings file)"),
+        (&["-p", "0", "0", "10", "10"], "-p (partial render)"),
+    ];
+    for (flags, what) in cases {
+        let mut args = vec![scene.as_str(), "-r", "16", "12", "-f", "out.png"];
+        args.extend_from_slice(flags);
+        let out = pathtracer(&dir, &args);
+        assert_fails(&out, &[&format!("error: {what} is not implemented yet")]);
+        assert!(!dir.join("out.png").exists(), "{flags:?}: nothing is written");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// A valid render.
+
+#[test]
+fn a_tiny_scene_renders_to_png_and_exr() {
+    let (dir, scene) = valid_scene("render");
+    let png = dir.join("out.png");
+    let out = pathtracer(
+        &dir,
+        &[&scene, "-r", "16", "12", "-s", "2", "-f", png.to_str().unwrap()],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("warning:") && !stderr.contains("error:"), "{stderr}");
+    assert!(stderr.contains(&format!("wrote {}", png.display())), "{stderr}");
+    let img = image::open(&png).expect("the PNG decodes").to_rgb8();
+    assert_eq!(img.dimensions(), (16, 12));
+    // The triangle faces the camera: the centre shows it, not the black background.
+    assert_ne!(img.get_pixel(8, 6).0, [0, 0, 0], "the centre pixel shows the triangle");
+
+    let exr = dir.join("out.exr");
+    let out = pathtracer(
+        &dir,
+        &[&scene, "-r", "16", "12", "-s", "2", "-f", exr.to_str().unwrap()],
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&exr).expect("the EXR exists");
+    assert_eq!(bytes[..4], [0x76, 0x2f, 0x31, 0x01], "OpenEXR magic number");
+    let has = |attr: &[u8]| bytes.windows(attr.len()).any(|w| w == attr);
+    assert!(
+        has(b"channels\0") && has(b"dataWindow\0"),
+        "an EXR header follows the magic number"
+    );
+}
