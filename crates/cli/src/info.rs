@@ -24,7 +24,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let t1 = Instant::now();
-    let geometry = SceneGeometry::new(&scene, &args.bvh.options());
+    let geometry = SceneGeometry::new(&scene, &args.bvh.options(), Vec::new(), Vec::new());
     let build = t1.elapsed();
     let s = geometry.bvh().stats();
     let tris = scene.triangle_count();

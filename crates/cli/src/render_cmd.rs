@@ -3,7 +3,8 @@ use crate::bvh_args::BvhArgs;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use pathtracer_render::{Camera, IntegratorContext, IntegratorKind, RenderSettings, SceneGeometry, render};
+use pathtracer_render::{Camera, DirectStrategy, IntegratorKind, RenderScene, RenderSettings, render};
+use pathtracer_scene::MaterialKind;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -57,15 +58,22 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub seed: u64,
 
-    /// What to compute: `normals` (the shading normal as a colour, n·0.5 + 0.5).
-    #[arg(long, value_name = "NAME", default_value = "normals", value_parser = integrator_names())]
+    /// What to compute: `direct` (emitted light seen directly plus direct illumination, one
+    /// bounce) or `normals` (the shading normal as a colour, n·0.5 + 0.5).
+    #[arg(long, value_name = "NAME", default_value = "direct", value_parser = integrator_names())]
     pub integrator: String,
+
+    /// How direct light is estimated: `mis` (light and BSDF samples by multiple importance
+    /// sampling, power heuristic), `lights` (light importance sampling) or `hemisphere`
+    /// (uniform hemisphere sampling, as `-H`).
+    #[arg(long, value_name = "STRATEGY", default_value = "mis", value_parser = direct_names())]
+    pub direct: String,
 
     /// Adaptive sampling: check every BATCH samples, stop at tolerance TOL. (Not implemented yet.)
     #[arg(short = 'a', num_args = 2, value_names = ["BATCH", "TOL"])]
     pub adaptive: Option<Vec<f32>>,
 
-    /// Uniform hemisphere sampling for direct light. (Not implemented yet.)
+    /// Uniform hemisphere sampling for direct light (the same as `--direct hemisphere`).
     #[arg(short = 'H')]
     pub hemisphere: bool,
 
@@ -94,6 +102,10 @@ pub const AFTER_HELP: &str = "Examples:
   pathtracer scenes/cornell.dae -f cornell.png
   pathtracer --integrator normals -s 4 -r 480 360 -f gems.png CBgems.dae";
 
+fn direct_names() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(DirectStrategy::ALL.iter().map(|(n, _)| *n))
+}
+
 fn integrator_names() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(IntegratorKind::ALL.iter().map(|(n, _)| *n))
 }
@@ -101,7 +113,6 @@ fn integrator_names() -> clap::builder::PossibleValuesParser {
 fn refuse_unimplemented(args: &RenderArgs) -> Result<()> {
     let pending = [
         (args.adaptive.is_some(), "-a (adaptive sampling)"),
-        (args.hemisphere, "-H (hemisphere sampling)"),
         (args.lens_radius.is_some(), "-b (thin-lens aperture)"),
         (args.focal_distance.is_some(), "-d (focal distance)"),
         (args.envmap.is_some(), "-e (environment map)"),
@@ -157,23 +168,31 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         );
     }
 
+    let integrator = IntegratorKind::from_name(&args.integrator).context("unknown integrator")?;
+    let direct = if args.hemisphere {
+        DirectStrategy::Hemisphere
+    } else {
+        DirectStrategy::from_name(&args.direct).context("unknown direct-lighting strategy")?
+    };
+    if integrator != IntegratorKind::Normals {
+        warn_unimplemented_materials(&scene);
+    }
+    let (tris, spheres, file_lights) = (scene.triangle_count(), scene.spheres.len(), scene.lights.len());
+    let camera_desc = scene.camera;
+
     let t1 = Instant::now();
-    let geometry = pool.install(|| SceneGeometry::new(&scene, &args.bvh.options()));
+    let scene = pool.install(|| RenderScene::new(scene, &args.bvh.options()));
     let build_time = t1.elapsed();
 
-    let camera = Camera::cs184(scene.camera.as_ref(), scene.bounds(), width, height);
-    let integrator = IntegratorKind::from_name(&args.integrator).context("unknown integrator")?;
+    let camera = Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), width, height);
     let settings = RenderSettings {
         spp: args.spp,
         light_samples: args.light_samples,
         max_depth: args.max_depth,
         seed: args.seed,
         integrator,
+        direct,
         count_traversal: args.stats,
-    };
-    let ctx = IntegratorContext {
-        scene: &scene,
-        geometry: &geometry,
     };
 
     let cancel = Arc::new(AtomicBool::new(false));
@@ -192,7 +211,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let (film, stats) = pool.install(|| render(&ctx, &camera, &settings, &|done| bar.set_position(done), &cancel));
+    let (film, stats) = pool.install(|| render(&scene, &camera, &settings, &|done| bar.set_position(done), &cancel));
     bar.finish_and_clear();
 
     pathtracer_film::write_image(&film.to_image(), &output)?;
@@ -200,9 +219,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     eprintln!(
         "{}: {} triangles, {} spheres, {} lights | load {:.3} s, BVH {:.3} s, render {:.3} s ({} threads) | {} rays, {:.2} Mrays/s",
         scene_path.display(),
-        scene.triangle_count(),
-        scene.spheres.len(),
-        scene.lights.len(),
+        tris,
+        spheres,
+        file_lights,
         load_time.as_secs_f64(),
         build_time.as_secs_f64(),
         secs,
@@ -231,4 +250,22 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     eprintln!("wrote {}", output.display());
     Ok(())
+}
+
+/// Says, once per kind, which materials are not rendered as themselves yet.
+fn warn_unimplemented_materials(scene: &pathtracer_scene::Scene) {
+    let mut seen = [false; 2];
+    for m in &scene.materials {
+        let (i, what) = match m.kind {
+            MaterialKind::Microfacet { .. } => (0, "microfacet conductors are rendered as diffuse 0.5"),
+            MaterialKind::Glass { .. } | MaterialKind::Refraction { .. } => {
+                (1, "glass and refraction are rendered as diffuse (0.8 × transmittance)")
+            }
+            _ => continue,
+        };
+        if !seen[i] {
+            seen[i] = true;
+            eprintln!("warning: material '{}': {what} until the materials land", m.name);
+        }
+    }
 }

@@ -349,7 +349,6 @@ fn flags_not_implemented_yet_are_refused() {
     let (dir, scene) = valid_scene("pending");
     let cases: &[(&[&str], &str)] = &[
         (&["-a", "32", "0.05"], "-a (adaptive sampling)"),
-        (&["-H"], "-H (hemisphere sampling)"),
         (&["-b", "0.1"], "-b (thin-lens aperture)"),
         (&["-d", "1"], "-d (focal distance)"),
         (&["-e", "x.exr"], "-e (environment map)"),
@@ -398,4 +397,18 @@ fn a_tiny_scene_renders_to_png_and_exr() {
         has(b"channels\0") && has(b"dataWindow\0"),
         "an EXR header follows the magic number"
     );
+}
+
+#[test]
+fn hemisphere_flag_is_the_hemisphere_strategy() {
+    let (dir, scene) = valid_scene("hemisphere");
+    let a = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "-H", "-f", "h1.exr"]);
+    let b = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "--direct", "hemisphere", "-f", "h2.exr"]);
+    let c = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "--direct", "lights", "-f", "l.exr"]);
+    for o in [&a, &b, &c] {
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let read = |n: &str| std::fs::read(dir.join(n)).unwrap();
+    assert_eq!(read("h1.exr"), read("h2.exr"), "-H and --direct hemisphere give the same image");
+    assert_ne!(read("h1.exr"), read("l.exr"), "light sampling is another estimator");
 }

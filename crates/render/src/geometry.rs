@@ -21,6 +21,19 @@ pub struct SurfaceInteraction {
     pub material: MaterialId,
     /// The primitive index (triangles first, in mesh order, then spheres).
     pub prim: u32,
+    /// The light this primitive belongs to, if it emits.
+    pub light: Option<u32>,
+}
+
+/// Which lights a mesh's triangles are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Emitter {
+    /// Not an emitter.
+    None,
+    /// Each triangle is its own light: light `base + triangle index`.
+    PerTriangle(u32),
+    /// The whole mesh is one light (an area light's panel).
+    Whole(u32),
 }
 
 /// Rays traced and, when asked for, the traversal work they took.
@@ -50,13 +63,18 @@ pub struct SceneGeometry {
     tri_mesh: Vec<u32>,
     /// First primitive index of each mesh.
     mesh_start: Vec<u32>,
+    mesh_emitters: Vec<Emitter>,
+    sphere_emitters: Vec<Option<u32>>,
     n_tris: u32,
 }
 
 impl SceneGeometry {
-    /// Builds the BVH of `scene`.
+    /// Builds the BVH of `scene`; `mesh_emitters` and `sphere_emitters` say which primitives
+    /// are lights (empty slices: none).
     #[must_use]
-    pub fn new(scene: &Scene, opts: &BuildOptions) -> Self {
+    pub fn new(scene: &Scene, opts: &BuildOptions, mut mesh_emitters: Vec<Emitter>, mut sphere_emitters: Vec<Option<u32>>) -> Self {
+        mesh_emitters.resize(scene.meshes.len(), Emitter::None);
+        sphere_emitters.resize(scene.spheres.len(), None);
         let mut shapes = Vec::with_capacity(scene.triangle_count() + scene.spheres.len());
         let mut tri_mesh = Vec::with_capacity(scene.triangle_count());
         let mut mesh_start = Vec::with_capacity(scene.meshes.len());
@@ -76,6 +94,8 @@ impl SceneGeometry {
             bvh: Bvh::build(&shapes, opts),
             tri_mesh,
             mesh_start,
+            mesh_emitters,
+            sphere_emitters,
             n_tris,
         }
     }
@@ -112,7 +132,13 @@ impl SceneGeometry {
                 let [a, b, c] = uvs[local];
                 w * a + u * b + v * c
             });
+            let light = match self.mesh_emitters[mi as usize] {
+                Emitter::None => None,
+                Emitter::PerTriangle(base) => Some(base + local as u32),
+                Emitter::Whole(l) => Some(l),
+            };
             Some(SurfaceInteraction {
+                light,
                 p: w * p0 + u * p1 + v * p2,
                 t: hit.t,
                 n,
@@ -122,7 +148,8 @@ impl SceneGeometry {
                 prim: hit.prim,
             })
         } else {
-            let s = &scene.spheres[(hit.prim - self.n_tris) as usize];
+            let si = (hit.prim - self.n_tris) as usize;
+            let s = &scene.spheres[si];
             let n = ((p_ray - s.center) / s.radius).normalize();
             // Re-project onto the surface to remove the error of o + t·d.
             let p = s.center + s.radius * n;
@@ -137,6 +164,7 @@ impl SceneGeometry {
                 uv,
                 material: s.material,
                 prim: hit.prim,
+                light: self.sphere_emitters[si],
             })
         }
     }
@@ -147,5 +175,49 @@ impl SceneGeometry {
     pub fn occluded(&self, ray: &Ray, counters: &mut RayCounters) -> bool {
         counters.rays += 1;
         self.bvh.occluded(ray)
+    }
+}
+
+/// Moves `p` off the surface with geometric normal `n` (oriented toward the side the new ray
+/// leaves from), far enough that a ray from it cannot hit the surface it started on, by the
+/// method of Wächter and Binder ("A Fast and Robust Method for Avoiding Self-Intersection",
+/// Ray Tracing Gems, ch. 6): a few ulps in integer space, or a tiny fixed step near the origin.
+#[must_use]
+pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let off = |p: f32, n: f32| {
+        let of_i = (INT_SCALE * n) as i32;
+        let bits = p.to_bits() as i32;
+        let moved = f32::from_bits((if p < 0.0 { bits - of_i } else { bits + of_i }) as u32);
+        if p.abs() < ORIGIN { p + FLOAT_SCALE * n } else { moved }
+    };
+    Vec3::new(off(p.x, n.x), off(p.y, n.y), off(p.z, n.z))
+}
+
+impl SurfaceInteraction {
+    /// The geometric normal on the side that direction `w` points to.
+    #[inline]
+    #[must_use]
+    pub fn n_toward(&self, w: Vec3) -> Vec3 {
+        if self.n.dot(w) >= 0.0 { self.n } else { -self.n }
+    }
+
+    /// A ray leaving the surface in direction `d` (unit length).
+    #[inline]
+    #[must_use]
+    pub fn spawn_ray(&self, d: Vec3) -> Ray {
+        Ray::new(offset_ray_origin(self.p, self.n_toward(d)), d)
+    }
+
+    /// A shadow ray toward a point `dist` away along unit direction `d` (use
+    /// `f32::INFINITY` for lights at infinity); it stops just short of the target.
+    #[inline]
+    #[must_use]
+    pub fn spawn_shadow_ray(&self, d: Vec3, dist: f32) -> Ray {
+        let o = offset_ray_origin(self.p, self.n_toward(d));
+        let t_max = if dist.is_finite() { (dist - (o - self.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
+        Ray::with_interval(o, d, 0.0, t_max)
     }
 }

@@ -1,7 +1,8 @@
 //! The render loop: tiles over threads, samples per pixel, into a [`Film`].
 use crate::camera::Camera;
 use crate::geometry::RayCounters;
-use crate::integrator::{IntegratorContext, IntegratorKind};
+use crate::integrator::{DirectStrategy, Integrator, IntegratorKind};
+use crate::render_scene::RenderScene;
 use crate::sampler::IndependentSampler;
 use pathtracer_film::Film;
 use pathtracer_math::{Vec2, Vec3};
@@ -26,6 +27,8 @@ pub struct RenderSettings {
     pub seed: u64,
     /// The integrator.
     pub integrator: IntegratorKind,
+    /// How direct light is estimated.
+    pub direct: DirectStrategy,
     /// Count BVH nodes visited and primitives tested (see [`RenderStats::counters`]).
     pub count_traversal: bool,
 }
@@ -38,6 +41,7 @@ impl Default for RenderSettings {
             max_depth: 1,
             seed: 0,
             integrator: IntegratorKind::default(),
+            direct: DirectStrategy::default(),
             count_traversal: false,
         }
     }
@@ -64,13 +68,20 @@ pub struct RenderStats {
 /// pixels done after each tile; setting `cancel` stops the render at the next tile, leaving the
 /// unfinished tiles black (their pixels have no samples).
 pub fn render(
-    ctx: &IntegratorContext,
+    scene: &RenderScene,
     camera: &Camera,
     settings: &RenderSettings,
     progress: &(dyn Fn(u64) + Sync),
     cancel: &AtomicBool,
 ) -> (Film, RenderStats) {
     let start = Instant::now();
+    let integrator = Integrator {
+        scene,
+        kind: settings.integrator,
+        direct: settings.direct,
+        light_samples: settings.light_samples,
+        max_depth: settings.max_depth,
+    };
     let (w, h) = (camera.width, camera.height);
     let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE_SIZE))
         .flat_map(|ty| (0..w.div_ceil(TILE_SIZE)).map(move |tx| (tx * TILE_SIZE, ty * TILE_SIZE)))
@@ -95,7 +106,7 @@ pub fn render(
                         sampler.start_pixel_sample(pixel, u64::from(s));
                         let offset = if spp == 1 { Vec2::splat(0.5) } else { sampler.get_2d() };
                         let ray = camera.generate_ray(Vec2::new(x as f32, y as f32) + offset);
-                        sum += settings.integrator.li(ctx, &ray, &mut sampler, &mut counters);
+                        sum += integrator.li(&ray, &mut sampler, &mut counters);
                     }
                     sums.push(sum);
                 }

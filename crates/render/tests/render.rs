@@ -12,13 +12,14 @@ fn project_scene(name: &str) -> Scene {
 }
 
 fn render_with_threads(scene: &Scene, settings: &RenderSettings, w: u32, h: u32, threads: usize) -> Vec<Vec3> {
-    let geometry = SceneGeometry::new(scene, &Default::default());
-    let camera = Camera::cs184(scene.camera.as_ref(), scene.bounds(), w, h);
-    let ctx = IntegratorContext { scene, geometry: &geometry };
+    let rs = RenderScene::new(scene.clone(), &Default::default());
+    let camera = Camera::cs184(scene.camera.as_ref(), rs.camera_bounds(), w, h);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    let (film, stats) = pool.install(|| render(&ctx, &camera, settings, &|_| {}, &AtomicBool::new(false)));
+    let (film, stats) = pool.install(|| render(&rs, &camera, settings, &|_| {}, &AtomicBool::new(false)));
     assert!(!stats.cancelled);
-    assert_eq!(stats.counters.rays, u64::from(w * h * settings.spp));
+    if settings.integrator == IntegratorKind::Normals {
+        assert_eq!(stats.counters.rays, u64::from(w * h * settings.spp));
+    }
     film.to_image().pixels
 }
 
@@ -66,7 +67,8 @@ fn images_do_not_depend_on_the_thread_count() {
         eprintln!("skipped CBbunny: the shared scenes folder is missing (set PATHTRACER_SCENES)");
     }
     for (name, scene) in &scenes {
-        let settings = RenderSettings { spp: 2, seed: 7, ..Default::default() };
+        // Direct lighting (MIS), so light and BSDF sampling streams are exercised too.
+        let settings = RenderSettings { spp: 2, seed: 7, integrator: IntegratorKind::Direct, ..Default::default() };
         // 810×610 is not a multiple of the tile size, so edge tiles are covered too, and at
         // this size the whole box is in view (CS184 framing), so there are edges to anti-alias.
         let (w, h) = (810, 610);
@@ -88,7 +90,8 @@ fn images_do_not_depend_on_the_thread_count() {
 fn normals_integrator_shows_the_shading_normal() {
     let scene = project_scene("cornell.dae");
     let (w, h) = (800, 600);
-    let img = render_with_threads(&scene, &RenderSettings::default(), w, h, 2);
+    let settings = RenderSettings { integrator: IntegratorKind::Normals, ..Default::default() };
+    let img = render_with_threads(&scene, &settings, w, h, 2);
     // At 800×600 the box sits in the middle of the frame: the corners look past it.
     assert_eq!(img[0], Vec3::ZERO);
     // The image centre sees the back wall, whose normal faces the camera (−z): (0.5, 0.5, 0).

@@ -1,0 +1,152 @@
+#!/usr/bin/env bash
+# Compares `pathtracer bench` with Embree 4 (embree_bench.py, through embreex) on the six
+# ray sets of the two benchmark meshes, and prints a Markdown table of the ratios.
+#
+#   benches/embree/run_comparison.sh [WORK_DIR]
+#
+# WORK_DIR (default $PATHTRACER_BENCH_WORK or /tmp/pathtracer-bench) gets the ray sets,
+# the logs, results.jsonl and comparison.md. See README.md beside this file for the
+# environment variables. A manual benchmark: never run it in CI.
+set -euo pipefail
+
+if [[ -n "${CI:-}" ]]; then
+    echo "run_comparison.sh: a manual benchmark, not for CI (CI is set); nothing done" >&2
+    exit 0
+fi
+
+HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+REPO=$(cd "$HERE/../.." && pwd)
+WORK=${1:-${PATHTRACER_BENCH_WORK:-/tmp/pathtracer-bench}}
+VENV=${PATHTRACER_BENCH_VENV:-$HOME/.cache/pathtracer-bench-venv}
+PYTHON=${PYTHON:-python3}
+SHARED=${PATHTRACER_SHARED:-$REPO/../shared}
+MESHES=${PATHTRACER_BENCH_MESHES:-"$SHARED/scenes/cs184/sky/CBbunny.dae $SHARED/scenes/meshes/stanford_dragon_100k.ply"}
+OURS_PASSES=${OURS_PASSES:-5}
+EMBREE_PASSES=${EMBREE_PASSES:-3}
+OURS_THREADS=${OURS_THREADS:-2}
+
+log() { printf '== %s\n' "$*" >&2; }
+
+# --- Python environment for embreex (outside the repository) -------------------
+if ! "$VENV/bin/python" -c 'import embreex, numpy' 2>/dev/null; then
+    log "setting up the venv $VENV"
+    [[ -x "$VENV/bin/python" ]] || "$PYTHON" -m venv "$VENV"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$HERE/requirements.txt"
+fi
+EMBREE_PY="$VENV/bin/python"
+
+# --- our binary --------------------------------------------------------------------
+if [[ -n "${PATHTRACER_BIN:-}" ]]; then
+    BIN=$PATHTRACER_BIN
+else
+    log "building pathtracer (release)"
+    (cd "$REPO" && cargo build --release --quiet -p pathtracer)
+    TARGET=$(cd "$REPO" && cargo metadata --format-version 1 --no-deps |
+        "$PYTHON" -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
+    BIN=$TARGET/release/pathtracer
+fi
+[[ -x "$BIN" ]] || { echo "run_comparison.sh: no binary at $BIN" >&2; exit 1; }
+
+mkdir -p "$WORK/logs"
+LOAD_START=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo '?')
+RESULTS=$WORK/results.jsonl
+: >"$RESULTS"
+
+# Runs one benchmark; its JSON (last line of stdout) goes to results.jsonl, tagged.
+bench() { # ENGINE MESHNAME SET LOGNAME command...
+    local engine=$1 mesh=$2 set=$3 name=$4
+    shift 4
+    log "$engine: $mesh $set ($name)"
+    "$@" >"$WORK/logs/$name.log" 2>&1 || { cat "$WORK/logs/$name.log" >&2; exit 1; }
+    tail -n 1 "$WORK/logs/$name.log" |
+        "$PYTHON" -c 'import json, sys; o = json.loads(sys.stdin.read()); o.update(engine=sys.argv[1], mesh_name=sys.argv[2], set=sys.argv[3]); print(json.dumps(o))' \
+            "$engine" "$mesh" "$set" >>"$RESULTS"
+}
+
+for mesh in $MESHES; do
+    [[ -f "$mesh" ]] || { echo "run_comparison.sh: no mesh $mesh" >&2; exit 1; }
+    name=$(basename "${mesh%.*}")
+    sets=$WORK/sets/$name
+    if [[ -n "${KEEP_SETS:-}" && -f "$sets/meta.json" ]]; then
+        log "reusing the ray sets in $sets"
+    else
+        log "making the ray sets of $mesh in $sets"
+        rm -rf "$sets"
+        "$BIN" rays --mesh "$mesh" --out "$sets" >"$WORK/logs/$name-rays.log" 2>&1 ||
+            { cat "$WORK/logs/$name-rays.log" >&2; exit 1; }
+    fi
+    tris=$sets/$name.tris
+    for set in primary diffuse shadow; do
+        occ=()
+        [[ $set == shadow ]] && occ=(--occlusion)
+        common=(--mesh "$tris" --rays "$sets/$set.rays" --reference "$sets/$set.hits" "${occ[@]}" --json)
+        bench ours "$name" "$set" "$name-$set-ours-1t" "$BIN" bench "${common[@]}" -t 1 --passes "$OURS_PASSES"
+        bench ours "$name" "$set" "$name-$set-ours-${OURS_THREADS}t" "$BIN" bench "${common[@]}" -t "$OURS_THREADS" --passes "$OURS_PASSES"
+        bench embree "$name" "$set" "$name-$set-embree-1t" "$EMBREE_PY" "$HERE/embree_bench.py" "${common[@]}" -t 1 --passes "$EMBREE_PASSES"
+    done
+done
+
+# --- the table ------------------------------------------------------------------------
+"$PYTHON" - "$RESULTS" "$WORK/comparison.md" "$OURS_THREADS" "$OURS_PASSES" "$EMBREE_PASSES" \
+    "$(cd "$REPO" && git rev-parse --short HEAD 2>/dev/null || echo '?')" "$LOAD_START" <<'EOF'
+import json, os, platform, sys, time
+
+results, out, t2, ours_passes, embree_passes, commit, load_start = sys.argv[1:]
+rows = [json.loads(l) for l in open(results) if l.strip()]
+def get(engine, mesh, s, threads):
+    for r in rows:
+        if r["engine"] == engine and r["mesh_name"] == mesh and r["set"] == s and r["threads"] == threads:
+            return r
+    raise SystemExit(f"missing result: {engine} {mesh} {s} {threads} t")
+
+cpu = "?"
+try:
+    cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+except (OSError, StopIteration):
+    pass
+emb = next((r for r in rows if r["engine"] == "embree"), {})
+lines = [
+    f"Ray-query throughput, `pathtracer bench` vs Embree {emb.get('embree_version', '?')} ({emb.get('binding', '?')}), "
+    f"single rays (rtcIntersect1 / rtcOccluded1), {time.strftime('%Y-%m-%d %H:%M')}, commit {commit}",
+    f"CPU: {cpu}, {os.cpu_count()} logical CPUs, load average {load_start} at the start, "
+    f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} at the end; "
+    f"median of {ours_passes} passes (ours) and {embree_passes} (Embree). Both builds use every CPU.",
+    "",
+    f"| mesh | set | ours Mrays/s (1 t) | Embree Mrays/s (1 t) | ratio ours/Embree | ours ({t2} t) | {t2}t/1t speed-up "
+    "| build ms ours vs Embree | agreement ours / Embree |",
+    "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+]
+seen = []
+for r in rows:
+    k = (r["mesh_name"], r["set"])
+    if k not in seen:
+        seen.append(k)
+for mesh, s in seen:
+    o1, o2, e1 = get("ours", mesh, s, 1), get("ours", mesh, s, int(t2)), get("embree", mesh, s, 1)
+    kind = "occlusion" if o1["query"] == "occlusion" else "prim"
+    lines.append(
+        f"| {mesh} ({o1['triangles']} tris) | {s} ({o1['rays']} rays) | {o1['mrays_per_s']:.2f} | {e1['mrays_per_s']:.2f} "
+        f"| {o1['mrays_per_s'] / e1['mrays_per_s']:.2f} | {o2['mrays_per_s']:.2f} | {o2['mrays_per_s'] / o1['mrays_per_s']:.2f} "
+        f"| {o1['build_ms']:.1f} vs {e1['build_ms']:.1f} | {kind} {o1['agreement_pct']:.3f} % / {e1['agreement_pct']:.3f} % |"
+    )
+lines += [
+    "",
+    "Ratio > 1: ours is faster. Agreement is with the reference .hits that `pathtracer rays` wrote (made by our own BVH), "
+    "so Embree's figure is the independent check: primitive agreement for closest-hit sets, the occlusion flag for shadow sets.",
+    "Embree build ms is rtcCommitScene alone; copying the triangles in through embreex's Python loop is not counted "
+    "(upload ms: " + ", ".join(f"{r['mesh_name']} {r['upload_ms']:.0f}" for r in rows if r["engine"] == "embree" and r["set"] == "primary") + ").",
+]
+try:
+    busy = max(float(load_start.split()[0]), os.getloadavg()[0])
+except ValueError:
+    busy = 0.0
+if busy > 0.5:
+    lines.append(
+        f"Warning: the machine was busy (1-minute load average up to {busy:.2f} on {os.cpu_count()} CPUs), so other work "
+        "shared the cores: the multi-thread column and the speed-ups are not reliable, and the short sets are noisy."
+    )
+text = "\n".join(lines) + "\n"
+open(out, "w").write(text)
+print(text, end="")
+EOF
+log "table written to $WORK/comparison.md (raw results in $RESULTS, logs in $WORK/logs)"

@@ -1,0 +1,346 @@
+//! Lights: sampling incident radiance at a point, and the density of doing so.
+//!
+//! # Conventions
+//! - `wi` points from the shading point **toward** the light; pdfs are per unit solid angle at
+//!   the shading point (delta lights: 1, with [`LightSample::is_delta`] set).
+//! - Area lights ([`Light::Rect`], [`Light::Triangle`], [`Light::Sphere`]) are also geometry:
+//!   camera and BSDF rays hit them, and [`Light::le`] gives what they emit toward a direction.
+//! - The CGL `area` light is a **one-sided** rectangle that reflects nothing; emissive
+//!   triangles (CGL `emission` materials) emit on both sides, emissive spheres outward.
+//! - Point and spot lights fall off with the inverse square of the distance (physically; the
+//!   files' constant/linear/quadratic attenuation coefficients are ignored, and CS184 applies
+//!   no fall-off at all). A spot light's intensity is I·cos^e(θ) inside its cone
+//!   (`falloff_angle` is the full cone angle, `falloff_exponent` is e) and 0 outside.
+//! - A directional light's colour is the irradiance it gives a surface facing it; the ambient
+//!   light is a uniform environment of that radiance.
+use pathtracer_accel::intersect_sphere;
+use pathtracer_math::{Frame, Ray, Vec2, Vec3, luminance};
+use std::f32::consts::{PI, TAU};
+
+/// A light sample seen from a shading point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightSample {
+    /// Incident radiance along `-wi` (for delta lights: the irradiance-producing intensity / r²).
+    pub li: Vec3,
+    /// Unit direction from the shading point toward the light.
+    pub wi: Vec3,
+    /// Density of `wi` per solid angle (1 for delta lights).
+    pub pdf: f32,
+    /// Distance to the sampled point (`f32::INFINITY` for lights at infinity).
+    pub dist: f32,
+    /// Whether the light is a delta light (point, spot, directional).
+    pub is_delta: bool,
+}
+
+/// A light the renderer can sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Light {
+    /// A one-sided parallelogram `corner + s·e1 + t·e2`, `s, t ∈ [0, 1]`, emitting toward `n`.
+    Rect {
+        /// One corner.
+        corner: Vec3,
+        /// First edge.
+        e1: Vec3,
+        /// Second edge.
+        e2: Vec3,
+        /// Unit normal of the emitting side.
+        n: Vec3,
+        /// Emitted radiance.
+        radiance: Vec3,
+    },
+    /// A two-sided emitting triangle.
+    Triangle {
+        /// Vertices.
+        p: [Vec3; 3],
+        /// Emitted radiance.
+        radiance: Vec3,
+    },
+    /// An emitting sphere (outward).
+    Sphere {
+        /// Centre.
+        center: Vec3,
+        /// Radius.
+        radius: f32,
+        /// Emitted radiance.
+        radiance: Vec3,
+    },
+    /// An isotropic point light.
+    Point {
+        /// Position.
+        p: Vec3,
+        /// Radiant intensity.
+        intensity: Vec3,
+    },
+    /// A spot light.
+    Spot {
+        /// Position.
+        p: Vec3,
+        /// Unit axis, the way the light travels.
+        axis: Vec3,
+        /// Intensity on the axis.
+        intensity: Vec3,
+        /// cos of the half cone angle.
+        cos_cutoff: f32,
+        /// Fall-off exponent.
+        exponent: f32,
+    },
+    /// Light from one direction.
+    Directional {
+        /// Unit direction the light travels.
+        dir: Vec3,
+        /// Irradiance on a surface facing the light.
+        irradiance: Vec3,
+        /// Radius of the scene's bounding sphere (for the power estimate).
+        scene_radius: f32,
+    },
+    /// A uniform environment.
+    Ambient {
+        /// Radiance from every direction.
+        radiance: Vec3,
+        /// Radius of the scene's bounding sphere (for the power estimate).
+        scene_radius: f32,
+    },
+}
+
+impl Light {
+    /// Whether the light is a delta light (cannot be hit by rays).
+    #[must_use]
+    pub fn is_delta(&self) -> bool {
+        matches!(self, Self::Point { .. } | Self::Spot { .. } | Self::Directional { .. })
+    }
+
+    /// Whether the light is at infinity and seen by rays that escape the scene.
+    #[must_use]
+    pub fn is_infinite(&self) -> bool {
+        matches!(self, Self::Ambient { .. })
+    }
+
+    /// Total emitted power (luminance of the RGB power), used to choose among lights.
+    #[must_use]
+    pub fn power(&self) -> f32 {
+        let phi = match *self {
+            Self::Rect { e1, e2, radiance, .. } => radiance * PI * e1.cross(e2).length(),
+            Self::Triangle { p, radiance } => radiance * 2.0 * PI * 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
+            Self::Sphere { radius, radiance, .. } => radiance * PI * 4.0 * PI * radius * radius,
+            Self::Point { intensity, .. } => intensity * 4.0 * PI,
+            Self::Spot { intensity, cos_cutoff, exponent, .. } => {
+                // ∫ cos^e θ dω over the cone = 2π (1 − cos^(e+1) θc) / (e + 1)
+                intensity * TAU * (1.0 - cos_cutoff.powf(exponent + 1.0)) / (exponent + 1.0)
+            }
+            Self::Directional { irradiance, scene_radius, .. } => irradiance * PI * scene_radius * scene_radius,
+            Self::Ambient { radiance, scene_radius } => radiance * 4.0 * PI * PI * scene_radius * scene_radius,
+        };
+        luminance(phi).max(0.0)
+    }
+
+    /// Radiance emitted from a point with geometric normal `n` on this light toward `w`
+    /// (pointing away from the light).
+    #[must_use]
+    pub fn le(&self, n: Vec3, w: Vec3) -> Vec3 {
+        match *self {
+            Self::Rect { n: ln, radiance, .. } => {
+                if ln.dot(w) > 0.0 {
+                    radiance
+                } else {
+                    Vec3::ZERO
+                }
+            }
+            Self::Triangle { radiance, .. } => radiance,
+            Self::Sphere { radiance, .. } => {
+                if n.dot(w) > 0.0 {
+                    radiance
+                } else {
+                    Vec3::ZERO
+                }
+            }
+            _ => Vec3::ZERO,
+        }
+    }
+
+    /// Radiance arriving along a ray that escaped the scene in direction `d` (infinite lights).
+    #[must_use]
+    pub fn le_escaped(&self, _d: Vec3) -> Vec3 {
+        match *self {
+            Self::Ambient { radiance, .. } => radiance,
+            _ => Vec3::ZERO,
+        }
+    }
+
+    /// Samples the light as seen from `p`.
+    #[must_use]
+    pub fn sample_li(&self, p: Vec3, u: Vec2) -> Option<LightSample> {
+        match *self {
+            Self::Rect { corner, e1, e2, n, radiance } => {
+                let q = corner + u.x * e1 + u.y * e2;
+                // One-sided: nothing reaches points behind the panel.
+                if n.dot(p - q) <= 0.0 {
+                    return None;
+                }
+                area_sample(p, q, n, e1.cross(e2).length(), radiance)
+            }
+            Self::Triangle { p: v, radiance } => {
+                // Uniform by area (square-root parametrisation).
+                let su = u.x.sqrt();
+                let (b0, b1) = (1.0 - su, u.y * su);
+                let q = b0 * v[0] + b1 * v[1] + (1.0 - b0 - b1) * v[2];
+                let c = (v[1] - v[0]).cross(v[2] - v[0]);
+                let area = 0.5 * c.length();
+                area_sample(p, q, c.normalize(), area, radiance)
+            }
+            Self::Sphere { center, radius, radiance } => {
+                let to_c = center - p;
+                let d2 = to_c.length_squared();
+                if d2 <= radius * radius {
+                    return None; // inside an emitting sphere: its inside does not emit
+                }
+                let d = d2.sqrt();
+                let sin2_max = (radius * radius / d2).min(1.0);
+                let cos_max = (1.0 - sin2_max).max(0.0).sqrt();
+                let cos_t = 1.0 - u.x * (1.0 - cos_max);
+                let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                let phi = TAU * u.y;
+                let frame = Frame::from_normal(to_c / d);
+                let wi = frame.to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)).normalize();
+                // The cone's edge can miss by rounding: clamp the hit distance to the tangent.
+                let t = intersect_sphere(&Ray::new(p, wi), center, radius).unwrap_or((d2 - radius * radius).max(0.0).sqrt());
+                let pdf = 1.0 / (TAU * (1.0 - cos_max));
+                (pdf.is_finite()).then_some(LightSample { li: radiance, wi, pdf, dist: t, is_delta: false })
+            }
+            Self::Point { p: lp, intensity } => {
+                let d = lp - p;
+                let r2 = d.length_squared();
+                (r2 > 0.0).then(|| {
+                    let r = r2.sqrt();
+                    LightSample { li: intensity / r2, wi: d / r, pdf: 1.0, dist: r, is_delta: true }
+                })
+            }
+            Self::Spot { p: lp, axis, intensity, cos_cutoff, exponent } => {
+                let d = lp - p;
+                let r2 = d.length_squared();
+                if r2 == 0.0 {
+                    return None;
+                }
+                let r = r2.sqrt();
+                let wi = d / r;
+                let cos = (-wi).dot(axis);
+                if cos < cos_cutoff {
+                    return None;
+                }
+                Some(LightSample { li: intensity * cos.powf(exponent) / r2, wi, pdf: 1.0, dist: r, is_delta: true })
+            }
+            Self::Directional { dir, irradiance, .. } => {
+                Some(LightSample { li: irradiance, wi: -dir, pdf: 1.0, dist: f32::INFINITY, is_delta: true })
+            }
+            Self::Ambient { radiance, .. } => {
+                // Uniform over the sphere of directions.
+                let z = 1.0 - 2.0 * u.x;
+                let r = (1.0 - z * z).max(0.0).sqrt();
+                let phi = TAU * u.y;
+                let wi = Vec3::new(r * phi.cos(), z, r * phi.sin());
+                Some(LightSample { li: radiance, wi, pdf: 1.0 / (4.0 * PI), dist: f32::INFINITY, is_delta: false })
+            }
+        }
+    }
+
+    /// Density (per solid angle at `p`) with which [`Light::sample_li`] picks direction `wi`,
+    /// given that the ray from `p` along `wi` reaches the light at `q` with geometric normal
+    /// `nq` (ignored for lights at infinity).
+    #[must_use]
+    pub fn pdf_li(&self, p: Vec3, wi: Vec3, q: Vec3, nq: Vec3) -> f32 {
+        let area_pdf = |area: f32| {
+            let d2 = (q - p).length_squared();
+            let cos = nq.dot(wi).abs();
+            if cos == 0.0 || area == 0.0 { 0.0 } else { d2 / (cos * area) }
+        };
+        match *self {
+            Self::Rect { e1, e2, n, .. } => {
+                if n.dot(-wi) > 0.0 {
+                    area_pdf(e1.cross(e2).length())
+                } else {
+                    0.0
+                }
+            }
+            Self::Triangle { p: v, .. } => area_pdf(0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length()),
+            Self::Sphere { center, radius, .. } => {
+                let d2 = (center - p).length_squared();
+                if d2 <= radius * radius {
+                    return 0.0;
+                }
+                let cos_max = (1.0 - radius * radius / d2).max(0.0).sqrt();
+                1.0 / (TAU * (1.0 - cos_max))
+            }
+            Self::Ambient { .. } => 1.0 / (4.0 * PI),
+            Self::Point { .. } | Self::Spot { .. } | Self::Directional { .. } => 0.0,
+        }
+    }
+}
+
+/// An area sample at `q` (normal `n`, light area `area`) seen from `p`, converted to solid angle.
+fn area_sample(p: Vec3, q: Vec3, n: Vec3, area: f32, li: Vec3) -> Option<LightSample> {
+    let d = q - p;
+    let d2 = d.length_squared();
+    if d2 == 0.0 || area == 0.0 {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let wi = d / dist;
+    let cos = n.dot(wi).abs();
+    if cos == 0.0 {
+        return None;
+    }
+    Some(LightSample { li, wi, pdf: d2 / (cos * area), dist, is_delta: false })
+}
+
+/// Chooses lights in proportion to their power (uniformly if none has any).
+#[derive(Clone, Debug, Default)]
+pub struct LightDistribution {
+    cdf: Vec<f32>,
+    pmf: Vec<f32>,
+}
+
+impl LightDistribution {
+    /// The distribution over `lights`.
+    #[must_use]
+    pub fn new(lights: &[Light]) -> Self {
+        let mut w: Vec<f64> = lights.iter().map(|l| f64::from(l.power())).collect();
+        let total: f64 = w.iter().sum();
+        if !(total > 0.0) {
+            w.iter_mut().for_each(|x| *x = 1.0);
+        }
+        let total: f64 = w.iter().sum();
+        let pmf: Vec<f32> = w.iter().map(|x| (x / total) as f32).collect();
+        let mut acc = 0.0f64;
+        let cdf = w
+            .iter()
+            .map(|x| {
+                acc += x / total;
+                acc as f32
+            })
+            .collect();
+        Self { cdf, pmf }
+    }
+
+    /// Whether there is no light.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.pmf.is_empty()
+    }
+
+    /// Picks a light from a uniform number: (index, probability).
+    #[must_use]
+    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
+        if self.pmf.is_empty() {
+            return None;
+        }
+        let i = self.cdf.partition_point(|&c| c <= u).min(self.pmf.len() - 1);
+        // Skip zero-probability entries that rounding could land on.
+        let i = (i..self.pmf.len()).chain(0..i).find(|&j| self.pmf[j] > 0.0)?;
+        Some((i, self.pmf[i]))
+    }
+
+    /// Probability of choosing light `i`.
+    #[must_use]
+    pub fn pmf(&self, i: usize) -> f32 {
+        self.pmf.get(i).copied().unwrap_or(0.0)
+    }
+}
