@@ -96,9 +96,10 @@ impl Bxdf {
         }
     }
 
-    /// Samples `wi` given `wo` (local frame) from two uniform numbers.
+    /// Samples `wi` given `wo` (local frame) from uniform numbers: `uc` chooses among lobes,
+    /// `u` places the direction.
     #[must_use]
-    pub fn sample_f(&self, wo: Vec3, u: Vec2) -> Option<BsdfSample> {
+    pub fn sample_f(&self, wo: Vec3, _uc: f32, u: Vec2) -> Option<BsdfSample> {
         match *self {
             Self::Diffuse { r } => {
                 let mut wi = warp::square_to_cosine_hemisphere(u);
@@ -157,11 +158,12 @@ impl Bsdf {
         self.bxdf.pdf(self.frame.to_local(wo), self.frame.to_local(wi))
     }
 
-    /// Samples an incident direction (world space) given `wo`.
+    /// Samples an incident direction (world space) given `wo`; `uc` chooses among lobes, `u`
+    /// places the direction.
     #[must_use]
-    pub fn sample_f(&self, wo: Vec3, u: Vec2) -> Option<BsdfSample> {
+    pub fn sample_f(&self, wo: Vec3, uc: f32, u: Vec2) -> Option<BsdfSample> {
         let lo = self.frame.to_local(wo);
-        let mut s = self.bxdf.sample_f(lo, u)?;
+        let mut s = self.bxdf.sample_f(lo, uc, u)?;
         s.wi = self.frame.to_world(s.wi);
         // A sample that crosses the geometric surface while the shading frame says reflection
         // (or the reverse) would leak light: refuse it.
@@ -188,7 +190,7 @@ mod tests {
         let mut rng = Pcg32::new(3, 3);
         let wo = Vec3::new(0.3, -0.2, 0.9).normalize();
         for _ in 0..1000 {
-            let s = b.sample_f(wo, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
+            let s = b.sample_f(wo, 0.5, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
             assert!((s.pdf - b.pdf(wo, s.wi)).abs() < 1e-5);
             assert!((s.f - b.f(wo, s.wi)).length() < 1e-6);
             assert!(s.wi.z > 0.0 && !s.is_delta);
@@ -204,7 +206,7 @@ mod tests {
         let wo = Vec3::Z;
         let mut rng = Pcg32::new(1, 2);
         for _ in 0..100 {
-            let s = b.sample_f(wo, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
+            let s = b.sample_f(wo, 0.5, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
             let w = s.f * s.wi.z / s.pdf;
             assert!((w - Vec3::ONE).abs().max_element() < 1e-4, "{w}");
         }
@@ -214,7 +216,7 @@ mod tests {
     fn mirror_reflects_about_the_normal() {
         let b = Bxdf::Mirror { r: Vec3::splat(0.9) };
         let wo = Vec3::new(0.6, 0.0, 0.8);
-        let s = b.sample_f(wo, Vec2::ZERO).unwrap();
+        let s = b.sample_f(wo, 0.5, Vec2::ZERO).unwrap();
         assert!((s.wi - Vec3::new(-0.6, 0.0, 0.8)).length() < 1e-6 && s.is_delta);
         assert!((s.f * s.wi.z / s.pdf - Vec3::splat(0.9)).length() < 1e-6);
         assert_eq!(b.f(wo, s.wi), Vec3::ZERO, "a delta has no density at a given direction");

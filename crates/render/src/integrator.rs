@@ -252,8 +252,9 @@ impl Integrator<'_> {
         sampler: &mut IndependentSampler,
         counters: &mut RayCounters,
     ) -> Vec3 {
+        let uc = sampler.get_1d();
         let u = sampler.get_2d();
-        let Some(bs) = bsdf.sample_f(wo, u) else {
+        let Some(bs) = bsdf.sample_f(wo, uc, u) else {
             return Vec3::ZERO;
         };
         let f = bs.f * bsdf.abs_cos(bs.wi);
