@@ -1,5 +1,11 @@
-//! The BVH builders (midpoint and binned SAH), both iterative.
-use crate::bvh::{BuildOptions, Bvh, BvhNode, MAX_LEAF_SIZE, STACK_SIZE, SplitMethod};
+//! The BVH builders (midpoint and binned SAH) and the collapse of the binary tree into the
+//! 4-wide one. Large ranges are built in parallel (`rayon::join` on the two halves of a
+//! split); below [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit
+//! work stack.
+use crate::bvh::{
+    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node4,
+    SplitMethod, WIDTH, pack,
+};
 use crate::shape::Shape;
 use pathtracer_math::{Bounds3, Vec3};
 use rayon::prelude::*;
@@ -8,12 +14,18 @@ use rayon::prelude::*;
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
 
 /// From this depth on, ranges are split at the median primitive, which halves them; so the
-/// tree depth is at most `MEDIAN_DEPTH + 32 <= STACK_SIZE` for any `u32` primitive count.
+/// tree depth is at most `MEDIAN_DEPTH + 32 <= MAX_DEPTH` for any `u32` primitive count.
 const MEDIAN_DEPTH: usize = 32;
-const _: () = assert!(MEDIAN_DEPTH + 32 <= STACK_SIZE);
+const _: () = assert!(MEDIAN_DEPTH + 32 <= MAX_DEPTH);
 
-/// Cost of one traversal step and of one primitive test in the SAH (relative units).
-const C_TRAV: f32 = 1.0;
+/// Ranges of at least this many primitives have their two halves built in parallel.
+const PARALLEL_SPLIT: usize = 4096;
+
+/// Cost of one traversal step and of one primitive test in the binary SAH (relative units).
+/// A traversal step costs three primitive tests: that favours leaves of 2–4 primitives,
+/// which the 4-wide tree needs to stay within 64 bytes per triangle (fewer 128-byte nodes),
+/// and measured as fast as `C_TRAV = 1` on the ray sets.
+const C_TRAV: f32 = 3.0;
 const C_ISECT: f32 = 1.0;
 
 /// A primitive as the builder sees it.
@@ -29,7 +41,8 @@ struct Task {
     start: usize,
     end: usize,
     depth: usize,
-    /// The node whose `offset` (second child) must be set to this subtree's root.
+    /// The node (index in the task's output) whose `offset` (second child) must be set to
+    /// this subtree's root.
     parent: Option<usize>,
 }
 
@@ -84,14 +97,24 @@ struct Builder {
 /// The decision for one range.
 enum Decision {
     Leaf,
-    /// Split after `mid` elements (the range has been partitioned) on `axis`.
+    /// Split after `mid` elements (the range has been partitioned).
     Split {
         mid: usize,
-        axis: usize,
     },
 }
 
 impl Builder {
+    /// A builder with the same settings and its own scratch space.
+    fn fresh(&self) -> Builder {
+        Builder {
+            max_leaf: self.max_leaf,
+            split: self.split,
+            bins: self.bins,
+            bin_scratch: Vec::with_capacity(3 * self.bins),
+            right_area: Vec::with_capacity(self.bins),
+        }
+    }
+
     fn decide(&mut self, range: &mut [PrimRef], bounds: &Bounds3, centroids: &Bounds3, depth: usize) -> Decision {
         let count = range.len();
         if count == 1 {
@@ -107,7 +130,6 @@ impl Builder {
             } else {
                 Decision::Split {
                     mid: median_split(range, axis),
-                    axis,
                 }
             };
         }
@@ -121,7 +143,7 @@ impl Builder {
                 if mid == 0 || mid == count {
                     mid = median_split(range, axis);
                 }
-                Decision::Split { mid, axis }
+                Decision::Split { mid }
             }
             SplitMethod::Sah => {
                 let area = bounds.surface_area();
@@ -131,7 +153,6 @@ impl Builder {
                     } else {
                         Decision::Split {
                             mid: median_split(range, axis),
-                            axis,
                         }
                     };
                 };
@@ -144,7 +165,7 @@ impl Builder {
                 if mid == 0 || mid == count {
                     mid = median_split(range, axis);
                 }
-                Decision::Split { mid, axis }
+                Decision::Split { mid }
             }
         }
     }
@@ -220,15 +241,176 @@ fn range_bounds(range: &[PrimRef]) -> (Bounds3, Bounds3) {
         })
 }
 
-fn node(bounds: &Bounds3, offset: u32, count: u16, axis: u8) -> BvhNode {
-    BvhNode {
+fn node(bounds: &Bounds3, offset: u32, count: u16) -> BinaryNode {
+    BinaryNode {
         min: bounds.min.to_array(),
         offset,
         max: bounds.max.to_array(),
         count,
-        axis,
         _pad: 0,
     }
+}
+
+/// Builds the binary subtree over `refs` (which start at `base` in the leaf order) and returns
+/// its nodes, depth-first with relative second-child offsets. Splits the range here and builds
+/// both halves in parallel while it is large; then builds with an explicit stack.
+fn build_range(
+    cfg: &Builder,
+    refs: &mut [PrimRef],
+    base: usize,
+    depth: usize,
+    bounds: Bounds3,
+    centroids: Bounds3,
+) -> Vec<BinaryNode> {
+    if refs.len() < PARALLEL_SPLIT {
+        return build_serial(cfg, refs, base, depth);
+    }
+    let mut builder = cfg.fresh();
+    match builder.decide(refs, &bounds, &centroids, depth) {
+        Decision::Leaf => vec![node(&bounds, base as u32, refs.len() as u16)],
+        Decision::Split { mid } => {
+            let (left, right) = refs.split_at_mut(mid);
+            let ((lb, lc), (rb, rc)) = rayon::join(|| par_range_bounds(left), || par_range_bounds(right));
+            let (l, r) = rayon::join(
+                || build_range(cfg, left, base, depth + 1, lb, lc),
+                || build_range(cfg, right, base + mid, depth + 1, rb, rc),
+            );
+            let mut out = Vec::with_capacity(1 + l.len() + r.len());
+            out.push(node(&bounds, 1 + l.len() as u32, 0));
+            out.extend_from_slice(&l);
+            out.extend_from_slice(&r);
+            out
+        }
+    }
+}
+
+/// [`range_bounds`], in parallel for large ranges.
+fn par_range_bounds(range: &[PrimRef]) -> (Bounds3, Bounds3) {
+    if range.len() < PARALLEL_THRESHOLD {
+        return range_bounds(range);
+    }
+    range.par_chunks(PARALLEL_THRESHOLD / 2).map(range_bounds).reduce(
+        || (Bounds3::EMPTY, Bounds3::EMPTY),
+        |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
+    )
+}
+
+/// The single-threaded builder: an explicit stack of ranges.
+fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize) -> Vec<BinaryNode> {
+    let mut builder = cfg.fresh();
+    let mut nodes: Vec<BinaryNode> = Vec::with_capacity(2 * refs.len().div_ceil(cfg.max_leaf));
+    let mut work = vec![Task {
+        start: 0,
+        end: refs.len(),
+        depth,
+        parent: None,
+    }];
+    while let Some(task) = work.pop() {
+        let index = nodes.len();
+        if let Some(parent) = task.parent {
+            nodes[parent].offset = (index - parent) as u32;
+        }
+        let range = &mut refs[task.start..task.end];
+        let (bounds, centroids) = range_bounds(range);
+        match builder.decide(range, &bounds, &centroids, task.depth) {
+            Decision::Leaf => {
+                debug_assert!(range.len() <= MAX_LEAF_SIZE);
+                nodes.push(node(&bounds, (base + task.start) as u32, range.len() as u16));
+            }
+            Decision::Split { mid } => {
+                nodes.push(node(&bounds, 0, 0));
+                let split = task.start + mid;
+                let depth = task.depth + 1;
+                // The second child is built later and patches `offset`; the first child is
+                // popped next, so it lands at `index + 1`.
+                work.push(Task {
+                    start: split,
+                    end: task.end,
+                    depth,
+                    parent: Some(index),
+                });
+                work.push(Task {
+                    start: task.start,
+                    end: split,
+                    depth,
+                    parent: None,
+                });
+            }
+        }
+    }
+    nodes
+}
+
+/// Collapses the binary tree into 4-wide nodes: each 4-wide node takes a binary node's
+/// children and keeps replacing its largest-area interior child by that child's two children
+/// until it has four. Nodes are emitted depth-first; an explicit stack again.
+fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node4>, (u32, u32)) {
+    let slot = |i: usize| -> (u32, u32) {
+        let b = &bin[i];
+        if b.is_leaf() {
+            let (start, count) = (b.offset as usize, usize::from(b.count));
+            let meta = count as u32 | if has_sphere(start, count) { META_SPHERES } else { 0 };
+            (b.offset, meta)
+        } else {
+            (0, META_INTERIOR)
+        }
+    };
+    if bin[0].is_leaf() {
+        return (Vec::new(), slot(0));
+    }
+    let mut nodes: Vec<Node4> = Vec::with_capacity(bin.len() / 3 + 1);
+    // (binary node, parent 4-wide node and slot to patch)
+    let mut work: Vec<(usize, Option<(usize, usize)>)> = vec![(0, None)];
+    while let Some((b, parent)) = work.pop() {
+        let index = nodes.len();
+        if let Some((p, i)) = parent {
+            nodes[p].child[i] = index as u32;
+        }
+        let mut kids: [usize; WIDTH] = [0; WIDTH];
+        kids[0] = b + 1;
+        kids[1] = b + bin[b].offset as usize;
+        let mut k = 2;
+        while k < WIDTH {
+            // The interior child with the largest surface area.
+            let mut pick = None;
+            let mut best = f32::NEG_INFINITY;
+            for (j, &c) in kids[..k].iter().enumerate() {
+                if !bin[c].is_leaf() {
+                    let a = bin[c].bounds().surface_area();
+                    if a > best {
+                        best = a;
+                        pick = Some(j);
+                    }
+                }
+            }
+            let Some(j) = pick else { break };
+            // Replace it by its two children, in place, so the slots keep the depth-first
+            // (leaf) order.
+            let c = kids[j];
+            kids.copy_within(j + 1..k, j + 2);
+            kids[j] = c + 1;
+            kids[j + 1] = c + bin[c].offset as usize;
+            k += 1;
+        }
+        let mut n = Node4::EMPTY;
+        for (i, &c) in kids[..k].iter().enumerate() {
+            n.set_child_bounds(i, &bin[c].bounds());
+            (n.child[i], n.meta[i]) = slot(c);
+        }
+        nodes.push(n);
+        // Interior children, first child on top so it is emitted next (depth-first order).
+        for (i, &c) in kids[..k].iter().enumerate().rev() {
+            if !bin[c].is_leaf() {
+                work.push((c, Some((index, i))));
+            }
+        }
+    }
+    debug_assert!(
+        nodes
+            .iter()
+            .all(|n| n.meta.iter().filter(|&&m| m != META_EMPTY).count() >= 2)
+    );
+    (nodes, (0, META_INTERIOR))
 }
 
 pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
@@ -252,54 +434,33 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     }
 
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
-    let mut builder = Builder {
+    let cfg = Builder {
         max_leaf,
         split: opts.split,
         bins: opts.buckets.clamp(2, 256),
         bin_scratch: Vec::new(),
         right_area: Vec::new(),
     };
-    let mut nodes: Vec<BvhNode> = Vec::with_capacity(2 * refs.len().div_ceil(max_leaf));
-    let mut work = vec![Task {
-        start: 0,
-        end: refs.len(),
-        depth: 0,
-        parent: None,
-    }];
-    while let Some(task) = work.pop() {
-        let index = nodes.len();
-        if let Some(parent) = task.parent {
-            nodes[parent].offset = index as u32;
-        }
-        let range = &mut refs[task.start..task.end];
-        let (bounds, centroids) = range_bounds(range);
-        match builder.decide(range, &bounds, &centroids, task.depth) {
-            Decision::Leaf => {
-                debug_assert!(range.len() <= MAX_LEAF_SIZE);
-                nodes.push(node(&bounds, task.start as u32, range.len() as u16, 0));
-            }
-            Decision::Split { mid, axis } => {
-                nodes.push(node(&bounds, 0, 0, axis as u8));
-                let split = task.start + mid;
-                let depth = task.depth + 1;
-                // The second child is built later and patches `offset`; the first child is
-                // popped next, so it lands at `index + 1`.
-                work.push(Task {
-                    start: split,
-                    end: task.end,
-                    depth,
-                    parent: Some(index),
-                });
-                work.push(Task {
-                    start: task.start,
-                    end: split,
-                    depth,
-                    parent: None,
-                });
-            }
-        }
+    let (bounds, centroids) = par_range_bounds(&refs);
+    let bin = build_range(&cfg, &mut refs, 0, 0, bounds, centroids);
+    let is_sphere = |r: &PrimRef| matches!(shapes[r.index as usize], Shape::Sphere { .. });
+    let (nodes, root) = collapse(&bin, |start, count| refs[start..start + count].iter().any(is_sphere));
+    let (prims, prim_ids) = if refs.len() >= PARALLEL_THRESHOLD {
+        (
+            refs.par_iter().map(|r| pack(&shapes[r.index as usize])).collect(),
+            refs.par_iter().map(|r| r.index).collect(),
+        )
+    } else {
+        (
+            refs.iter().map(|r| pack(&shapes[r.index as usize])).collect(),
+            refs.iter().map(|r| r.index).collect(),
+        )
+    };
+    Bvh {
+        nodes,
+        root,
+        bounds,
+        prims,
+        prim_ids,
     }
-    let prims = refs.iter().map(|r| shapes[r.index as usize]).collect();
-    let prim_ids = refs.iter().map(|r| r.index).collect();
-    Bvh { nodes, prims, prim_ids }
 }

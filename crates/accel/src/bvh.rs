@@ -1,9 +1,11 @@
 //! The bounding volume hierarchy: node layout, traversal and statistics.
 use crate::build;
 use crate::shape::Shape;
+use crate::simd::SlabRay;
 use crate::sphere::intersect_sphere;
 use crate::triangle::WatertightRay;
 use pathtracer_math::{Bounds3, Ray, Vec3};
+use std::mem::MaybeUninit;
 
 /// How [`Bvh::build`] chooses split planes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -74,45 +76,45 @@ pub struct BvhStats {
     pub prims: usize,
     /// All nodes (interior and leaves).
     pub nodes: usize,
+    /// Interior nodes (each a 128-byte 4-wide node; leaves live in their parent's slots).
+    pub interior_nodes: usize,
     /// Leaf nodes.
     pub leaves: usize,
     /// Depth of the deepest leaf (the root has depth 0).
     pub max_depth: usize,
     /// `leaf_size_histogram[k]` = number of leaves holding `k` primitives (`k <= MAX_LEAF_SIZE`).
     pub leaf_size_histogram: Vec<usize>,
-    /// SAH cost of the tree with `C_trav = 1` and `C_isect = 1`:
+    /// SAH cost of the 4-wide tree with `C_trav = 1` (one 4-box test) and `C_isect = 1`:
     /// `Σ_interior SA(n)/SA(root) + Σ_leaf SA(n)/SA(root)·count(n)` (0 for an empty tree).
     pub sah_cost: f32,
-    /// Bytes of the node array (32 per node).
+    /// Bytes of the node array (128 per interior node).
     pub node_bytes: usize,
-    /// Bytes of the primitive storage (leaf-ordered shapes plus the index map).
+    /// Bytes of the primitive storage (36-byte packed primitives plus the 4-byte index map).
     pub prim_bytes: usize,
 }
 
-/// One 32-byte BVH node, stored flat in depth-first order.
+/// A node of the binary tree the builder makes before collapsing it (32 bytes, depth-first).
 ///
 /// An interior node's first child is the next node (`this + 1`) and its second child is
-/// `offset`; a leaf (`count > 0`) holds the primitives `offset .. offset + count` of the
-/// leaf-ordered primitive array.
+/// `this + offset` (relative, so subtrees built on different threads concatenate as they are);
+/// a leaf (`count > 0`) holds the primitives `offset .. offset + count` of the leaf order.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C)]
-pub(crate) struct BvhNode {
+pub(crate) struct BinaryNode {
     /// Lower corner of the node's bounds.
     pub(crate) min: [f32; 3],
-    /// Leaf: first primitive. Interior: index of the second child.
+    /// Leaf: first primitive. Interior: distance from this node to its second child.
     pub(crate) offset: u32,
     /// Upper corner of the node's bounds.
     pub(crate) max: [f32; 3],
     /// Number of primitives; 0 for an interior node.
     pub(crate) count: u16,
-    /// Split axis of an interior node (0 = x, 1 = y, 2 = z).
-    pub(crate) axis: u8,
-    pub(crate) _pad: u8,
+    pub(crate) _pad: u16,
 }
 
-const _: () = assert!(std::mem::size_of::<BvhNode>() == 32);
+const _: () = assert!(std::mem::size_of::<BinaryNode>() == 32);
 
-impl BvhNode {
+impl BinaryNode {
     #[inline]
     pub(crate) fn is_leaf(&self) -> bool {
         self.count > 0
@@ -127,88 +129,152 @@ impl BvhNode {
     }
 }
 
+/// Branching factor of the traversed tree.
+pub(crate) const WIDTH: usize = 4;
+
+/// `meta` of an interior child.
+pub(crate) const META_INTERIOR: u32 = 0;
+/// `meta` of an unused child slot (its box is empty, so no ray ever enters it).
+pub(crate) const META_EMPTY: u32 = u32::MAX;
+/// Set in a leaf's `meta` when the leaf holds at least one sphere.
+pub(crate) const META_SPHERES: u32 = 1 << 8;
+/// Mask of the primitive count in a leaf's `meta`.
+pub(crate) const META_COUNT: u32 = 0xff;
+
+/// One 128-byte node of the 4-wide BVH (two cache lines, 64-byte aligned).
+///
+/// The boxes of the four children are stored as structure of arrays, so one SIMD lane tests
+/// one child: `bounds[a]` is the lower and `bounds[3 + a]` the upper bound on axis `a` of
+/// the four children. Child `i` is an interior node (`meta[i] == 0`, node index `child[i]`),
+/// a leaf (`meta[i]` = primitive count `1..=16`, plus [`META_SPHERES`]; primitives
+/// `child[i] .. child[i] + count` of the leaf order), or unused ([`META_EMPTY`], with an
+/// inverted box `+∞ .. −∞`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub(crate) struct Node4 {
+    pub(crate) bounds: [[f32; WIDTH]; 6],
+    pub(crate) child: [u32; WIDTH],
+    pub(crate) meta: [u32; WIDTH],
+}
+
+const _: () = assert!(std::mem::size_of::<Node4>() == 128);
+
+impl Node4 {
+    pub(crate) const EMPTY: Node4 = Node4 {
+        bounds: [
+            [f32::INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+        ],
+        child: [0; WIDTH],
+        meta: [META_EMPTY; WIDTH],
+    };
+
+    /// The box of child slot `i`.
+    #[inline]
+    pub(crate) fn child_bounds(&self, i: usize) -> Bounds3 {
+        let b = &self.bounds;
+        Bounds3 {
+            min: Vec3::new(b[0][i], b[1][i], b[2][i]),
+            max: Vec3::new(b[3][i], b[4][i], b[5][i]),
+        }
+    }
+
+    /// Sets the box of child slot `i`.
+    #[inline]
+    pub(crate) fn set_child_bounds(&mut self, i: usize, bb: &Bounds3) {
+        for a in 0..3 {
+            self.bounds[a][i] = bb.min[a];
+            self.bounds[3 + a][i] = bb.max[a];
+        }
+    }
+}
+
+/// A primitive in the leaf-ordered array: 36 bytes, no padding.
+///
+/// A triangle is its three vertices `v0, v1, v2` (exactly as given, so the watertight test
+/// sees bit-identical inputs to [`intersect_triangle`](crate::intersect_triangle)). A sphere
+/// is `[cx, cy, cz, r, NaN × 5]`; only leaves flagged [`META_SPHERES`] look for the marker.
+pub(crate) type Prim = [f32; 9];
+
+/// Packs a valid shape into its leaf-array form.
+#[inline]
+pub(crate) fn pack(shape: &Shape) -> Prim {
+    match *shape {
+        Shape::Triangle([a, b, c]) => [a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y, c.z],
+        Shape::Sphere { center, radius } => {
+            let n = f32::NAN;
+            [center.x, center.y, center.z, radius, n, n, n, n, n]
+        }
+    }
+}
+
+#[inline(always)]
+fn is_sphere(p: &Prim) -> bool {
+    p[8].is_nan()
+}
+
+/// The three vertices of a packed triangle.
+#[inline(always)]
+pub(crate) fn verts(p: &Prim) -> (&[f32; 3], &[f32; 3], &[f32; 3]) {
+    let (a, rest) = p.split_first_chunk::<3>().unwrap_or_else(|| unreachable!());
+    let (b, c) = rest.split_first_chunk::<3>().unwrap_or_else(|| unreachable!());
+    let c: &[f32; 3] = c.try_into().unwrap_or_else(|_| unreachable!());
+    (a, b, c)
+}
+
+/// Unpacks a leaf-array primitive (tests).
+#[cfg(test)]
+pub(crate) fn unpack(p: &Prim) -> Shape {
+    if is_sphere(p) {
+        Shape::Sphere {
+            center: Vec3::new(p[0], p[1], p[2]),
+            radius: p[3],
+        }
+    } else {
+        let (a, b, c) = verts(p);
+        Shape::Triangle([Vec3::from_array(*a), Vec3::from_array(*b), Vec3::from_array(*c)])
+    }
+}
+
 /// A bounding volume hierarchy over triangles and spheres.
 ///
-/// Nodes are 32 bytes each in one flat array (see the crate docs for the layout); the
-/// primitives are copied in leaf order so every leaf is one contiguous range, next to a map
-/// back to the caller's indices. Invalid shapes (see [`Shape::is_valid`]) are left out: they
-/// can never be hit.
+/// A 4-wide tree of 128-byte [`Node4`]s in one flat array (see the crate docs for the
+/// layout); the primitives are packed in leaf order (36 bytes each) so every leaf is one
+/// contiguous range, next to a map back to the caller's indices. Invalid shapes (see
+/// [`Shape::is_valid`]) are left out: they can never be hit.
 #[derive(Clone, Debug, Default)]
 pub struct Bvh {
-    pub(crate) nodes: Vec<BvhNode>,
+    /// Interior nodes, depth-first; the root is `nodes[0]` unless the root is a leaf.
+    pub(crate) nodes: Vec<Node4>,
+    /// The root: `(child, meta)` as in a [`Node4`] slot (a leaf when the tree has one leaf).
+    pub(crate) root: (u32, u32),
+    /// Bounds of everything stored.
+    pub(crate) bounds: Bounds3,
     /// Valid primitives in leaf order.
-    pub(crate) prims: Vec<Shape>,
+    pub(crate) prims: Vec<Prim>,
     /// `prim_ids[i]` is the input index of `prims[i]`.
     pub(crate) prim_ids: Vec<u32>,
 }
 
-/// Traversal stack size. The builder bounds the tree depth so that it always suffices.
-pub(crate) const STACK_SIZE: usize = 64;
+/// The builder bounds the depth of the binary tree (and so of the 4-wide tree) by this.
+pub(crate) const MAX_DEPTH: usize = 64;
 
-/// `1 + 2·γ(3)` (pbrt-v4): the far slab distances are scaled by this so that rounding never
-/// culls a box the ray really passes through.
-const FAR_SCALE: f32 = 1.0 + 2.0 * gamma(3);
-
-const fn gamma(n: u32) -> f32 {
-    let e = f32::EPSILON * 0.5 * n as f32;
-    e / (1.0 - e)
-}
-
-/// Per-ray constants of the slab test.
-struct SlabRay {
-    o: [f32; 3],
-    inv_d: [f32; 3],
-    neg: [bool; 3],
-}
-
-impl SlabRay {
-    #[inline]
-    fn new(ray: &Ray) -> Self {
-        let inv = ray.d.recip();
-        Self {
-            o: ray.o.to_array(),
-            inv_d: inv.to_array(),
-            // `1/−0 = −∞`, so a negative zero counts as negative, consistently with `inv_d`.
-            neg: [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0],
-        }
-    }
-
-    /// Entry distance of the ray into `node` clipped to `(t_min, t_max)`, or `+∞` on a miss.
-    ///
-    /// The near and far planes are picked by the sign of the direction, so no per-axis
-    /// min/max is needed. For a zero direction component the distances are `±∞`, or `NaN`
-    /// (`0·∞`) when the origin lies on the slab's plane; the comparisons below ignore `NaN`,
-    /// which makes that axis impose no constraint (the origin is inside the closed slab).
-    #[inline(always)]
-    fn entry(&self, node: &BvhNode, t_min: f32, t_max: f32) -> f32 {
-        let mut t0 = t_min;
-        let mut t1 = t_max;
-        for a in 0..3 {
-            let (lo, hi) = if self.neg[a] {
-                (node.max[a], node.min[a])
-            } else {
-                (node.min[a], node.max[a])
-            };
-            let tn = (lo - self.o[a]) * self.inv_d[a];
-            let tf = (hi - self.o[a]) * self.inv_d[a] * FAR_SCALE;
-            if tn > t0 {
-                t0 = tn;
-            }
-            if tf < t1 {
-                t1 = tf;
-            }
-        }
-        if t0 <= t1 { t0 } else { f32::INFINITY }
-    }
-}
+/// Traversal stack size: at most three siblings are pushed per level.
+pub(crate) const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH + 1;
 
 impl Bvh {
     /// Builds a BVH over `shapes` (any number, including none).
     ///
-    /// The build is iterative (an explicit work stack), so arbitrarily unbalanced inputs cannot
-    /// overflow the call stack; once a branch gets deep it falls back to median splits so the
-    /// depth stays within the traversal stack. Primitive bounds and centroids are precomputed
-    /// in parallel with rayon for large inputs; the tree itself is built on one thread.
+    /// A binary tree is built first with the chosen split method, then collapsed into the
+    /// 4-wide tree that is traversed. Large ranges are split on the calling thread and their
+    /// two halves built in parallel with `rayon::join`; each range below a few thousand
+    /// primitives is built on one thread with an explicit work stack, so arbitrarily unbalanced
+    /// inputs cannot overflow the call stack. Once a branch gets deep the builder falls back to
+    /// median splits, so the depth stays within the traversal stack.
     ///
     /// # Panics
     /// If `shapes.len()` does not fit in a `u32`.
@@ -238,7 +304,11 @@ impl Bvh {
     /// Bounds of everything stored ([`Bounds3::EMPTY`] for an empty tree).
     #[must_use]
     pub fn bounds(&self) -> Bounds3 {
-        self.nodes.first().map_or(Bounds3::EMPTY, BvhNode::bounds)
+        if self.prims.is_empty() {
+            Bounds3::EMPTY
+        } else {
+            self.bounds
+        }
     }
 
     /// Number of valid primitives stored.
@@ -258,34 +328,44 @@ impl Bvh {
     pub fn stats(&self) -> BvhStats {
         let mut s = BvhStats {
             prims: self.prims.len(),
-            nodes: self.nodes.len(),
+            interior_nodes: self.nodes.len(),
             leaf_size_histogram: vec![0; MAX_LEAF_SIZE + 1],
             node_bytes: std::mem::size_of_val(self.nodes.as_slice()),
             prim_bytes: std::mem::size_of_val(self.prims.as_slice()) + std::mem::size_of_val(self.prim_ids.as_slice()),
             ..BvhStats::default()
         };
-        let Some(root) = self.nodes.first() else { return s };
-        let root_area = f64::from(root.bounds().surface_area());
-        let mut cost = 0.0f64;
-        let mut stack = vec![(0usize, 0usize)];
-        while let Some((i, depth)) = stack.pop() {
-            let n = &self.nodes[i];
-            let rel = if root_area > 0.0 {
-                f64::from(n.bounds().surface_area()) / root_area
+        if self.prims.is_empty() {
+            return s;
+        }
+        let root_area = f64::from(self.bounds.surface_area());
+        let rel = |b: &Bounds3| {
+            if root_area > 0.0 {
+                f64::from(b.surface_area()) / root_area
             } else {
                 1.0
-            };
-            if n.is_leaf() {
+            }
+        };
+        let mut cost = 0.0f64;
+        // (child, meta, bounds, depth)
+        let mut stack = vec![(self.root.0, self.root.1, self.bounds, 0usize)];
+        while let Some((child, meta, bounds, depth)) = stack.pop() {
+            if meta == META_INTERIOR {
+                cost += rel(&bounds);
+                let n = &self.nodes[child as usize];
+                for i in 0..WIDTH {
+                    if n.meta[i] != META_EMPTY {
+                        stack.push((n.child[i], n.meta[i], n.child_bounds(i), depth + 1));
+                    }
+                }
+            } else {
+                let count = (meta & META_COUNT) as usize;
                 s.leaves += 1;
                 s.max_depth = s.max_depth.max(depth);
-                s.leaf_size_histogram[usize::from(n.count)] += 1;
-                cost += rel * f64::from(n.count);
-            } else {
-                cost += rel;
-                stack.push((i + 1, depth + 1));
-                stack.push((n.offset as usize, depth + 1));
+                s.leaf_size_histogram[count] += 1;
+                cost += rel(&bounds) * count as f64;
             }
         }
+        s.nodes = s.interior_nodes + s.leaves;
         s.sah_cost = cost as f32;
         s
     }
@@ -294,71 +374,101 @@ impl Bvh {
     /// (compiled out otherwise).
     #[inline(always)]
     fn traverse<const ANY: bool, const COUNT: bool>(&self, ray: &Ray, counters: &mut TraversalCounters) -> Option<Hit> {
-        let root = self.nodes.first()?;
+        if self.prims.is_empty() {
+            return None;
+        }
         let wt = WatertightRay::new(ray)?;
         let slab = SlabRay::new(ray);
         let t_min = ray.t_min;
         let mut t_max = ray.t_max;
-        if slab.entry(root, t_min, t_max) == f32::INFINITY {
+        if slab.entry(&self.bounds, t_min, t_max) == f32::INFINITY {
             return None;
         }
         let mut best: Option<(f32, u32, f32, f32)> = None;
-        let mut stack = [(0u32, 0f32); STACK_SIZE];
+        // (child, meta, entry distance)
+        // Left uninitialised: only entries below `sp` are ever read, and `sp` entries have
+        // been written. (Zeroing 2 KiB per ray showed up at ~8 % in profiles.)
+        let mut stack = [const { MaybeUninit::<(u32, u32, f32)>::uninit() }; STACK_SIZE];
         let mut sp = 0usize;
-        let mut node = 0usize;
+        let (mut child, mut meta) = self.root;
         'walk: loop {
-            let n = &self.nodes[node];
             if COUNT {
                 counters.nodes += 1;
             }
-            if n.is_leaf() {
-                let start = n.offset as usize;
-                let end = start + usize::from(n.count);
-                if COUNT {
-                    counters.prims += u64::from(n.count);
-                }
-                for (i, prim) in self.prims[start..end].iter().enumerate() {
-                    let hit = match prim {
-                        Shape::Triangle(tri) => wt.intersect(tri, t_min, t_max),
-                        &Shape::Sphere { center, radius } => {
-                            let r = Ray { t_max, ..*ray };
-                            intersect_sphere(&r, center, radius).map(|t| (t, 0.0, 0.0))
-                        }
-                    };
-                    if let Some((t, u, v)) = hit {
-                        t_max = t;
-                        best = Some((t, (start + i) as u32, u, v));
-                        if ANY {
-                            break 'walk;
-                        }
+            if meta == META_INTERIOR {
+                let n = &self.nodes[child as usize];
+                let (mask, t) = slab.hit4(n, t_min, t_max);
+                if mask != 0 {
+                    let first = mask.trailing_zeros() as usize;
+                    let rest = mask & (mask - 1);
+                    if rest == 0 {
+                        // One child hit: descend.
+                        child = n.child[first];
+                        meta = n.meta[first];
+                        continue;
                     }
+                    // Two to four hit: sort them by entry distance, push all but the nearest
+                    // (farthest first), descend into the nearest.
+                    let mut order = [(0f32, 0usize); WIDTH];
+                    let mut k = 0;
+                    let mut m = mask;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        // Insertion sort, descending by distance.
+                        let mut j = k;
+                        while j > 0 && order[j - 1].0 < t[i] {
+                            order[j] = order[j - 1];
+                            j -= 1;
+                        }
+                        order[j] = (t[i], i);
+                        k += 1;
+                    }
+                    debug_assert!(sp + k - 1 <= STACK_SIZE);
+                    for &(ti, i) in &order[..k - 1] {
+                        stack[sp].write((n.child[i], n.meta[i], ti));
+                        sp += 1;
+                    }
+                    let i = order[k - 1].1;
+                    child = n.child[i];
+                    meta = n.meta[i];
+                    continue;
                 }
             } else {
-                let (first, second) = (node + 1, n.offset as usize);
-                let (near, far) = if slab.neg[usize::from(n.axis)] {
-                    (second, first)
+                let start = child as usize;
+                let count = (meta & META_COUNT) as usize;
+                if COUNT {
+                    counters.prims += count as u64;
+                }
+                let prims = &self.prims[start..start + count];
+                if meta & META_SPHERES == 0 {
+                    for (i, p) in prims.iter().enumerate() {
+                        let (a, b, c) = verts(p);
+                        if let Some((t, u, v)) = wt.intersect_verts(a, b, c, t_min, t_max) {
+                            t_max = t;
+                            best = Some((t, (start + i) as u32, u, v));
+                            if ANY {
+                                break 'walk;
+                            }
+                        }
+                    }
                 } else {
-                    (first, second)
-                };
-                let t_near = slab.entry(&self.nodes[near], t_min, t_max);
-                let t_far = slab.entry(&self.nodes[far], t_min, t_max);
-                match (t_near < f32::INFINITY, t_far < f32::INFINITY) {
-                    (true, true) => {
-                        debug_assert!(sp < STACK_SIZE);
-                        stack[sp] = (far as u32, t_far);
-                        sp += 1;
-                        node = near;
-                        continue;
+                    for (i, p) in prims.iter().enumerate() {
+                        let hit = if is_sphere(p) {
+                            let r = Ray { t_max, ..*ray };
+                            intersect_sphere(&r, Vec3::new(p[0], p[1], p[2]), p[3]).map(|t| (t, 0.0, 0.0))
+                        } else {
+                            let (a, b, c) = verts(p);
+                            wt.intersect_verts(a, b, c, t_min, t_max)
+                        };
+                        if let Some((t, u, v)) = hit {
+                            t_max = t;
+                            best = Some((t, (start + i) as u32, u, v));
+                            if ANY {
+                                break 'walk;
+                            }
+                        }
                     }
-                    (true, false) => {
-                        node = near;
-                        continue;
-                    }
-                    (false, true) => {
-                        node = far;
-                        continue;
-                    }
-                    (false, false) => {}
                 }
             }
             // Pop the next node whose entry distance is not past the closest hit so far.
@@ -367,9 +477,11 @@ impl Bvh {
                     break 'walk;
                 }
                 sp -= 1;
-                let (i, t_entry) = stack[sp];
+                // SAFETY: entries `..sp` have been written (see above).
+                let (c, m, t_entry) = unsafe { stack[sp].assume_init() };
                 if t_entry <= t_max {
-                    node = i as usize;
+                    child = c;
+                    meta = m;
                     break;
                 }
             }

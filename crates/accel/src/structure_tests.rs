@@ -1,5 +1,6 @@
 //! Structural invariants of built trees (white-box: they read the node array).
-use crate::bvh::{BvhNode, STACK_SIZE};
+use crate::bvh::{MAX_DEPTH, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node4, WIDTH, unpack};
+use crate::simd::SlabRay;
 use crate::{BuildOptions, Bvh, Shape, SplitMethod};
 use pathtracer_math::{Bounds3, Pcg32, Vec3};
 
@@ -43,13 +44,14 @@ fn contains(outer: &Bounds3, inner: &Bounds3) -> bool {
 
 /// Checks every invariant and returns the maximum depth.
 fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
-    assert_eq!(std::mem::size_of::<BvhNode>(), 32);
+    assert_eq!(std::mem::size_of::<Node4>(), 128);
+    assert_eq!(std::mem::align_of::<Node4>(), 64);
     // Every valid primitive exactly once, invalid ones never.
     let mut seen = vec![0u32; shapes.len()];
     assert_eq!(bvh.prims.len(), bvh.prim_ids.len());
     for (p, &id) in bvh.prims.iter().zip(&bvh.prim_ids) {
         seen[id as usize] += 1;
-        assert_eq!(*p, shapes[id as usize], "leaf-ordered copy matches the input");
+        assert_eq!(unpack(p), shapes[id as usize], "leaf-ordered copy matches the input");
     }
     for (i, s) in shapes.iter().enumerate() {
         assert_eq!(seen[i], u32::from(s.is_valid()), "primitive {i} ({s:?})");
@@ -62,44 +64,66 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
     let mut reached = vec![false; bvh.nodes.len()];
     let mut next_prim = 0u32;
     let mut max_depth = 0;
-    let mut stack = vec![(0usize, 0usize)];
-    while let Some((i, depth)) = stack.pop() {
-        assert!(!reached[i], "node {i} reached twice");
-        reached[i] = true;
+    let mut leaves = 0;
+    let mut stack = vec![(bvh.root.0, bvh.root.1, bvh.bounds, 0usize)];
+    while let Some((child, meta, b, depth)) = stack.pop() {
         max_depth = max_depth.max(depth);
-        let n = &bvh.nodes[i];
-        let b = n.bounds();
-        if n.is_leaf() {
-            assert!(usize::from(n.count) <= max_leaf, "leaf of {} > {max_leaf}", n.count);
-            assert_eq!(n.offset, next_prim, "leaves are contiguous and in depth-first order");
-            next_prim += u32::from(n.count);
-            for p in &bvh.prims[n.offset as usize..next_prim as usize] {
-                assert!(contains(&b, &p.bounds()), "leaf bounds hold its primitives");
+        if meta == META_INTERIOR {
+            let i = child as usize;
+            assert!(!reached[i], "node {i} reached twice");
+            reached[i] = true;
+            let n = &bvh.nodes[i];
+            let used = n.meta.iter().filter(|&&m| m != META_EMPTY).count();
+            assert!(used >= 2, "node {i} has {used} children");
+            // Used slots first, unused ones with an inverted box.
+            for c in 0..WIDTH {
+                let cb = n.child_bounds(c);
+                if c < used {
+                    assert_ne!(n.meta[c], META_EMPTY);
+                    assert!(contains(&b, &cb), "child {c} inside parent {i}");
+                } else {
+                    assert_eq!(n.meta[c], META_EMPTY);
+                    assert!(cb.min.cmpgt(cb.max).all(), "unused slot {c} of {i} is inverted");
+                }
+            }
+            // Interior children are emitted depth-first, after their parent.
+            for c in 0..used {
+                if n.meta[c] == META_INTERIOR {
+                    assert!(n.child[c] as usize > i && (n.child[c] as usize) < bvh.nodes.len());
+                }
+            }
+            for c in (0..used).rev() {
+                stack.push((n.child[c], n.meta[c], n.child_bounds(c), depth + 1));
             }
         } else {
-            let (c0, c1) = (i + 1, n.offset as usize);
-            assert!(c1 > c0 && c1 < bvh.nodes.len());
-            assert!(n.axis < 3);
-            for c in [c0, c1] {
-                assert!(contains(&b, &bvh.nodes[c].bounds()), "child {c} inside parent {i}");
+            leaves += 1;
+            let count = meta & META_COUNT;
+            assert!(count >= 1 && count as usize <= max_leaf, "leaf of {count} > {max_leaf}");
+            assert_eq!(child, next_prim, "leaves are contiguous and in depth-first order");
+            next_prim += count;
+            let prims = &bvh.prims[child as usize..next_prim as usize];
+            let spheres = prims.iter().any(|p| matches!(unpack(p), Shape::Sphere { .. }));
+            assert_eq!(meta & META_SPHERES != 0, spheres, "sphere flag");
+            assert_eq!(meta & !(META_COUNT | META_SPHERES), 0);
+            for p in prims {
+                assert!(contains(&b, &unpack(p).bounds()), "leaf bounds hold its primitives");
             }
-            // Push the second child first so the first child is walked first.
-            stack.push((c1, depth + 1));
-            stack.push((c0, depth + 1));
         }
     }
     assert_eq!(next_prim as usize, bvh.prims.len());
     assert!(reached.iter().all(|&r| r), "no orphan nodes");
-    assert!(max_depth <= STACK_SIZE, "depth {max_depth}");
+    assert!(max_depth <= MAX_DEPTH, "depth {max_depth}");
     // Stats agree.
     let s = bvh.stats();
-    assert_eq!(s.nodes, bvh.nodes.len());
-    assert_eq!(s.nodes, 2 * s.leaves - 1);
+    assert_eq!(s.interior_nodes, bvh.nodes.len());
+    assert_eq!(s.leaves, leaves);
+    assert_eq!(s.nodes, s.interior_nodes + s.leaves);
     assert_eq!(s.max_depth, max_depth);
     assert_eq!(s.leaf_size_histogram.iter().sum::<usize>(), s.leaves);
     let total: usize = s.leaf_size_histogram.iter().enumerate().map(|(k, n)| k * n).sum();
     assert_eq!(total, s.prims);
-    assert_eq!(s.node_bytes, 32 * s.nodes);
+    assert_eq!(s.node_bytes, 128 * s.interior_nodes);
+    assert_eq!(s.prim_bytes, 40 * s.prims);
     assert!(s.sah_cost.is_finite() && s.sah_cost >= 1.0);
     max_depth
 }
@@ -175,7 +199,7 @@ fn exponentially_spaced_primitives_keep_the_depth_bounded() {
     for opts in all_options() {
         let bvh = Bvh::build(&shapes, &opts);
         let depth = check(&shapes, &bvh, opts.max_leaf_size);
-        assert!(depth <= STACK_SIZE);
+        assert!(depth <= MAX_DEPTH);
         // And the traversal agrees with brute force (which finds every triangle until the
         // edge functions, products of ~size² values, underflow `f32`).
         let brute = crate::BruteForce::new(&shapes);
@@ -215,4 +239,39 @@ fn sah_beats_midpoint_on_clustered_input() {
     .stats()
     .sah_cost;
     assert!(sah < mid, "SAH cost {sah} vs midpoint {mid}");
+}
+
+/// The SSE box test and the portable one agree bit for bit, including on slab planes, with
+/// zero direction components and on unused (inverted) slots.
+#[test]
+fn simd_box_test_matches_scalar() {
+    let mut rng = Pcg32::new(5, 5);
+    let lattice = |rng: &mut Pcg32| (rng.next_f32() * 8.0).floor() * 0.25 - 1.0;
+    for _ in 0..20_000 {
+        let mut n = Node4::EMPTY;
+        let used = 1 + (rng.next_u32() % 4) as usize;
+        for i in 0..used {
+            let a = Vec3::new(lattice(&mut rng), lattice(&mut rng), lattice(&mut rng));
+            let b = Vec3::new(lattice(&mut rng), lattice(&mut rng), lattice(&mut rng));
+            n.set_child_bounds(i, &Bounds3::from_points(a, b));
+            n.meta[i] = META_INTERIOR;
+        }
+        let o = Vec3::new(lattice(&mut rng), lattice(&mut rng), lattice(&mut rng));
+        let d = Vec3::new(lattice(&mut rng), lattice(&mut rng), lattice(&mut rng));
+        let ray = pathtracer_math::Ray::new(o, d);
+        let slab = SlabRay::new(&ray);
+        let (m, t) = slab.hit4(&n, 0.0, 10.0);
+        let (ms, ts) = slab.hit4_scalar(&n, 0.0, 10.0);
+        assert_eq!(m, ms, "{ray:?} {n:?}");
+        for i in 0..WIDTH {
+            if m & (1 << i) != 0 {
+                assert_eq!(t[i].to_bits(), ts[i].to_bits());
+                let e = slab.entry(&n.child_bounds(i), 0.0, 10.0);
+                assert_eq!(e.to_bits(), t[i].to_bits(), "one box and four agree");
+            } else {
+                assert!(i < used || slab.entry(&n.child_bounds(i), 0.0, 10.0) == f32::INFINITY);
+            }
+        }
+        assert_eq!(m >> used, 0, "unused slots are never entered");
+    }
 }

@@ -61,11 +61,23 @@ impl WatertightRay {
     /// `v1`/`v2`. The triangle must not be degenerate (that is checked by the callers).
     #[inline(always)]
     pub(crate) fn intersect(&self, tri: &[Vec3; 3], t_min: f32, t_max: f32) -> Option<(f32, f32, f32)> {
+        self.intersect_verts(tri[0].as_ref(), tri[1].as_ref(), tri[2].as_ref(), t_min, t_max)
+    }
+
+    /// [`WatertightRay::intersect`] on vertices given as arrays (the BVH's packed storage).
+    #[inline(always)]
+    pub(crate) fn intersect_verts(
+        &self,
+        p0: &[f32; 3],
+        p1: &[f32; 3],
+        p2: &[f32; 3],
+        t_min: f32,
+        t_max: f32,
+    ) -> Option<(f32, f32, f32)> {
         let (kx, ky, kz) = (self.kx, self.ky, self.kz);
         let o = &self.o;
         // Components are read straight from memory by (per-ray) index; indexing a local array
         // or a `Vec3` by a runtime index would go through the stack or a branch.
-        let [p0, p1, p2]: [&[f32; 3]; 3] = [tri[0].as_ref(), tri[1].as_ref(), tri[2].as_ref()];
         // Vertices relative to the ray origin, then sheared into ray space.
         let (az, bz, cz) = (p0[kz] - o[kz], p1[kz] - o[kz], p2[kz] - o[kz]);
         let ax = (p0[kx] - o[kx]) - self.sx * az;

@@ -153,6 +153,20 @@ fn sphere_sets_and_mixed_scenes_with_invalid_shapes() {
 }
 
 #[test]
+fn large_scenes_built_in_parallel() {
+    // Above the builder's parallel threshold (a few thousand primitives): the top of the tree
+    // is split with rayon::join and the 4-wide collapse spans subtrees built on different
+    // threads.
+    let mut rng = Pcg32::new(300, 1);
+    let mut shapes = triangle_soup(&mut rng, 20_000, 0.15);
+    shapes.extend(sphere_set(&mut rng, 2_000, 0.05));
+    compare("large mixed", &shapes, &rays_for(12, 1500, &shapes));
+    let blob = closed_blob(60);
+    assert!(blob.len() > 10_000);
+    compare("large blob", &blob, &rays_for(13, 1500, &blob));
+}
+
+#[test]
 fn meshes_with_shared_vertices_and_axis_aligned_geometry() {
     // A flat grid lies in one plane: nodes have zero thickness in z and rays along the grid
     // lines sit exactly on slab planes.

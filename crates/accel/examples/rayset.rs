@@ -1,0 +1,116 @@
+//! Development tool: build a BVH over a `.tris` file (shared/formats/rays.md) and trace a `.rays`
+//! file on one thread, printing the build time, throughput, work per ray and the agreement with
+//! a `.hits` reference.
+//!
+//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N]`
+use pathtracer_accel::{BuildOptions, Bvh, Shape, TraversalCounters};
+use pathtracer_math::{Ray, Vec3};
+use std::time::Instant;
+
+fn records(path: &str, magic: &[u8; 8], size: usize) -> Vec<u8> {
+    let data = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    assert_eq!(&data[..8], magic, "{path}: magic");
+    let n = u64::from_le_bytes(data[8..16].try_into().unwrap()) as usize;
+    assert_eq!(data.len(), 16 + n * size, "{path}: length");
+    data[16..].to_vec()
+}
+
+fn f32s(b: &[u8]) -> Vec<f32> {
+    b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let occlusion = args.iter().any(|a| a == "--occlusion");
+    let passes = args
+        .iter()
+        .position(|a| a == "--passes")
+        .map_or(3, |i| args[i + 1].parse().unwrap());
+    let files: Vec<&String> = args
+        .iter()
+        .enumerate()
+        .filter(|(i, a)| !a.starts_with("--") && (*i == 0 || args[i - 1] != "--passes"))
+        .map(|(_, a)| a)
+        .collect();
+    let tris = f32s(&records(files[0], b"PTTRIS01", 36));
+    let shapes: Vec<Shape> = tris
+        .chunks_exact(9)
+        .map(|c| {
+            Shape::Triangle([
+                Vec3::new(c[0], c[1], c[2]),
+                Vec3::new(c[3], c[4], c[5]),
+                Vec3::new(c[6], c[7], c[8]),
+            ])
+        })
+        .collect();
+    let rays: Vec<Ray> = f32s(&records(files[1], b"PTRAYS01", 32))
+        .chunks_exact(8)
+        .map(|c| Ray::with_interval(Vec3::new(c[0], c[1], c[2]), Vec3::new(c[4], c[5], c[6]), c[3], c[7]))
+        .collect();
+    let mut builds = Vec::new();
+    let mut bvh = Bvh::default();
+    for _ in 0..5 {
+        let t = Instant::now();
+        bvh = Bvh::build(&shapes, &BuildOptions::default());
+        builds.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    builds.sort_by(f64::total_cmp);
+    let s = bvh.stats();
+    println!(
+        "{} tris, build {:.1} ms (median of 5), {} nodes, {} leaves, depth {}, SAH {:.2}, {:.1} B/prim",
+        shapes.len(),
+        builds[2],
+        s.nodes,
+        s.leaves,
+        s.max_depth,
+        s.sah_cost,
+        (s.node_bytes + s.prim_bytes) as f64 / s.prims.max(1) as f64
+    );
+    let mut c = TraversalCounters::default();
+    let mut hits = Vec::with_capacity(rays.len());
+    for r in &rays {
+        hits.push(bvh.intersect_counted(r, &mut c).map(|h| h.prim));
+    }
+    println!(
+        "per ray: {:.1} nodes, {:.1} prim tests",
+        c.nodes as f64 / rays.len() as f64,
+        c.prims as f64 / rays.len() as f64
+    );
+    let mut times = Vec::new();
+    let mut count = 0usize;
+    for _ in 0..passes {
+        let t = Instant::now();
+        count = if occlusion {
+            rays.iter().filter(|r| bvh.occluded(r)).count()
+        } else {
+            rays.iter().filter(|r| bvh.intersect(r).is_some()).count()
+        };
+        times.push(t.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "{} rays, {count} hit: {:.2} Mrays/s (median of {passes})",
+        rays.len(),
+        rays.len() as f64 / times[passes / 2] / 1e6
+    );
+    if let Some(h) = files.get(2) {
+        let want: Vec<u32> = records(h, b"PTHITS01", 8)
+            .chunks_exact(8)
+            .map(|c| u32::from_le_bytes(c[4..8].try_into().unwrap()))
+            .collect();
+        let agree = if occlusion {
+            rays.iter()
+                .zip(&want)
+                .filter(|(r, w)| bvh.occluded(r) == (**w != u32::MAX))
+                .count()
+        } else {
+            hits.iter()
+                .zip(&want)
+                .filter(|(g, w)| g.unwrap_or(u32::MAX) == **w)
+                .count()
+        };
+        println!("agreement {:.3} %", 100.0 * agree as f64 / want.len() as f64);
+    }
+}

@@ -1,0 +1,144 @@
+//! The ray–box slab test, one box ([`SlabRay::entry`]) or the four children of a [`Node4`]
+//! at once ([`SlabRay::hit4`]: SSE on x86-64, where SSE2 is always present; a scalar loop
+//! with the same results elsewhere).
+use crate::bvh::{Node4, WIDTH};
+use pathtracer_math::{Bounds3, Ray};
+
+/// `1 + 2·γ(3)` (pbrt-v4): the far slab distances are scaled by this so that rounding never
+/// culls a box the ray really passes through. It is folded into the per-ray reciprocal used
+/// for the far planes; the one extra rounding that adds is far inside the margin.
+const FAR_SCALE: f32 = 1.0 + 2.0 * gamma(3);
+
+const fn gamma(n: u32) -> f32 {
+    let e = f32::EPSILON * 0.5 * n as f32;
+    e / (1.0 - e)
+}
+
+/// Per-ray constants of the slab test.
+pub(crate) struct SlabRay {
+    o: [f32; 3],
+    inv_d: [f32; 3],
+    /// `inv_d · (1 + 2·γ(3))`, for the far planes.
+    inv_far: [f32; 3],
+    /// Row of [`Node4::bounds`] holding the near plane on each axis (`a`, or `3 + a` when the
+    /// direction is negative); the far plane is the other one.
+    near: [usize; 3],
+}
+
+impl SlabRay {
+    #[inline]
+    pub(crate) fn new(ray: &Ray) -> Self {
+        let inv = ray.d.recip();
+        // `1/−0 = −∞`, so a negative zero counts as negative, consistently with `inv_d`.
+        let near = |a: usize, neg: bool| if neg { 3 + a } else { a };
+        Self {
+            o: ray.o.to_array(),
+            inv_d: inv.to_array(),
+            inv_far: (inv * FAR_SCALE).to_array(),
+            near: [near(0, inv.x < 0.0), near(1, inv.y < 0.0), near(2, inv.z < 0.0)],
+        }
+    }
+
+    /// Entry distance of the ray into `b` clipped to `(t_min, t_max)`, or `+∞` on a miss.
+    ///
+    /// The near and far planes are picked by the sign of the direction, so no per-axis
+    /// min/max is needed. For a zero direction component the distances are `±∞`, or `NaN`
+    /// (`0·∞`) when the origin lies on the slab's plane; the comparisons below ignore `NaN`,
+    /// which makes that axis impose no constraint (the origin is inside the closed slab).
+    #[inline(always)]
+    pub(crate) fn entry(&self, b: &Bounds3, t_min: f32, t_max: f32) -> f32 {
+        let mut t0 = t_min;
+        let mut t1 = t_max;
+        for a in 0..3 {
+            let (lo, hi) = if self.near[a] == a {
+                (b.min[a], b.max[a])
+            } else {
+                (b.max[a], b.min[a])
+            };
+            let tn = (lo - self.o[a]) * self.inv_d[a];
+            let tf = (hi - self.o[a]) * self.inv_far[a];
+            if tn > t0 {
+                t0 = tn;
+            }
+            if tf < t1 {
+                t1 = tf;
+            }
+        }
+        if t0 <= t1 { t0 } else { f32::INFINITY }
+    }
+
+    /// The slab test against the four child boxes of `n`: a mask of the children entered
+    /// (bit `i` for child `i`) and their entry distances (meaningful for set bits only).
+    /// Same arithmetic, `NaN` rules and results as [`SlabRay::entry`], lane by lane; unused
+    /// slots have inverted boxes and are never entered.
+    #[inline(always)]
+    pub(crate) fn hit4(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: SSE and SSE2 are part of the x86-64 baseline; `Node4` is 64-byte aligned,
+            // so its rows of four `f32` are 16-byte aligned.
+            unsafe { self.hit4_sse(n, t_min, t_max) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self.hit4_scalar(n, t_min, t_max)
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn hit4_sse(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+        use std::arch::x86_64::*;
+        // SAFETY (whole body): aligned loads of the node's rows; SSE2 is baseline on x86-64.
+        unsafe {
+            let mut t0 = _mm_set1_ps(t_min);
+            let mut t1 = _mm_set1_ps(t_max);
+            for a in 0..3 {
+                let near = self.near[a];
+                let far = if near == a { 3 + a } else { a };
+                let o = _mm_set1_ps(self.o[a]);
+                let inv = _mm_set1_ps(self.inv_d[a]);
+                let inv_far = _mm_set1_ps(self.inv_far[a]);
+                let lo = _mm_load_ps(n.bounds[near].as_ptr());
+                let hi = _mm_load_ps(n.bounds[far].as_ptr());
+                let tn = _mm_mul_ps(_mm_sub_ps(lo, o), inv);
+                let tf = _mm_mul_ps(_mm_sub_ps(hi, o), inv_far);
+                // `maxps`/`minps` return the second operand when either is NaN: a NaN
+                // distance leaves the running bound as it is, like `entry`'s comparisons.
+                t0 = _mm_max_ps(tn, t0);
+                t1 = _mm_min_ps(tf, t1);
+            }
+            let mask = _mm_movemask_ps(_mm_cmple_ps(t0, t1)) as u32;
+            let mut out = [0f32; WIDTH];
+            _mm_storeu_ps(out.as_mut_ptr(), t0);
+            (mask, out)
+        }
+    }
+
+    /// The portable version of [`SlabRay::hit4`] (also checked against it in the tests).
+    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+    #[inline(always)]
+    pub(crate) fn hit4_scalar(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+        let mut mask = 0;
+        let mut out = [0f32; WIDTH];
+        for (i, t) in out.iter_mut().enumerate() {
+            let mut t0 = t_min;
+            let mut t1 = t_max;
+            for a in 0..3 {
+                let near = self.near[a];
+                let far = if near == a { 3 + a } else { a };
+                let tn = (n.bounds[near][i] - self.o[a]) * self.inv_d[a];
+                let tf = (n.bounds[far][i] - self.o[a]) * self.inv_far[a];
+                if tn > t0 {
+                    t0 = tn;
+                }
+                if tf < t1 {
+                    t1 = tf;
+                }
+            }
+            *t = t0;
+            mask |= u32::from(t0 <= t1) << i;
+        }
+        (mask, out)
+    }
+}
