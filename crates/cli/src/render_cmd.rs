@@ -3,7 +3,9 @@ use crate::bvh_args::BvhArgs;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use pathtracer_render::{Camera, DirectStrategy, IntegratorKind, RenderScene, RenderSettings, render};
+use pathtracer_render::{
+    Adaptive, BounceFilter, Camera, DirectStrategy, IntegratorKind, RenderScene, RenderSettings, render,
+};
 use pathtracer_scene::MaterialKind;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -37,9 +39,31 @@ pub struct RenderArgs {
     pub light_samples: u32,
 
     /// Maximum ray depth: 0 = emitted light only, 1 = direct light, each more one more bounce
-    /// (CS184's convention; Mitsuba's max_depth is this + 1).
-    #[arg(short = 'm', long = "max-depth", value_name = "N", default_value_t = 1)]
+    /// (CS184's convention; Mitsuba's max_depth is this + 1). CS184's default is 1.
+    #[arg(short = 'm', long = "max-depth", value_name = "N", default_value_t = 5)]
     pub max_depth: u32,
+
+    /// Russian roulette from this many bounces on: a path continues with probability
+    /// min(1, max component of its throughput) and is re-weighted by its inverse.
+    #[arg(long = "rr-depth", value_name = "N", default_value_t = 5)]
+    pub rr_depth: u32,
+
+    /// Turn Russian roulette off (paths always run to the maximum depth).
+    #[arg(long = "no-rr")]
+    pub no_rr: bool,
+
+    /// Keep only the light that took exactly K bounces (0 = emission seen directly, 1 = direct
+    /// light, …); K must not exceed -m.
+    #[arg(long = "only-bounce", value_name = "K", conflicts_with = "max_bounce")]
+    pub only_bounce: Option<u32>,
+
+    /// Keep the light that took at most K bounces (cumulative); K must not exceed -m.
+    #[arg(long = "max-bounce", value_name = "K")]
+    pub max_bounce: Option<u32>,
+
+    /// Also write each bounce count 0..=-m as its own layer (`bounce0.R`, …) of the EXR output.
+    #[arg(long = "bounce-layers")]
+    pub bounce_layers: bool,
 
     /// Render threads [default: all cores]. The image does not depend on it.
     #[arg(short = 't', long = "threads", value_name = "N")]
@@ -58,9 +82,10 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub seed: u64,
 
-    /// What to compute: `direct` (emitted light seen directly plus direct illumination, one
-    /// bounce) or `normals` (the shading normal as a colour, n·0.5 + 0.5).
-    #[arg(long, value_name = "NAME", default_value = "direct", value_parser = integrator_names())]
+    /// What to compute: `path` (path tracing to -m bounces), `direct` (emitted light seen
+    /// directly plus direct illumination, one bounce) or `normals` (the shading normal as a
+    /// colour, n·0.5 + 0.5).
+    #[arg(long, value_name = "NAME", default_value = "path", value_parser = integrator_names())]
     pub integrator: String,
 
     /// How direct light is estimated: `mis` (light and BSDF samples by multiple importance
@@ -69,7 +94,9 @@ pub struct RenderArgs {
     #[arg(long, value_name = "STRATEGY", default_value = "mis", value_parser = direct_names())]
     pub direct: String,
 
-    /// Adaptive sampling: check every BATCH samples, stop at tolerance TOL. (Not implemented yet.)
+    /// Adaptive sampling (CS184's): every BATCH samples a pixel stops once the 95 % confidence
+    /// interval of its illuminance, 1.96·σ/√n, is within TOL·μ (TOL 0: never stop early).
+    /// Also writes the sample-rate map `<output>_rate.png` (blue = few, red = all -s samples).
     #[arg(short = 'a', num_args = 2, value_names = ["BATCH", "TOL"])]
     pub adaptive: Option<Vec<f32>>,
 
@@ -112,7 +139,6 @@ fn integrator_names() -> clap::builder::PossibleValuesParser {
 
 fn refuse_unimplemented(args: &RenderArgs) -> Result<()> {
     let pending = [
-        (args.adaptive.is_some(), "-a (adaptive sampling)"),
         (args.lens_radius.is_some(), "-b (thin-lens aperture)"),
         (args.focal_distance.is_some(), "-d (focal distance)"),
         (args.envmap.is_some(), "-e (environment map)"),
@@ -123,6 +149,14 @@ fn refuse_unimplemented(args: &RenderArgs) -> Result<()> {
         bail!("{what} is not implemented yet");
     }
     Ok(())
+}
+
+/// CS184's name for the sample-rate map: the output's name minus its extension, plus `_rate.png`.
+fn rate_map_path(output: &Path) -> PathBuf {
+    let stem = output
+        .file_stem()
+        .map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
+    output.with_file_name(format!("{stem}_rate.png"))
 }
 
 fn default_output(scene: &Path) -> PathBuf {
@@ -169,6 +203,38 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
 
     let integrator = IntegratorKind::from_name(&args.integrator).context("unknown integrator")?;
+    let bounces = match (args.only_bounce, args.max_bounce) {
+        (Some(k), _) => BounceFilter::Only(k),
+        (_, Some(k)) => BounceFilter::UpTo(k),
+        _ => BounceFilter::All,
+    };
+    if let Some(k) = args.only_bounce.or(args.max_bounce)
+        && k > args.max_depth
+    {
+        bail!(
+            "bounce {k} is deeper than the maximum depth -m {}: raise -m",
+            args.max_depth
+        );
+    }
+    if args.bounce_layers && pathtracer_film::OutputFormat::from_path(&output)? != pathtracer_film::OutputFormat::Exr {
+        bail!("--bounce-layers needs an .exr output (-f NAME.exr)");
+    }
+    let adaptive = match args.adaptive.as_deref() {
+        Some([batch, tol]) => {
+            if !(*batch >= 1.0 && batch.fract() == 0.0) || !(*tol >= 0.0) {
+                bail!("-a {batch} {tol}: the batch must be a whole number ≥ 1 and the tolerance ≥ 0");
+            }
+            Some(Adaptive {
+                batch: *batch as u32,
+                tolerance: *tol,
+            })
+        }
+        _ => None,
+    };
+    let rate_path = adaptive.map(|_| rate_map_path(&output));
+    if let Some(p) = &rate_path {
+        pathtracer_film::check_writable(p)?;
+    }
     let direct = if args.hemisphere {
         DirectStrategy::Hemisphere
     } else {
@@ -189,6 +255,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         spp: args.spp,
         light_samples: args.light_samples,
         max_depth: args.max_depth,
+        rr_depth: (!args.no_rr).then_some(args.rr_depth),
+        bounces,
+        bounce_layers: args.bounce_layers,
+        adaptive,
         seed: args.seed,
         integrator,
         direct,
@@ -211,10 +281,23 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let (film, stats) = pool.install(|| render(&scene, &camera, &settings, &|done| bar.set_position(done), &cancel));
+    let out = pool.install(|| render(&scene, &camera, &settings, &|done| bar.set_position(done), &cancel));
     bar.finish_and_clear();
+    let stats = out.stats;
 
-    pathtracer_film::write_image(&film.to_image(), &output)?;
+    let image = out.film.to_image();
+    if settings.bounce_layers {
+        let layers: Vec<pathtracer_film::Image> = out.bounce_layers.iter().map(|f| f.to_image()).collect();
+        let names: Vec<String> = (0..layers.len()).map(|k| format!("bounce{k}")).collect();
+        let mut all = vec![("", &image)];
+        all.extend(names.iter().map(String::as_str).zip(layers.iter()));
+        pathtracer_film::write_exr_layers(&output, &all)?;
+    } else {
+        pathtracer_film::write_image(&image, &output)?;
+    }
+    if let Some(p) = &rate_path {
+        pathtracer_film::write_rate_map(p, width, height, &out.sample_counts, settings.spp)?;
+    }
     let secs = stats.time.as_secs_f64();
     eprintln!(
         "{}: {} triangles, {} spheres, {} lights | load {:.3} s, BVH {:.3} s, render {:.3} s ({} threads) | {} rays, {:.2} Mrays/s",
@@ -228,6 +311,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         threads,
         stats.counters.rays,
         stats.counters.rays as f64 / secs.max(1e-9) / 1e6
+    );
+    let max_samples = u64::from(settings.spp) * stats.pixels_done;
+    eprintln!(
+        "samples: {} of at most {} ({:.1} %), {:.0} samples/s{}",
+        stats.samples,
+        max_samples,
+        100.0 * stats.samples as f64 / max_samples.max(1) as f64,
+        stats.samples as f64 / secs.max(1e-9),
+        rate_path
+            .as_ref()
+            .map_or(String::new(), |p| format!("; sample-rate map {}", p.display()))
     );
     if args.stats {
         let c = &stats.counters;

@@ -348,7 +348,6 @@ fn zero_samples_sizes_or_threads_are_refused() {
 fn flags_not_implemented_yet_are_refused() {
     let (dir, scene) = valid_scene("pending");
     let cases: &[(&[&str], &str)] = &[
-        (&["-a", "32", "0.05"], "-a (adaptive sampling)"),
         (&["-b", "0.1"], "-b (thin-lens aperture)"),
         (&["-d", "1"], "-d (focal distance)"),
         (&["-e", "x.exr"], "-e (environment map)"),
@@ -403,12 +402,58 @@ fn a_tiny_scene_renders_to_png_and_exr() {
 fn hemisphere_flag_is_the_hemisphere_strategy() {
     let (dir, scene) = valid_scene("hemisphere");
     let a = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "-H", "-f", "h1.exr"]);
-    let b = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "--direct", "hemisphere", "-f", "h2.exr"]);
-    let c = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "--direct", "lights", "-f", "l.exr"]);
+    let b = pathtracer(
+        &dir,
+        &[
+            &scene,
+            "-r",
+            "16",
+            "12",
+            "-s",
+            "2",
+            "--direct",
+            "hemisphere",
+            "-f",
+            "h2.exr",
+        ],
+    );
+    let c = pathtracer(
+        &dir,
+        &[&scene, "-r", "16", "12", "-s", "2", "--direct", "lights", "-f", "l.exr"],
+    );
     for o in [&a, &b, &c] {
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let read = |n: &str| std::fs::read(dir.join(n)).unwrap();
-    assert_eq!(read("h1.exr"), read("h2.exr"), "-H and --direct hemisphere give the same image");
+    assert_eq!(
+        read("h1.exr"),
+        read("h2.exr"),
+        "-H and --direct hemisphere give the same image"
+    );
     assert_ne!(read("h1.exr"), read("l.exr"), "light sampling is another estimator");
+}
+
+#[test]
+fn adaptive_sampling_writes_the_rate_map_beside_the_image() {
+    let (dir, scene) = valid_scene("adaptive");
+    let out = pathtracer(
+        &dir,
+        &[&scene, "-r", "16", "12", "-s", "8", "-a", "4", "0.05", "-f", "img.png"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("samples:") && stderr.contains("img_rate.png"),
+        "{stderr}"
+    );
+    let rate = image::open(dir.join("img_rate.png")).unwrap().to_rgb8();
+    assert_eq!((rate.width(), rate.height()), (16, 12));
+    // Every pixel is on CS184's ramp: blue to green to red, no other mix.
+    for p in rate.pixels() {
+        let [r, g, b] = p.0;
+        assert!(r == 0 || b == 0, "{:?}", p.0);
+        assert!(u16::from(r) + u16::from(g) + u16::from(b) >= 254, "{:?}", p.0);
+    }
+    let bad = pathtracer(&dir, &[&scene, "-a", "0", "0.05", "-f", "x.png"]);
+    assert_fails(&bad, &["-a 0 0.05"]);
 }

@@ -20,7 +20,9 @@
 
 mod output;
 
-pub use output::{FilmError, OutputFormat, check_writable, encode_srgb8, write_image};
+pub use output::{
+    FilmError, OutputFormat, check_writable, encode_srgb8, rate_colour, write_exr_layers, write_image, write_rate_map,
+};
 
 use glam::Vec3;
 

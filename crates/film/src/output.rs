@@ -150,6 +150,94 @@ pub fn write_image(image: &Image, path: &Path) -> Result<(), FilmError> {
     }
 }
 
+/// CS184's sample-rate colour ramp: rate 0 → blue (0, 0, 255), 0.5 → green, 1 → red,
+/// linear in between (values outside [0, 1] are clamped).
+#[must_use]
+pub fn rate_colour(rate: f32) -> [u8; 3] {
+    let r = if rate.is_nan() { 0.0 } else { rate.clamp(0.0, 1.0) };
+    let (red, green, blue) = if r < 0.5 {
+        (0.0, 2.0 * r, 1.0 - 2.0 * r)
+    } else {
+        (2.0 * r - 1.0, 2.0 - 2.0 * r, 0.0)
+    };
+    [red, green, blue].map(|c: f32| (c * 255.0 + 0.5) as u8)
+}
+
+/// Writes the sample-rate map of a render (`counts[i]` samples taken by pixel i out of at most
+/// `max`) as an 8-bit PNG with [`rate_colour`].
+///
+/// # Errors
+/// See [`FilmError`].
+pub fn write_rate_map(path: &Path, width: u32, height: u32, counts: &[u32], max: u32) -> Result<(), FilmError> {
+    let bytes: Vec<u8> = counts
+        .iter()
+        .flat_map(|&n| rate_colour(n as f32 / max.max(1) as f32))
+        .collect();
+    image::save_buffer(path, &bytes, width, height, image::ColorType::Rgb8).map_err(|e| match e {
+        image::ImageError::IoError(source) => FilmError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        other => FilmError::Encode {
+            path: path.to_path_buf(),
+            message: other.to_string(),
+        },
+    })
+}
+
+/// Writes several images of one size into one OpenEXR file (linear f32), as the layers of a
+/// single part: the image named `""` gives the channels `R`, `G`, `B`, one named `bounce1`
+/// gives `bounce1.R`, `bounce1.G`, `bounce1.B` (the convention of Nuke, Blender and
+/// `exrheader`).
+///
+/// # Errors
+/// See [`FilmError`].
+///
+/// # Panics
+/// If the images differ in size or `layers` is empty.
+pub fn write_exr_layers(path: &Path, layers: &[(&str, &Image)]) -> Result<(), FilmError> {
+    use exr::prelude::*;
+    let (w, h) = (layers[0].1.width as usize, layers[0].1.height as usize);
+    let mut channels = Vec::new();
+    for (name, img) in layers {
+        assert_eq!(
+            (img.width as usize, img.height as usize),
+            (w, h),
+            "EXR layers must have one size"
+        );
+        for (k, c) in ["R", "G", "B"].iter().enumerate() {
+            let full = if name.is_empty() {
+                (*c).to_string()
+            } else {
+                format!("{name}.{c}")
+            };
+            channels.push(AnyChannel::new(
+                full.as_str(),
+                FlatSamples::F32(img.pixels.iter().map(|p| p[k]).collect()),
+            ));
+        }
+    }
+    let layer = Layer::new(
+        (w, h),
+        LayerAttributes::default(),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(channels.into()),
+    );
+    exr::image::Image::from_layer(layer)
+        .write()
+        .to_file(path)
+        .map_err(|e| match e {
+            exr::error::Error::Io(source) => FilmError::Io {
+                path: path.to_path_buf(),
+                source,
+            },
+            other => FilmError::Encode {
+                path: path.to_path_buf(),
+                message: other.to_string(),
+            },
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,6 +259,35 @@ mod tests {
             height: h,
             pixels,
         }
+    }
+
+    #[test]
+    fn rate_ramp_is_cs184s() {
+        assert_eq!(rate_colour(0.0), [0, 0, 255]);
+        assert_eq!(rate_colour(0.5), [0, 255, 0]);
+        assert_eq!(rate_colour(1.0), [255, 0, 0]);
+        assert_eq!(rate_colour(0.25), [0, 128, 128]);
+        assert_eq!(rate_colour(0.75), [128, 128, 0]);
+        assert_eq!(rate_colour(3.0), [255, 0, 0]);
+    }
+
+    #[test]
+    fn exr_layers_are_written_and_read_back() {
+        let a = gradient();
+        let mut b = gradient();
+        b.pixels.iter_mut().for_each(|p| *p *= 3.0);
+        let p = tmp("layers.exr");
+        write_exr_layers(&p, &[("", &a), ("bounce1", &b)]).unwrap();
+        let img = exr::prelude::read_all_flat_layers_from_file(&p).unwrap();
+        let list = &img.layer_data[0].channel_data.list;
+        let names: Vec<String> = list.iter().map(|c| c.name.to_string()).collect();
+        assert_eq!(names, ["B", "G", "R", "bounce1.B", "bounce1.G", "bounce1.R"]);
+        let get = |n: &str| match &list.iter().find(|c| c.name.to_string() == n).unwrap().sample_data {
+            exr::prelude::FlatSamples::F32(v) => v.clone(),
+            _ => panic!("f32"),
+        };
+        assert_eq!(get("bounce1.R")[5], b.pixels[5].x);
+        assert_eq!(get("G")[6], a.pixels[6].y);
     }
 
     #[test]

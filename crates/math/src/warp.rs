@@ -69,8 +69,16 @@ mod tests {
             sum_pdf += f64::from(square_to_cosine_hemisphere_pdf(v) / square_to_uniform_hemisphere_pdf(v));
         }
         // E[cos θ] under cos θ/π is 2/3 (σ ≈ 0.24, so the standard error is ~5e-4).
-        assert!((sum_z / f64::from(n) - 2.0 / 3.0).abs() < 3e-3, "{}", sum_z / f64::from(n));
-        assert!((sum_pdf / f64::from(n) - 1.0).abs() < 5e-3, "{}", sum_pdf / f64::from(n));
+        assert!(
+            (sum_z / f64::from(n) - 2.0 / 3.0).abs() < 3e-3,
+            "{}",
+            sum_z / f64::from(n)
+        );
+        assert!(
+            (sum_pdf / f64::from(n) - 1.0).abs() < 5e-3,
+            "{}",
+            sum_pdf / f64::from(n)
+        );
     }
 
     #[test]

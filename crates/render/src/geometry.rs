@@ -72,7 +72,12 @@ impl SceneGeometry {
     /// Builds the BVH of `scene`; `mesh_emitters` and `sphere_emitters` say which primitives
     /// are lights (empty slices: none).
     #[must_use]
-    pub fn new(scene: &Scene, opts: &BuildOptions, mut mesh_emitters: Vec<Emitter>, mut sphere_emitters: Vec<Option<u32>>) -> Self {
+    pub fn new(
+        scene: &Scene,
+        opts: &BuildOptions,
+        mut mesh_emitters: Vec<Emitter>,
+        mut sphere_emitters: Vec<Option<u32>>,
+    ) -> Self {
         mesh_emitters.resize(scene.meshes.len(), Emitter::None);
         sphere_emitters.resize(scene.spheres.len(), None);
         let mut shapes = Vec::with_capacity(scene.triangle_count() + scene.spheres.len());
@@ -217,7 +222,11 @@ impl SurfaceInteraction {
     #[must_use]
     pub fn spawn_shadow_ray(&self, d: Vec3, dist: f32) -> Ray {
         let o = offset_ray_origin(self.p, self.n_toward(d));
-        let t_max = if dist.is_finite() { (dist - (o - self.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
+        let t_max = if dist.is_finite() {
+            (dist - (o - self.p).length()) * (1.0 - 1e-4)
+        } else {
+            f32::INFINITY
+        };
         Ray::with_interval(o, d, 0.0, t_max)
     }
 }

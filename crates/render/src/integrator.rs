@@ -22,14 +22,20 @@ pub enum IntegratorKind {
     /// not flipped toward the viewer.
     Normals,
     /// Emitted light seen directly plus direct illumination at the first hit (one bounce).
-    #[default]
     Direct,
+    /// Path tracing (global illumination) up to `max_depth` bounces: at every vertex,
+    /// next-event estimation plus a BSDF-sampled continuation, with Russian roulette.
+    #[default]
+    Path,
 }
 
 impl IntegratorKind {
     /// All integrators with their command-line names.
-    pub const ALL: &'static [(&'static str, IntegratorKind)] =
-        &[("normals", IntegratorKind::Normals), ("direct", IntegratorKind::Direct)];
+    pub const ALL: &'static [(&'static str, IntegratorKind)] = &[
+        ("path", IntegratorKind::Path),
+        ("direct", IntegratorKind::Direct),
+        ("normals", IntegratorKind::Normals),
+    ];
 
     /// The integrator called `name`.
     #[must_use]
@@ -91,6 +97,57 @@ pub struct Integrator<'a> {
     pub light_samples: u32,
     /// Maximum depth (`-m`).
     pub max_depth: u32,
+    /// Russian roulette from this many bounces on (`None`: never).
+    pub rr_depth: Option<u32>,
+    /// Which bounces the returned radiance includes.
+    pub bounces: BounceFilter,
+}
+
+/// Which light a render keeps, by the number of bounces it took (0 = emission seen directly,
+/// 1 = direct light, …; the depth convention of [`crate::integrator`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BounceFilter {
+    /// Every bounce up to the maximum depth.
+    #[default]
+    All,
+    /// Only light that took exactly this many bounces (`--only-bounce`).
+    Only(u32),
+    /// Light that took at most this many bounces (`--max-bounce`).
+    UpTo(u32),
+}
+
+impl BounceFilter {
+    /// Whether light that took `bounces` bounces is kept.
+    #[inline]
+    #[must_use]
+    pub fn keeps(self, bounces: u32) -> bool {
+        match self {
+            Self::All => true,
+            Self::Only(k) => bounces == k,
+            Self::UpTo(k) => bounces <= k,
+        }
+    }
+}
+
+/// Where the contributions of a path go: the filtered total, and optionally one slot per
+/// bounce count (the last slot also takes anything deeper).
+struct Contributions<'a> {
+    filter: BounceFilter,
+    total: Vec3,
+    layers: Option<&'a mut [Vec3]>,
+}
+
+impl Contributions<'_> {
+    #[inline]
+    fn add(&mut self, bounces: u32, l: Vec3) {
+        if self.filter.keeps(bounces) {
+            self.total += l;
+        }
+        if let Some(layers) = self.layers.as_deref_mut() {
+            let i = (bounces as usize).min(layers.len() - 1);
+            layers[i] += l;
+        }
+    }
 }
 
 impl Integrator<'_> {
@@ -104,28 +161,149 @@ impl Integrator<'_> {
     /// Radiance emitted by the surface at `si` toward `wo`.
     #[must_use]
     pub fn emitted(&self, si: &SurfaceInteraction, wo: Vec3) -> Vec3 {
-        si.light.map_or(Vec3::ZERO, |l| self.scene.lights[l as usize].le(si.n, wo))
+        si.light
+            .map_or(Vec3::ZERO, |l| self.scene.lights[l as usize].le(si.n, wo))
     }
 
-    /// The radiance arriving along `ray` (toward its origin).
-    pub fn li(&self, ray: &Ray, sampler: &mut IndependentSampler, counters: &mut RayCounters) -> Vec3 {
-        let geometry = &self.scene.geometry;
-        let Some(si) = geometry.intersect(&self.scene.scene, ray, counters) else {
-            return match self.kind {
-                IntegratorKind::Normals => Vec3::ZERO,
-                IntegratorKind::Direct => self.scene.le_escaped(ray.d),
-            };
+    /// The radiance arriving along `ray` (toward its origin), restricted to the bounces the
+    /// [`BounceFilter`] keeps. With `layers`, every contribution is also added to the slot of
+    /// its bounce count (for the normals integrator, slot 0).
+    pub fn li(
+        &self,
+        ray: &Ray,
+        sampler: &mut IndependentSampler,
+        counters: &mut RayCounters,
+        layers: Option<&mut [Vec3]>,
+    ) -> Vec3 {
+        let mut out = Contributions {
+            filter: self.bounces,
+            total: Vec3::ZERO,
+            layers: layers.filter(|l| !l.is_empty()),
         };
         match self.kind {
-            IntegratorKind::Normals => si.ns * 0.5 + Vec3::splat(0.5),
+            IntegratorKind::Normals => {
+                let n = self.scene.geometry.intersect(&self.scene.scene, ray, counters);
+                out.add(0, n.map_or(Vec3::ZERO, |si| si.ns * 0.5 + Vec3::splat(0.5)));
+            }
             IntegratorKind::Direct => {
+                let Some(si) = self.scene.geometry.intersect(&self.scene.scene, ray, counters) else {
+                    out.add(0, self.scene.le_escaped(ray.d));
+                    return out.total;
+                };
                 let wo = -ray.d;
-                let mut l = self.emitted(&si, wo);
+                out.add(0, self.emitted(&si, wo));
                 if self.max_depth >= 1 {
                     let bsdf = self.bsdf(&si);
-                    l += self.estimate_direct(&si, &bsdf, wo, sampler, counters);
+                    out.add(1, self.estimate_direct(&si, &bsdf, wo, sampler, counters));
                 }
-                l
+            }
+            IntegratorKind::Path => self.li_path(ray, sampler, counters, &mut out),
+        }
+        out.total
+    }
+
+    /// Path tracing. At each vertex: the emission found (MIS-weighted against the light
+    /// sampling of the previous vertex, unless that vertex was specular or this is the camera
+    /// ray), then — if the depth allows another bounce — next-event estimation and a
+    /// BSDF-sampled continuation, then Russian roulette.
+    ///
+    /// With [`DirectStrategy::Mis`] the `light_samples` light samples and the one continuation
+    /// ray form a multi-sample MIS estimator (power heuristic with sample counts). With
+    /// [`DirectStrategy::Lights`] or [`DirectStrategy::Hemisphere`], direct light at each vertex
+    /// comes from that estimator alone and the continuation ray's emission is counted only after
+    /// specular bounces (as CS184's `at_least_one_bounce_radiance`).
+    fn li_path(
+        &self,
+        ray: &Ray,
+        sampler: &mut IndependentSampler,
+        counters: &mut RayCounters,
+        out: &mut Contributions,
+    ) {
+        let n_light = self.light_samples.max(1);
+        let mis = self.direct == DirectStrategy::Mis;
+        let dist = &self.scene.light_distribution;
+        let mut ray = *ray;
+        let mut beta = Vec3::ONE;
+        let mut eta_scale = 1.0f32;
+        // The previous vertex: position, BSDF pdf of the sampled direction, whether it was a delta.
+        let mut prev: Option<(Vec3, f32, bool)> = None;
+        let mut depth = 0u32;
+        loop {
+            let hit = self.scene.geometry.intersect(&self.scene.scene, &ray, counters);
+            // Emission found along the ray: counted in full at the camera and after specular
+            // bounces, MIS-weighted after others (and not at all without MIS: NEE counted it).
+            let weight_of = |p_light: f32| match prev {
+                None | Some((_, _, true)) => 1.0,
+                Some((_, pdf, false)) if mis => power_heuristic(1.0, pdf, n_light as f32, p_light),
+                Some(_) => 0.0,
+            };
+            let Some(si) = hit else {
+                if !self.scene.infinite_lights.is_empty() {
+                    let le = self.scene.le_escaped(ray.d);
+                    let p_light: f32 = prev.map_or(0.0, |(p, _, _)| {
+                        self.scene
+                            .infinite_lights
+                            .iter()
+                            .map(|&i| dist.pmf(i) * self.scene.lights[i].pdf_li(p, ray.d, Vec3::ZERO, Vec3::ZERO))
+                            .sum()
+                    });
+                    out.add(depth, beta * le * weight_of(p_light));
+                }
+                return;
+            };
+            let wo = -ray.d;
+            if let Some(li) = si.light {
+                let light = &self.scene.lights[li as usize];
+                let le = light.le(si.n, wo);
+                if le != Vec3::ZERO {
+                    let p_light = prev.map_or(0.0, |(p, _, _)| {
+                        dist.pmf(li as usize) * light.pdf_li(p, ray.d, si.p, si.n)
+                    });
+                    out.add(depth, beta * le * weight_of(p_light));
+                }
+            }
+            if depth >= self.max_depth {
+                return;
+            }
+            let bsdf = self.bsdf(&si);
+            if !bsdf.is_delta() {
+                let direct = if mis {
+                    let mut sum = Vec3::ZERO;
+                    for _ in 0..n_light {
+                        sum += self.sample_light_counted(&si, &bsdf, wo, sampler, counters, n_light as f32);
+                    }
+                    sum / n_light as f32
+                } else {
+                    self.estimate_direct(&si, &bsdf, wo, sampler, counters)
+                };
+                out.add(depth + 1, beta * direct);
+            }
+            let uc = sampler.get_1d();
+            let u = sampler.get_2d();
+            let Some(bs) = bsdf.sample_f(wo, uc, u) else { return };
+            let weight = bs.f * bsdf.abs_cos(bs.wi) / bs.pdf;
+            if !(weight.max_element() > 0.0) || !weight.is_finite() {
+                return;
+            }
+            beta *= weight;
+            if bs.eta != 1.0 {
+                eta_scale *= bs.eta * bs.eta;
+            }
+            prev = Some((si.p, bs.pdf, bs.is_delta));
+            ray = si.spawn_ray(bs.wi);
+            depth += 1;
+            // Russian roulette on the throughput (with the η² of refractions taken out, so
+            // that paths inside glass are not killed for their radiance scaling).
+            if let Some(rr) = self.rr_depth
+                && depth >= rr
+            {
+                let survive = (beta * eta_scale).max_element().min(1.0);
+                if survive < 1.0 {
+                    if sampler.get_1d() >= survive {
+                        return;
+                    }
+                    beta /= survive;
+                }
             }
         }
     }
@@ -216,6 +394,33 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         mis: bool,
     ) -> Vec3 {
+        self.sample_light_weighted(si, bsdf, wo, sampler, counters, mis.then_some(1.0))
+    }
+
+    /// One light sample weighted for `n_light` light samples against one BSDF sample.
+    fn sample_light_counted(
+        &self,
+        si: &SurfaceInteraction,
+        bsdf: &Bsdf,
+        wo: Vec3,
+        sampler: &mut IndependentSampler,
+        counters: &mut RayCounters,
+        n_light: f32,
+    ) -> Vec3 {
+        self.sample_light_weighted(si, bsdf, wo, sampler, counters, Some(n_light))
+    }
+
+    /// One light sample; with `mis_count = Some(n)`, weighted by the power heuristic for `n`
+    /// light samples against one BSDF sample.
+    fn sample_light_weighted(
+        &self,
+        si: &SurfaceInteraction,
+        bsdf: &Bsdf,
+        wo: Vec3,
+        sampler: &mut IndependentSampler,
+        counters: &mut RayCounters,
+        mis_count: Option<f32>,
+    ) -> Vec3 {
         let u_light = sampler.get_1d();
         let u = sampler.get_2d();
         if bsdf.is_delta() {
@@ -235,11 +440,18 @@ impl Integrator<'_> {
         if f == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        if self.scene.geometry.occluded(&si.spawn_shadow_ray(ls.wi, ls.dist), counters) {
+        if self
+            .scene
+            .geometry
+            .occluded(&si.spawn_shadow_ray(ls.wi, ls.dist), counters)
+        {
             return Vec3::ZERO;
         }
         let p_light = p_choose * ls.pdf;
-        let weight = if ls.is_delta || !mis { 1.0 } else { power_heuristic(1.0, p_light, 1.0, bsdf.pdf(wo, ls.wi)) };
+        let weight = match mis_count {
+            Some(n) if !ls.is_delta => power_heuristic(n, p_light, 1.0, bsdf.pdf(wo, ls.wi)),
+            _ => 1.0,
+        };
         f * ls.li * weight / p_light
     }
 
@@ -265,7 +477,11 @@ impl Integrator<'_> {
         if le == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        let weight = if bs.is_delta { 1.0 } else { power_heuristic(1.0, bs.pdf, 1.0, p_light) };
+        let weight = if bs.is_delta {
+            1.0
+        } else {
+            power_heuristic(1.0, bs.pdf, 1.0, p_light)
+        };
         f * le * weight / bs.pdf
     }
 }

@@ -13,9 +13,9 @@
 //! let camera_desc = scene.camera;
 //! let scene = RenderScene::new(scene, &Default::default());
 //! let camera = Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), 480, 360);
-//! let settings = RenderSettings { spp: 4, integrator: IntegratorKind::Direct, ..Default::default() };
-//! let (film, stats) = render(&scene, &camera, &settings, &|_| {}, &AtomicBool::new(false));
-//! println!("{} rays", stats.counters.rays);
+//! let settings = RenderSettings { spp: 4, integrator: IntegratorKind::Path, max_depth: 5, ..Default::default() };
+//! let out = render(&scene, &camera, &settings, &|_| {}, &AtomicBool::new(false));
+//! println!("{} rays", out.stats.counters.rays);
 //! ```
 #![warn(missing_docs)]
 
@@ -30,8 +30,8 @@ pub mod sampler;
 
 pub use camera::Camera;
 pub use geometry::{RayCounters, SceneGeometry, SurfaceInteraction};
-pub use integrator::{DirectStrategy, Integrator, IntegratorKind};
+pub use integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 pub use light::{Light, LightDistribution, LightSample};
 pub use render_scene::RenderScene;
-pub use renderer::{RenderSettings, RenderStats, TILE_SIZE, render};
+pub use renderer::{Adaptive, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, render};
 pub use sampler::IndependentSampler;

@@ -6,7 +6,7 @@
 //! - Area lights ([`Light::Rect`], [`Light::Triangle`], [`Light::Sphere`]) are also geometry:
 //!   camera and BSDF rays hit them, and [`Light::le`] gives what they emit toward a direction.
 //! - The CGL `area` light is a **one-sided** rectangle that reflects nothing; emissive
-//!   triangles (CGL `emission` materials) emit on both sides, emissive spheres outward.
+//!   triangles and spheres (materials with emission) emit on both sides, like CS184's.
 //! - Point and spot lights fall off with the inverse square of the distance (physically; the
 //!   files' constant/linear/quadratic attenuation coefficients are ignored, and CS184 applies
 //!   no fall-off at all). A spot light's intensity is I·cos^e(θ) inside its cone
@@ -55,7 +55,7 @@ pub enum Light {
         /// Emitted radiance.
         radiance: Vec3,
     },
-    /// An emitting sphere (outward).
+    /// An emitting sphere (both sides: seen from inside it lights its interior).
     Sphere {
         /// Centre.
         center: Vec3,
@@ -123,20 +123,29 @@ impl Light {
             Self::Triangle { p, radiance } => radiance * 2.0 * PI * 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
             Self::Sphere { radius, radiance, .. } => radiance * PI * 4.0 * PI * radius * radius,
             Self::Point { intensity, .. } => intensity * 4.0 * PI,
-            Self::Spot { intensity, cos_cutoff, exponent, .. } => {
+            Self::Spot {
+                intensity,
+                cos_cutoff,
+                exponent,
+                ..
+            } => {
                 // ∫ cos^e θ dω over the cone = 2π (1 − cos^(e+1) θc) / (e + 1)
                 intensity * TAU * (1.0 - cos_cutoff.powf(exponent + 1.0)) / (exponent + 1.0)
             }
-            Self::Directional { irradiance, scene_radius, .. } => irradiance * PI * scene_radius * scene_radius,
+            Self::Directional {
+                irradiance,
+                scene_radius,
+                ..
+            } => irradiance * PI * scene_radius * scene_radius,
             Self::Ambient { radiance, scene_radius } => radiance * 4.0 * PI * PI * scene_radius * scene_radius,
         };
         luminance(phi).max(0.0)
     }
 
-    /// Radiance emitted from a point with geometric normal `n` on this light toward `w`
+    /// Radiance emitted from a point with geometric normal `_n` on this light toward `w`
     /// (pointing away from the light).
     #[must_use]
-    pub fn le(&self, n: Vec3, w: Vec3) -> Vec3 {
+    pub fn le(&self, _n: Vec3, w: Vec3) -> Vec3 {
         match *self {
             Self::Rect { n: ln, radiance, .. } => {
                 if ln.dot(w) > 0.0 {
@@ -145,14 +154,7 @@ impl Light {
                     Vec3::ZERO
                 }
             }
-            Self::Triangle { radiance, .. } => radiance,
-            Self::Sphere { radiance, .. } => {
-                if n.dot(w) > 0.0 {
-                    radiance
-                } else {
-                    Vec3::ZERO
-                }
-            }
+            Self::Triangle { radiance, .. } | Self::Sphere { radiance, .. } => radiance,
             _ => Vec3::ZERO,
         }
     }
@@ -170,7 +172,13 @@ impl Light {
     #[must_use]
     pub fn sample_li(&self, p: Vec3, u: Vec2) -> Option<LightSample> {
         match *self {
-            Self::Rect { corner, e1, e2, n, radiance } => {
+            Self::Rect {
+                corner,
+                e1,
+                e2,
+                n,
+                radiance,
+            } => {
                 let q = corner + u.x * e1 + u.y * e2;
                 // One-sided: nothing reaches points behind the panel.
                 if n.dot(p - q) <= 0.0 {
@@ -187,11 +195,20 @@ impl Light {
                 let area = 0.5 * c.length();
                 area_sample(p, q, c.normalize(), area, radiance)
             }
-            Self::Sphere { center, radius, radiance } => {
+            Self::Sphere {
+                center,
+                radius,
+                radiance,
+            } => {
                 let to_c = center - p;
                 let d2 = to_c.length_squared();
                 if d2 <= radius * radius {
-                    return None; // inside an emitting sphere: its inside does not emit
+                    // Inside: uniform by area over the whole sphere.
+                    let z = 1.0 - 2.0 * u.x;
+                    let r = (1.0 - z * z).max(0.0).sqrt();
+                    let phi = TAU * u.y;
+                    let n = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+                    return area_sample(p, center + radius * n, n, 4.0 * PI * radius * radius, radiance);
                 }
                 let d = d2.sqrt();
                 let sin2_max = (radius * radius / d2).min(1.0);
@@ -200,21 +217,42 @@ impl Light {
                 let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
                 let phi = TAU * u.y;
                 let frame = Frame::from_normal(to_c / d);
-                let wi = frame.to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)).normalize();
+                let wi = frame
+                    .to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t))
+                    .normalize();
                 // The cone's edge can miss by rounding: clamp the hit distance to the tangent.
-                let t = intersect_sphere(&Ray::new(p, wi), center, radius).unwrap_or((d2 - radius * radius).max(0.0).sqrt());
+                let t = intersect_sphere(&Ray::new(p, wi), center, radius)
+                    .unwrap_or((d2 - radius * radius).max(0.0).sqrt());
                 let pdf = 1.0 / (TAU * (1.0 - cos_max));
-                (pdf.is_finite()).then_some(LightSample { li: radiance, wi, pdf, dist: t, is_delta: false })
+                (pdf.is_finite()).then_some(LightSample {
+                    li: radiance,
+                    wi,
+                    pdf,
+                    dist: t,
+                    is_delta: false,
+                })
             }
             Self::Point { p: lp, intensity } => {
                 let d = lp - p;
                 let r2 = d.length_squared();
                 (r2 > 0.0).then(|| {
                     let r = r2.sqrt();
-                    LightSample { li: intensity / r2, wi: d / r, pdf: 1.0, dist: r, is_delta: true }
+                    LightSample {
+                        li: intensity / r2,
+                        wi: d / r,
+                        pdf: 1.0,
+                        dist: r,
+                        is_delta: true,
+                    }
                 })
             }
-            Self::Spot { p: lp, axis, intensity, cos_cutoff, exponent } => {
+            Self::Spot {
+                p: lp,
+                axis,
+                intensity,
+                cos_cutoff,
+                exponent,
+            } => {
                 let d = lp - p;
                 let r2 = d.length_squared();
                 if r2 == 0.0 {
@@ -226,18 +264,34 @@ impl Light {
                 if cos < cos_cutoff {
                     return None;
                 }
-                Some(LightSample { li: intensity * cos.powf(exponent) / r2, wi, pdf: 1.0, dist: r, is_delta: true })
+                Some(LightSample {
+                    li: intensity * cos.powf(exponent) / r2,
+                    wi,
+                    pdf: 1.0,
+                    dist: r,
+                    is_delta: true,
+                })
             }
-            Self::Directional { dir, irradiance, .. } => {
-                Some(LightSample { li: irradiance, wi: -dir, pdf: 1.0, dist: f32::INFINITY, is_delta: true })
-            }
+            Self::Directional { dir, irradiance, .. } => Some(LightSample {
+                li: irradiance,
+                wi: -dir,
+                pdf: 1.0,
+                dist: f32::INFINITY,
+                is_delta: true,
+            }),
             Self::Ambient { radiance, .. } => {
                 // Uniform over the sphere of directions.
                 let z = 1.0 - 2.0 * u.x;
                 let r = (1.0 - z * z).max(0.0).sqrt();
                 let phi = TAU * u.y;
                 let wi = Vec3::new(r * phi.cos(), z, r * phi.sin());
-                Some(LightSample { li: radiance, wi, pdf: 1.0 / (4.0 * PI), dist: f32::INFINITY, is_delta: false })
+                Some(LightSample {
+                    li: radiance,
+                    wi,
+                    pdf: 1.0 / (4.0 * PI),
+                    dist: f32::INFINITY,
+                    is_delta: false,
+                })
             }
         }
     }
@@ -250,7 +304,11 @@ impl Light {
         let area_pdf = |area: f32| {
             let d2 = (q - p).length_squared();
             let cos = nq.dot(wi).abs();
-            if cos == 0.0 || area == 0.0 { 0.0 } else { d2 / (cos * area) }
+            if cos == 0.0 || area == 0.0 {
+                0.0
+            } else {
+                d2 / (cos * area)
+            }
         };
         match *self {
             Self::Rect { e1, e2, n, .. } => {
@@ -264,7 +322,7 @@ impl Light {
             Self::Sphere { center, radius, .. } => {
                 let d2 = (center - p).length_squared();
                 if d2 <= radius * radius {
-                    return 0.0;
+                    return area_pdf(4.0 * PI * radius * radius);
                 }
                 let cos_max = (1.0 - radius * radius / d2).max(0.0).sqrt();
                 1.0 / (TAU * (1.0 - cos_max))
@@ -288,7 +346,13 @@ fn area_sample(p: Vec3, q: Vec3, n: Vec3, area: f32, li: Vec3) -> Option<LightSa
     if cos == 0.0 {
         return None;
     }
-    Some(LightSample { li, wi, pdf: d2 / (cos * area), dist, is_delta: false })
+    Some(LightSample {
+        li,
+        wi,
+        pdf: d2 / (cos * area),
+        dist,
+        is_delta: false,
+    })
 }
 
 /// Chooses lights in proportion to their power (uniformly if none has any).

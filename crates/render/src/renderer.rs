@@ -1,11 +1,11 @@
 //! The render loop: tiles over threads, samples per pixel, into a [`Film`].
 use crate::camera::Camera;
 use crate::geometry::RayCounters;
-use crate::integrator::{DirectStrategy, Integrator, IntegratorKind};
+use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 use crate::render_scene::RenderScene;
 use crate::sampler::IndependentSampler;
 use pathtracer_film::Film;
-use pathtracer_math::{Vec2, Vec3};
+use pathtracer_math::{Vec2, Vec3, luminance};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -13,11 +13,24 @@ use std::time::{Duration, Instant};
 /// Edge length of the square tiles the image is split into (as CS184: 32).
 pub const TILE_SIZE: u32 = 32;
 
+/// CS184's adaptive sampling: every `batch` samples a pixel checks whether
+/// 1.96·σ/√n ≤ `tolerance`·μ for the mean μ and standard deviation σ of its samples'
+/// illuminance (luminance), and stops if so.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Adaptive {
+    /// Samples between two checks.
+    pub batch: u32,
+    /// Relative half-width of the 95 % confidence interval at which a pixel stops; 0 never
+    /// stops early.
+    pub tolerance: f32,
+}
+
 /// What to render.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
-    /// Camera rays per pixel (`-s`). With 1, the ray goes through the pixel centre (as CS184);
-    /// otherwise through uniformly random positions in the pixel, averaged (box filter).
+    /// Camera rays per pixel (`-s`), the most a pixel takes with adaptive sampling. With 1, the
+    /// ray goes through the pixel centre (as CS184); otherwise through uniformly random
+    /// positions in the pixel, averaged (box filter).
     pub spp: u32,
     /// Samples per area light (`-l`), for the lighting integrators.
     pub light_samples: u32,
@@ -29,6 +42,14 @@ pub struct RenderSettings {
     pub integrator: IntegratorKind,
     /// How direct light is estimated.
     pub direct: DirectStrategy,
+    /// Russian roulette from this many bounces on (`None`: off).
+    pub rr_depth: Option<u32>,
+    /// Which bounces the image keeps.
+    pub bounces: BounceFilter,
+    /// Also accumulate one image per bounce count, 0..=`max_depth`.
+    pub bounce_layers: bool,
+    /// Adaptive sampling (`-a`), off when `None`.
+    pub adaptive: Option<Adaptive>,
     /// Count BVH nodes visited and primitives tested (see [`RenderStats::counters`]).
     pub count_traversal: bool,
 }
@@ -42,6 +63,10 @@ impl Default for RenderSettings {
             seed: 0,
             integrator: IntegratorKind::default(),
             direct: DirectStrategy::default(),
+            rr_depth: Some(5),
+            bounces: BounceFilter::All,
+            bounce_layers: false,
+            adaptive: None,
             count_traversal: false,
         }
     }
@@ -52,6 +77,8 @@ impl Default for RenderSettings {
 pub struct RenderStats {
     /// Rays traced (and traversal work, if it was counted).
     pub counters: RayCounters,
+    /// Camera samples taken, over all pixels.
+    pub samples: u64,
     /// Wall-clock time of the render loop.
     pub time: Duration,
     /// Whether the render was stopped before every pixel was done.
@@ -60,11 +87,38 @@ pub struct RenderStats {
     pub pixels_done: u64,
 }
 
-/// Renders the image seen by `camera` into a new film.
+/// What a render produces.
+#[derive(Clone, Debug)]
+pub struct RenderOutput {
+    /// The image.
+    pub film: Film,
+    /// One film per bounce count (0..=max depth), when asked for.
+    pub bounce_layers: Vec<Film>,
+    /// Samples each pixel took, row-major (0 for pixels not rendered).
+    pub sample_counts: Vec<u32>,
+    /// Counters and timings.
+    pub stats: RenderStats,
+}
+
+/// The results of one tile.
+struct Tile {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+    /// Per pixel: sum of samples and the sample count.
+    sums: Vec<(Vec3, u32)>,
+    /// Per pixel and bounce (row-major pixels, then bounces).
+    layers: Vec<Vec3>,
+    counters: RayCounters,
+}
+
+/// Renders the image seen by `camera`.
 ///
 /// Pixels are computed independently, each from its own random streams (seed, pixel, sample),
 /// and each pixel's samples are summed in order, so the image is bit-identical whatever the
-/// number of threads (the caller picks the rayon pool). `progress` is called with the number of
+/// number of threads (the caller picks the rayon pool); adaptive stopping depends only on a
+/// pixel's own samples, so it is reproducible too. `progress` is called with the number of
 /// pixels done after each tile; setting `cancel` stops the render at the next tile, leaving the
 /// unfinished tiles black (their pixels have no samples).
 pub fn render(
@@ -73,7 +127,7 @@ pub fn render(
     settings: &RenderSettings,
     progress: &(dyn Fn(u64) + Sync),
     cancel: &AtomicBool,
-) -> (Film, RenderStats) {
+) -> RenderOutput {
     let start = Instant::now();
     let integrator = Integrator {
         scene,
@@ -81,6 +135,13 @@ pub fn render(
         direct: settings.direct,
         light_samples: settings.light_samples,
         max_depth: settings.max_depth,
+        rr_depth: settings.rr_depth,
+        bounces: settings.bounces,
+    };
+    let n_layers = if settings.bounce_layers {
+        settings.max_depth as usize + 1
+    } else {
+        0
     };
     let (w, h) = (camera.width, camera.height);
     let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE_SIZE))
@@ -88,7 +149,8 @@ pub fn render(
         .collect();
     let done = AtomicU64::new(0);
     let spp = settings.spp.max(1);
-    let results: Vec<Option<(u32, u32, u32, u32, Vec<Vec3>, RayCounters)>> = tiles
+    let adaptive = settings.adaptive.filter(|a| a.batch > 0 && a.tolerance > 0.0);
+    let results: Vec<Option<Tile>> = tiles
         .par_iter()
         .map(|&(x0, y0)| {
             if cancel.load(Ordering::Relaxed) {
@@ -96,39 +158,86 @@ pub fn render(
             }
             let (x1, y1) = ((x0 + TILE_SIZE).min(w), (y0 + TILE_SIZE).min(h));
             let mut sampler = IndependentSampler::new(settings.seed);
-            let mut counters = RayCounters { count_traversal: settings.count_traversal, ..Default::default() };
-            let mut sums = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+            let mut counters = RayCounters {
+                count_traversal: settings.count_traversal,
+                ..Default::default()
+            };
+            let n_pixels = ((x1 - x0) * (y1 - y0)) as usize;
+            let mut sums = Vec::with_capacity(n_pixels);
+            let mut layers = vec![Vec3::ZERO; n_pixels * n_layers];
+            let mut k = 0usize;
             for y in y0..y1 {
                 for x in x0..x1 {
                     let pixel = u64::from(y) * u64::from(w) + u64::from(x);
                     let mut sum = Vec3::ZERO;
+                    let (mut s1, mut s2) = (0.0f64, 0.0f64);
+                    let mut taken = 0u32;
+                    let pixel_layers = &mut layers[k * n_layers..(k + 1) * n_layers];
                     for s in 0..spp {
                         sampler.start_pixel_sample(pixel, u64::from(s));
                         let offset = if spp == 1 { Vec2::splat(0.5) } else { sampler.get_2d() };
                         let ray = camera.generate_ray(Vec2::new(x as f32, y as f32) + offset);
-                        sum += integrator.li(&ray, &mut sampler, &mut counters);
+                        let l = integrator.li(&ray, &mut sampler, &mut counters, Some(&mut *pixel_layers));
+                        sum += l;
+                        taken = s + 1;
+                        if let Some(a) = adaptive {
+                            let v = f64::from(luminance(l));
+                            s1 += v;
+                            s2 += v * v;
+                            if taken % a.batch == 0 && taken < spp && taken > 1 {
+                                let n = f64::from(taken);
+                                let mean = s1 / n;
+                                let var = ((s2 - s1 * s1 / n) / (n - 1.0)).max(0.0);
+                                if 1.96 * (var / n).sqrt() <= f64::from(a.tolerance) * mean {
+                                    break;
+                                }
+                            }
+                        }
                     }
-                    sums.push(sum);
+                    sums.push((sum, taken));
+                    k += 1;
                 }
             }
-            let n = done.fetch_add(sums.len() as u64, Ordering::Relaxed) + sums.len() as u64;
+            let n = done.fetch_add(n_pixels as u64, Ordering::Relaxed) + n_pixels as u64;
             progress(n);
-            Some((x0, y0, x1, y1, sums, counters))
+            Some(Tile {
+                x0,
+                y0,
+                x1,
+                y1,
+                sums,
+                layers,
+                counters,
+            })
         })
         .collect();
     let mut film = Film::new(w, h);
+    let mut bounce_layers = vec![Film::new(w, h); n_layers];
+    let mut sample_counts = vec![0u32; w as usize * h as usize];
     let mut stats = RenderStats::default();
-    for (x0, y0, x1, y1, sums, counters) in results.into_iter().flatten() {
-        let mut it = sums.into_iter();
-        for y in y0..y1 {
-            for x in x0..x1 {
-                film.set_pixel(x, y, it.next().unwrap_or_default(), spp as f32);
+    for t in results.into_iter().flatten() {
+        let mut k = 0usize;
+        for y in t.y0..t.y1 {
+            for x in t.x0..t.x1 {
+                let (sum, n) = t.sums[k];
+                film.set_pixel(x, y, sum, n as f32);
+                for (b, layer) in bounce_layers.iter_mut().enumerate() {
+                    layer.set_pixel(x, y, t.layers[k * n_layers + b], n as f32);
+                }
+                sample_counts[y as usize * w as usize + x as usize] = n;
+                stats.samples += u64::from(n);
+                k += 1;
             }
         }
-        stats.counters.merge(&counters);
-        stats.pixels_done += u64::from((x1 - x0) * (y1 - y0));
+        stats.counters.merge(&t.counters);
+        stats.pixels_done += u64::from((t.x1 - t.x0) * (t.y1 - t.y0));
     }
     stats.cancelled = stats.pixels_done < u64::from(w) * u64::from(h);
     stats.time = start.elapsed();
-    (film, stats)
+    RenderOutput {
+        film,
+        bounce_layers,
+        sample_counts,
+        stats,
+    }
 }

@@ -106,6 +106,10 @@ pub struct Material {
     pub name: String,
     /// What the material is.
     pub kind: MaterialKind,
+    /// Radiance emitted on top of the scattering of `kind` (zero for every CS184 material:
+    /// CGL `emission` materials are pure emitters, [`MaterialKind::Emission`]). Formats such as
+    /// OBJ (`Ke`) and glTF (`emissiveFactor`) give surfaces that both reflect and emit.
+    pub emission: Vec3,
 }
 
 /// The kinds of material CS184's scenes describe.
@@ -161,15 +165,30 @@ impl Material {
     /// CS184's default: diffuse 0.5 (used for geometry with no material bound).
     #[must_use]
     pub fn default_diffuse() -> Self {
-        Self { name: "default".into(), kind: MaterialKind::Diffuse { reflectance: Vec3::splat(0.5) } }
+        Self::new(
+            "default",
+            MaterialKind::Diffuse {
+                reflectance: Vec3::splat(0.5),
+            },
+        )
+    }
+
+    /// A material that does not emit (unless `kind` is [`MaterialKind::Emission`]).
+    #[must_use]
+    pub fn new(name: impl Into<String>, kind: MaterialKind) -> Self {
+        Self {
+            name: name.into(),
+            kind,
+            emission: Vec3::ZERO,
+        }
     }
 
     /// The radiance the material emits, if it is an emitter.
     #[must_use]
     pub fn emission(&self) -> Option<Vec3> {
         match self.kind {
-            MaterialKind::Emission { radiance } => Some(radiance),
-            _ => None,
+            MaterialKind::Emission { radiance } => Some(radiance + self.emission),
+            _ => (self.emission != Vec3::ZERO).then_some(self.emission),
         }
     }
 }
@@ -188,7 +207,11 @@ pub struct Attenuation {
 
 impl Default for Attenuation {
     fn default() -> Self {
-        Self { constant: 1.0, linear: 0.0, quadratic: 0.0 }
+        Self {
+            constant: 1.0,
+            linear: 0.0,
+            quadratic: 0.0,
+        }
     }
 }
 
