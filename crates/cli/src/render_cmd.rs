@@ -4,7 +4,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pathtracer_render::{
-    Adaptive, BounceFilter, Camera, DirectStrategy, IntegratorKind, RenderScene, RenderSettings, render,
+    Adaptive, BounceFilter, Camera, DirectStrategy, EnvSampling, IntegratorKind, RenderScene, RenderSettings, render,
 };
 use pathtracer_scene::MaterialKind;
 use std::path::{Path, PathBuf};
@@ -104,6 +104,10 @@ pub struct RenderArgs {
     #[arg(short = 'H')]
     pub hemisphere: bool,
 
+    /// How the environment map is sampled: `importance` (luminance × sin θ) or `uniform`.
+    #[arg(long = "env-sampling", value_name = "HOW", default_value = "importance", value_parser = ["importance", "uniform"])]
+    pub env_sampling: String,
+
     /// Thin-lens aperture radius. (Not implemented yet.)
     #[arg(short = 'b', value_name = "R")]
     pub lens_radius: Option<f32>,
@@ -112,7 +116,9 @@ pub struct RenderArgs {
     #[arg(short = 'd', value_name = "D")]
     pub focal_distance: Option<f32>,
 
-    /// Environment map (lat-long EXR). (Not implemented yet.)
+    /// Environment map: a latitude–longitude OpenEXR or Radiance `.hdr` image, added as an
+    /// infinite light (centre column looking along −Z, up +Y). CS184's scenes with an ambient
+    /// light keep it; use the `_unlit` variants to light by the map alone.
     #[arg(short = 'e', value_name = "FILE")]
     pub envmap: Option<PathBuf>,
 
@@ -141,7 +147,6 @@ fn refuse_unimplemented(args: &RenderArgs) -> Result<()> {
     let pending = [
         (args.lens_radius.is_some(), "-b (thin-lens aperture)"),
         (args.focal_distance.is_some(), "-d (focal distance)"),
-        (args.envmap.is_some(), "-e (environment map)"),
         (args.camera_file.is_some(), "-c (camera settings file)"),
         (args.cell.is_some(), "-p (partial render)"),
     ];
@@ -190,7 +195,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         .context("cannot start the render threads")?;
 
     let t0 = Instant::now();
-    let scene = pathtracer_scene::load(scene_path)?;
+    let mut scene = pathtracer_scene::load(scene_path)?;
+    if let Some(e) = &args.envmap {
+        scene.environment = Some(pathtracer_scene::envmap::load(e)?);
+    }
     let load_time = t0.elapsed();
     for w in &scene.warnings {
         eprintln!("warning: {w}");
@@ -247,7 +255,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let camera_desc = scene.camera;
 
     let t1 = Instant::now();
-    let scene = pool.install(|| RenderScene::new(scene, &args.bvh.options()));
+    let env_sampling = if args.env_sampling == "uniform" { EnvSampling::Uniform } else { EnvSampling::Importance };
+    let scene = pool.install(|| RenderScene::with_env_sampling(scene, &args.bvh.options(), env_sampling));
     let build_time = t1.elapsed();
 
     let camera = Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), width, height);

@@ -21,6 +21,7 @@
 
 pub mod bsdf;
 pub mod camera;
+pub mod distribution;
 pub mod geometry;
 pub mod integrator;
 pub mod light;
@@ -31,7 +32,7 @@ pub mod sampler;
 pub use camera::Camera;
 pub use geometry::{RayCounters, SceneGeometry, SurfaceInteraction};
 pub use integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
-pub use light::{Light, LightDistribution, LightSample};
+pub use light::{EnvSampling, EnvironmentLight, Light, LightDistribution, LightSample};
 pub use render_scene::RenderScene;
 pub use renderer::{Adaptive, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, render};
 pub use sampler::IndependentSampler;

@@ -13,9 +13,12 @@
 //!   (`falloff_angle` is the full cone angle, `falloff_exponent` is e) and 0 outside.
 //! - A directional light's colour is the irradiance it gives a surface facing it; the ambient
 //!   light is a uniform environment of that radiance.
+use crate::distribution::Distribution2D;
 use pathtracer_accel::intersect_sphere;
 use pathtracer_math::{Frame, Ray, Vec2, Vec3, luminance};
+use pathtracer_scene::envmap::EnvironmentMap;
 use std::f32::consts::{PI, TAU};
+use std::sync::Arc;
 
 /// A light sample seen from a shading point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,8 +35,87 @@ pub struct LightSample {
     pub is_delta: bool,
 }
 
+/// How an environment map is sampled.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EnvSampling {
+    /// By a 2D piecewise-constant distribution over luminance × sin θ of the map.
+    #[default]
+    Importance,
+    /// Uniformly over the sphere of directions (for comparison: hopeless with a small sun).
+    Uniform,
+}
+
+/// An environment map light: radiance from every direction, looked up bilinearly.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvironmentLight {
+    /// The map (see [`pathtracer_scene::envmap`] for its orientation).
+    pub map: EnvironmentMap,
+    /// Sampling strategy.
+    pub sampling: EnvSampling,
+    dist: Distribution2D,
+    power: f32,
+}
+
+impl EnvironmentLight {
+    /// The light of `map`. The sampling density is built from each texel's largest
+    /// neighbouring luminance (so that bilinear lookups never see radiance where the density is
+    /// zero) times sin θ of its row.
+    #[must_use]
+    pub fn new(map: EnvironmentMap, sampling: EnvSampling, scene_radius: f32) -> Self {
+        let (w, h) = (map.width as i64, map.height as i64);
+        let mut func = Vec::with_capacity(map.texels.len());
+        let mut weighted = 0.0f64;
+        for y in 0..h {
+            let sin_theta = (((y as f32) + 0.5) / h as f32 * PI).sin();
+            for x in 0..w {
+                let mut m = 0.0f32;
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        m = m.max(luminance(map.texel(x + dx, y + dy)));
+                    }
+                }
+                func.push(m * sin_theta);
+                weighted += f64::from(luminance(map.texel(x, y)) * sin_theta);
+            }
+        }
+        // Mean radiance over the sphere: Σ L sin θ ΔθΔφ / 4π, with ΔθΔφ = 2π²/(w h).
+        let mean = weighted * 2.0 * f64::from(PI) * f64::from(PI) / (w * h) as f64 / (4.0 * f64::from(PI));
+        let power = (mean as f32) * 4.0 * PI * PI * scene_radius * scene_radius;
+        Self { dist: Distribution2D::new(&func, w as usize), map, sampling, power }
+    }
+
+    fn pdf(&self, wi: Vec3) -> f32 {
+        match self.sampling {
+            EnvSampling::Uniform => 1.0 / (4.0 * PI),
+            EnvSampling::Importance => {
+                let uv = EnvironmentMap::direction_to_uv(wi);
+                let sin_theta = (uv.y * PI).sin();
+                if sin_theta <= 0.0 { 0.0 } else { self.dist.pdf(uv) / (2.0 * PI * PI * sin_theta) }
+            }
+        }
+    }
+
+    fn sample(&self, u: Vec2) -> Option<LightSample> {
+        let wi = match self.sampling {
+            EnvSampling::Uniform => uniform_sphere(u),
+            EnvSampling::Importance => EnvironmentMap::uv_to_direction(self.dist.sample(u).0),
+        };
+        // The density from the direction itself, so that it agrees with `pdf_li` exactly (a
+        // point on a cell border could otherwise round into the neighbouring cell).
+        let pdf = self.pdf(wi);
+        (pdf > 0.0).then(|| LightSample { li: self.map.lookup(wi), wi, pdf, dist: f32::INFINITY, is_delta: false })
+    }
+}
+
+fn uniform_sphere(u: Vec2) -> Vec3 {
+    let z = 1.0 - 2.0 * u.x;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = TAU * u.y;
+    Vec3::new(r * phi.cos(), z, r * phi.sin())
+}
+
 /// A light the renderer can sample.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Light {
     /// A one-sided parallelogram `corner + s·e1 + t·e2`, `s, t ∈ [0, 1]`, emitting toward `n`.
     Rect {
@@ -93,6 +175,8 @@ pub enum Light {
         /// Radius of the scene's bounding sphere (for the power estimate).
         scene_radius: f32,
     },
+    /// An environment map at infinity.
+    Environment(Arc<EnvironmentLight>),
     /// A uniform environment.
     Ambient {
         /// Radiance from every direction.
@@ -112,7 +196,7 @@ impl Light {
     /// Whether the light is at infinity and seen by rays that escape the scene.
     #[must_use]
     pub fn is_infinite(&self) -> bool {
-        matches!(self, Self::Ambient { .. })
+        matches!(self, Self::Ambient { .. } | Self::Environment(_))
     }
 
     /// Total emitted power (luminance of the RGB power), used to choose among lights.
@@ -138,6 +222,7 @@ impl Light {
                 ..
             } => irradiance * PI * scene_radius * scene_radius,
             Self::Ambient { radiance, scene_radius } => radiance * 4.0 * PI * PI * scene_radius * scene_radius,
+            Self::Environment(ref e) => return e.power.max(0.0),
         };
         luminance(phi).max(0.0)
     }
@@ -161,9 +246,10 @@ impl Light {
 
     /// Radiance arriving along a ray that escaped the scene in direction `d` (infinite lights).
     #[must_use]
-    pub fn le_escaped(&self, _d: Vec3) -> Vec3 {
+    pub fn le_escaped(&self, d: Vec3) -> Vec3 {
         match *self {
             Self::Ambient { radiance, .. } => radiance,
+            Self::Environment(ref e) => e.map.lookup(d),
             _ => Vec3::ZERO,
         }
     }
@@ -279,20 +365,14 @@ impl Light {
                 dist: f32::INFINITY,
                 is_delta: true,
             }),
-            Self::Ambient { radiance, .. } => {
-                // Uniform over the sphere of directions.
-                let z = 1.0 - 2.0 * u.x;
-                let r = (1.0 - z * z).max(0.0).sqrt();
-                let phi = TAU * u.y;
-                let wi = Vec3::new(r * phi.cos(), z, r * phi.sin());
-                Some(LightSample {
-                    li: radiance,
-                    wi,
-                    pdf: 1.0 / (4.0 * PI),
-                    dist: f32::INFINITY,
-                    is_delta: false,
-                })
-            }
+            Self::Ambient { radiance, .. } => Some(LightSample {
+                li: radiance,
+                wi: uniform_sphere(u),
+                pdf: 1.0 / (4.0 * PI),
+                dist: f32::INFINITY,
+                is_delta: false,
+            }),
+            Self::Environment(ref e) => e.sample(u),
         }
     }
 
@@ -328,6 +408,7 @@ impl Light {
                 1.0 / (TAU * (1.0 - cos_max))
             }
             Self::Ambient { .. } => 1.0 / (4.0 * PI),
+            Self::Environment(ref e) => e.pdf(wi),
             Self::Point { .. } | Self::Spot { .. } | Self::Directional { .. } => 0.0,
         }
     }

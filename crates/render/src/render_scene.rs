@@ -1,6 +1,6 @@
 //! The scene as the integrators see it: geometry in a BVH, lights ready to sample.
 use crate::geometry::{Emitter, SceneGeometry};
-use crate::light::{Light, LightDistribution};
+use crate::light::{EnvSampling, EnvironmentLight, Light, LightDistribution};
 use pathtracer_accel::BuildOptions;
 use pathtracer_math::{Bounds3, Vec3};
 use pathtracer_scene::{Light as SceneLight, Material, MaterialKind, Mesh, Scene};
@@ -25,9 +25,16 @@ pub struct RenderScene {
 }
 
 impl RenderScene {
-    /// Prepares `scene` with a BVH built as `opts` says.
+    /// Prepares `scene` with a BVH built as `opts` says; an environment map is importance
+    /// sampled.
     #[must_use]
-    pub fn new(mut scene: Scene, opts: &BuildOptions) -> Self {
+    pub fn new(scene: Scene, opts: &BuildOptions) -> Self {
+        Self::with_env_sampling(scene, opts, EnvSampling::Importance)
+    }
+
+    /// Prepares `scene`, sampling its environment map (if any) as `env_sampling` says.
+    #[must_use]
+    pub fn with_env_sampling(mut scene: Scene, opts: &BuildOptions, env_sampling: EnvSampling) -> Self {
         let camera_bounds = scene.bounds();
         let radius = if camera_bounds.is_empty() {
             1.0
@@ -129,6 +136,9 @@ impl RenderScene {
                 },
             };
             lights.push(light);
+        }
+        if let Some(map) = scene.environment.take() {
+            lights.push(Light::Environment(std::sync::Arc::new(EnvironmentLight::new(map, env_sampling, radius))));
         }
         let infinite_lights = lights
             .iter()

@@ -23,6 +23,7 @@
 #![warn(missing_docs)]
 
 pub mod collada;
+pub mod envmap;
 mod error;
 mod model;
 pub mod ply;

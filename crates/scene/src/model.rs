@@ -17,6 +17,8 @@ pub struct Scene {
     pub lights: Vec<Light>,
     /// The camera the file defines, if any.
     pub camera: Option<CameraDesc>,
+    /// An environment map lighting the scene from infinitely far away (`-e`).
+    pub environment: Option<crate::envmap::EnvironmentMap>,
     /// Non-fatal problems met while loading (unsupported elements, ignored data), each once.
     pub warnings: Vec<String>,
 }

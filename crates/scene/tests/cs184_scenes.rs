@@ -263,3 +263,24 @@ fn microfacet_parameters_are_read() {
     assert_eq!(alphas.len(), 2);
     assert!(alphas.contains(&0.25) && alphas.contains(&0.025));
 }
+
+#[test]
+fn shared_environment_maps_load_and_dwab_is_refused_by_name() {
+    let Some(dir) = shared_scenes_dir() else {
+        eprintln!("skipped: the shared scenes folder is missing (set PATHTRACER_SCENES)");
+        return;
+    };
+    let env = dir.join("../envmaps");
+    if !env.is_dir() {
+        eprintln!("skipped: no shared envmaps folder");
+        return;
+    }
+    let city = pathtracer_scene::envmap::load(&env.join("city.exr")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((city.width, city.height), (1024, 512));
+    let peak = city.texels.iter().map(|t| pathtracer_math::luminance(*t)).fold(0.0f32, f32::max);
+    let mean = city.texels.iter().map(|t| pathtracer_math::luminance(*t)).sum::<f32>() / city.texels.len() as f32;
+    // README: peak luminance 31,594, mean 1.03.
+    assert!((peak / 31_594.0 - 1.0).abs() < 0.01 && (mean / 1.03 - 1.0).abs() < 0.02, "peak {peak}, mean {mean}");
+    let e = pathtracer_scene::envmap::load(&env.join("dwab/sunset_dwab.exr")).unwrap_err().to_string();
+    assert!(e.contains("sunset_dwab.exr") && e.contains("DWAB"), "{e}");
+}
