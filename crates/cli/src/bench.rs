@@ -52,19 +52,11 @@ fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool) -> Vec<HitRecord> {
                     if bvh.occluded(r) {
                         HitRecord { t: 0.0, prim: 0 }
                     } else {
-                        HitRecord {
-                            t: f32::INFINITY,
-                            prim: NO_HIT,
-                        }
+                        HitRecord { t: f32::INFINITY, prim: NO_HIT }
                     }
                 } else {
-                    bvh.intersect(r).map_or(
-                        HitRecord {
-                            t: f32::INFINITY,
-                            prim: NO_HIT,
-                        },
-                        |h| HitRecord { t: h.t, prim: h.prim },
-                    )
+                    bvh.intersect(r)
+                        .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
                 }
             })
         })
@@ -85,12 +77,7 @@ pub struct Agreement {
 
 /// Compares two result sets.
 pub fn compare(got: &[HitRecord], want: &[HitRecord]) -> Agreement {
-    let mut a = Agreement {
-        rays: want.len(),
-        flag: 0,
-        prim: 0,
-        t: 0,
-    };
+    let mut a = Agreement { rays: want.len(), flag: 0, prim: 0, t: 0 };
     for (g, w) in got.iter().zip(want) {
         let (gh, wh) = (g.prim != NO_HIT, w.prim != NO_HIT);
         a.flag += usize::from(gh == wh);
@@ -112,10 +99,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let bvh = Bvh::build(&shapes, &args.bvh.options());
     let build_ms = t0.elapsed().as_secs_f64() * 1e3;
 
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()
-        .context("cannot start threads")?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("cannot start threads")?;
     let mut times = Vec::with_capacity(args.passes);
     let mut hits = Vec::new();
     for _ in 0..args.passes {

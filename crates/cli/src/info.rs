@@ -40,25 +40,14 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     let b = scene.bounds();
     println!("bounds      {:?} .. {:?}", b.min.to_array(), b.max.to_array());
     println!("load        {:.2} ms", load.as_secs_f64() * 1e3);
-    println!(
-        "bvh         {:?}, {} buckets, leaf size ≤ {}",
-        args.bvh.bvh, args.bvh.buckets, args.bvh.leaf_size
-    );
+    println!("bvh         {:?}, {} buckets, leaf size ≤ {}", args.bvh.bvh, args.bvh.buckets, args.bvh.leaf_size);
     println!("build       {:.2} ms", build.as_secs_f64() * 1e3);
     println!("nodes       {} ({} leaves)", s.nodes, s.leaves);
     println!("depth       {}", s.max_depth);
-    let hist: Vec<String> = s
-        .leaf_size_histogram
-        .iter()
-        .enumerate()
-        .filter(|(_, n)| **n > 0)
-        .map(|(k, n)| format!("{k}:{n}"))
-        .collect();
+    let hist: Vec<String> =
+        s.leaf_size_histogram.iter().enumerate().filter(|(_, n)| **n > 0).map(|(k, n)| format!("{k}:{n}")).collect();
     println!("leaf sizes  {}", hist.join(" "));
-    println!(
-        "SAH cost    {:.3} (C_trav = 1, C_isect = 1, relative to the root's area)",
-        s.sah_cost
-    );
+    println!("SAH cost    {:.3} (C_trav = 1, C_isect = 1, relative to the root's area)", s.sah_cost);
     let per = |b: usize| b as f64 / prims.max(1) as f64;
     println!(
         "memory      {:.1} bytes/primitive: BVH nodes {:.1} + primitive data {:.1} ({} primitives)",

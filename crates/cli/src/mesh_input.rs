@@ -32,10 +32,7 @@ pub fn load(path: &Path) -> Result<BenchMesh> {
     let default_axis = Vec3::new(0.1, 0.15, 1.0).normalize();
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     if ext.as_deref() == Some("tris") {
-        return Ok(BenchMesh {
-            tris: rayfile::read_tris(path)?,
-            view_axis: default_axis,
-        });
+        return Ok(BenchMesh { tris: rayfile::read_tris(path)?, view_axis: default_axis });
     }
     let scene = pathtracer_scene::load(path)?;
     let turn = ext.as_deref() == Some("dae") && is_z_up(path)?;
@@ -47,10 +44,7 @@ pub fn from_scene(scene: &Scene, turn: bool, default_axis: Vec3) -> BenchMesh {
     let mut meshes: Vec<_> = scene.meshes.iter().collect();
     meshes.sort_by_key(|m| m.source_order);
     let fix = |v: Vec3| if turn { cs184_to_rays_frame(v) } else { v };
-    let tris = meshes
-        .iter()
-        .flat_map(|m| m.indices.iter().map(|t| t.map(|i| fix(m.positions[i as usize]))))
-        .collect();
+    let tris = meshes.iter().flat_map(|m| m.indices.iter().map(|t| t.map(|i| fix(m.positions[i as usize])))).collect();
     let view_axis = scene.camera.as_ref().map_or(default_axis, |c| {
         let m: DMat4 = c.camera_to_world;
         fix(m.transform_vector3(DVec3::Z).normalize().as_vec3())

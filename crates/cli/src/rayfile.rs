@@ -27,11 +27,7 @@ pub struct HitRecord {
 
 fn read_records<'a>(bytes: &'a [u8], path: &Path, magic: &[u8; 8], size: usize) -> Result<&'a [u8]> {
     if bytes.len() < 16 || &bytes[..8] != magic {
-        bail!(
-            "{}: not a {} file (bad magic)",
-            path.display(),
-            String::from_utf8_lossy(magic)
-        );
+        bail!("{}: not a {} file (bad magic)", path.display(), String::from_utf8_lossy(magic));
     }
     let n = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes"));
     let body = &bytes[16..];
@@ -57,11 +53,7 @@ pub fn read_tris(path: &Path) -> Result<Vec<[Vec3; 3]>> {
         .chunks_exact(36)
         .map(|r| {
             let v = f32s::<9>(r);
-            [
-                Vec3::new(v[0], v[1], v[2]),
-                Vec3::new(v[3], v[4], v[5]),
-                Vec3::new(v[6], v[7], v[8]),
-            ]
+            [Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]), Vec3::new(v[6], v[7], v[8])]
         })
         .collect())
 }
@@ -104,11 +96,8 @@ fn write_file(path: &Path, magic: &[u8; 8], n: usize, body: &[u8]) -> Result<()>
 
 /// Writes a `PTTRIS01` file.
 pub fn write_tris(path: &Path, tris: &[[Vec3; 3]]) -> Result<()> {
-    let body: Vec<u8> = tris
-        .iter()
-        .flat_map(|t| t.iter().flat_map(|v| v.to_array()))
-        .flat_map(f32::to_le_bytes)
-        .collect();
+    let body: Vec<u8> =
+        tris.iter().flat_map(|t| t.iter().flat_map(|v| v.to_array())).flat_map(f32::to_le_bytes).collect();
     write_file(path, TRIS_MAGIC, tris.len(), &body)
 }
 
@@ -124,10 +113,7 @@ pub fn write_rays(path: &Path, rays: &[Ray]) -> Result<()> {
 
 /// Writes a `PTHITS01` file.
 pub fn write_hits(path: &Path, hits: &[HitRecord]) -> Result<()> {
-    let body: Vec<u8> = hits
-        .iter()
-        .flat_map(|h| h.t.to_le_bytes().into_iter().chain(h.prim.to_le_bytes()))
-        .collect();
+    let body: Vec<u8> = hits.iter().flat_map(|h| h.t.to_le_bytes().into_iter().chain(h.prim.to_le_bytes())).collect();
     write_file(path, HITS_MAGIC, hits.len(), &body)
 }
 
@@ -145,13 +131,7 @@ mod tests {
         let rays = vec![Ray::with_interval(Vec3::ONE, Vec3::NEG_Z, 0.0, f32::INFINITY)];
         write_rays(&dir.join("a.rays"), &rays).unwrap();
         assert_eq!(read_rays(&dir.join("a.rays")).unwrap(), rays);
-        let hits = vec![
-            HitRecord { t: 1.5, prim: 3 },
-            HitRecord {
-                t: f32::INFINITY,
-                prim: NO_HIT,
-            },
-        ];
+        let hits = vec![HitRecord { t: 1.5, prim: 3 }, HitRecord { t: f32::INFINITY, prim: NO_HIT }];
         write_hits(&dir.join("a.hits"), &hits).unwrap();
         assert_eq!(read_hits(&dir.join("a.hits")).unwrap(), hits);
         // Truncated file, wrong magic.

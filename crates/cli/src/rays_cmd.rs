@@ -61,19 +61,11 @@ fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool) -> Vec<HitRecord> {
             if occlusion {
                 match bvh.intersect(r) {
                     Some(h) => HitRecord { t: h.t, prim: h.prim },
-                    None => HitRecord {
-                        t: f32::INFINITY,
-                        prim: NO_HIT,
-                    },
+                    None => HitRecord { t: f32::INFINITY, prim: NO_HIT },
                 }
             } else {
-                bvh.intersect(r).map_or(
-                    HitRecord {
-                        t: f32::INFINITY,
-                        prim: NO_HIT,
-                    },
-                    |h| HitRecord { t: h.t, prim: h.prim },
-                )
+                bvh.intersect(r)
+                    .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
             }
         })
         .collect()
@@ -86,10 +78,7 @@ pub fn run(args: &RaysArgs) -> Result<()> {
         bail!("{}: the mesh has no triangles", args.mesh.display());
     }
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
-    let name = args
-        .mesh
-        .file_stem()
-        .map_or_else(|| "mesh".into(), |s| s.to_string_lossy().into_owned());
+    let name = args.mesh.file_stem().map_or_else(|| "mesh".into(), |s| s.to_string_lossy().into_owned());
     let mut bounds = Bounds3::EMPTY;
     for t in &mesh.tris {
         for v in t {
@@ -137,11 +126,9 @@ pub fn run(args: &RaysArgs) -> Result<()> {
     let shadow_hits = trace(&bvh, &shadow, true);
 
     rayfile::write_tris(&args.out.join(format!("{name}.tris")), &mesh.tris)?;
-    for (set, rays, hits) in [
-        ("primary", &primary, &primary_hits),
-        ("diffuse", &diffuse, &diffuse_hits),
-        ("shadow", &shadow, &shadow_hits),
-    ] {
+    for (set, rays, hits) in
+        [("primary", &primary, &primary_hits), ("diffuse", &diffuse, &diffuse_hits), ("shadow", &shadow, &shadow_hits)]
+    {
         rayfile::write_rays(&args.out.join(format!("{set}.rays")), rays)?;
         rayfile::write_hits(&args.out.join(format!("{set}.hits")), hits)?;
         let hit = hits.iter().filter(|h| h.prim != NO_HIT).count();
@@ -150,11 +137,7 @@ pub fn run(args: &RaysArgs) -> Result<()> {
     let v = |p: Vec3| format!("[{}, {}, {}]", p.x, p.y, p.z);
     let meta = format!(
         "{{\n  \"mesh\": \"{}\",\n  \"triangles\": {},\n  \"bounds_min\": {},\n  \"bounds_max\": {},\n  \"view_axis\": {},\n  \"image\": [{WIDTH}, {HEIGHT}],\n  \"vfov_deg\": 45,\n  \"light_y\": {light_y},\n  \"light_half_size\": [{}, {}],\n  \"seed\": {},\n  \"counts\": {{\"primary\": {}, \"diffuse\": {}, \"shadow\": {}}}\n}}\n",
-        args.mesh
-            .display()
-            .to_string()
-            .replace('\\', "\\\\")
-            .replace('"', "\\\""),
+        args.mesh.display().to_string().replace('\\', "\\\\").replace('"', "\\\""),
         mesh.tris.len(),
         v(bounds.min),
         v(bounds.max),

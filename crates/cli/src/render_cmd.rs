@@ -4,7 +4,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pathtracer_render::{
-    Adaptive, BounceFilter, Camera, DirectStrategy, EnvSampling, IntegratorKind, RenderScene, RenderSettings, render,
+    Adaptive, Aperture, BounceFilter, Camera, DirectStrategy, EnvSampling, IntegratorKind, RenderScene, RenderSettings,
+    render,
 };
 use pathtracer_scene::MaterialKind;
 use std::path::{Path, PathBuf};
@@ -108,13 +109,19 @@ pub struct RenderArgs {
     #[arg(long = "env-sampling", value_name = "HOW", default_value = "importance", value_parser = ["importance", "uniform"])]
     pub env_sampling: String,
 
-    /// Thin-lens aperture radius. (Not implemented yet.)
-    #[arg(short = 'b', value_name = "R")]
+    /// Thin-lens aperture radius (0: a pinhole, everything sharp).
+    #[arg(short = 'b', long = "lens-radius", value_name = "R")]
     pub lens_radius: Option<f32>,
 
-    /// Thin-lens focal distance. (Not implemented yet.)
-    #[arg(short = 'd', value_name = "D")]
+    /// Thin-lens focal distance, along the view axis [default: the distance from the eye to
+    /// the camera's target point, where CS184 places the camera (CS184's own default is 4.7)].
+    #[arg(short = 'd', long = "focal-distance", value_name = "D")]
     pub focal_distance: Option<f32>,
+
+    /// Aperture shape: `circle`, `square` or `polygon:N[:ROTATION]` (a regular N-gon, rotated
+    /// by ROTATION degrees); sampled uniformly by area. Shows in the bokeh.
+    #[arg(long, value_name = "SHAPE", default_value = "circle")]
+    pub aperture: String,
 
     /// Environment map: a latitude–longitude OpenEXR or Radiance `.hdr` image, added as an
     /// infinite light (centre column looking along −Z, up +Y). CS184's scenes with an ambient
@@ -122,13 +129,24 @@ pub struct RenderArgs {
     #[arg(short = 'e', value_name = "FILE")]
     pub envmap: Option<PathBuf>,
 
-    /// Camera settings file written by CS184's `D` key. (Not implemented yet.)
-    #[arg(short = 'c', value_name = "FILE")]
+    /// Camera settings file in the format CS184's `D` key writes (`<scene>_cam_settings.txt`):
+    /// position, target, orientation, screen distance, focus and lens radius replace the
+    /// scene's camera; -r still sets the size (the screen distance is kept, as in CS184).
+    #[arg(short = 'c', long = "camera", value_name = "FILE")]
     pub camera_file: Option<PathBuf>,
 
-    /// Render only the cell X Y DX DY. (Not implemented yet.)
-    #[arg(short = 'p', num_args = 4, value_names = ["X", "Y", "DX", "DY"])]
+    /// Write the camera used, in CS184's camera-settings format.
+    #[arg(long = "camera-out", value_name = "FILE")]
+    pub camera_out: Option<PathBuf>,
+
+    /// Render only the cell X Y DX DY (pixels, y from the top); the rest of the image stays
+    /// black unless --crop-output is given.
+    #[arg(short = 'p', long = "cell", num_args = 4, value_names = ["X", "Y", "DX", "DY"])]
     pub cell: Option<Vec<u32>>,
+
+    /// With -p, write only the cell (a DX × DY image, as CS184 does) instead of the full frame.
+    #[arg(long = "crop-output", requires = "cell")]
+    pub crop_output: bool,
 }
 
 pub const AFTER_HELP: &str = "Examples:
@@ -143,37 +161,19 @@ fn integrator_names() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(IntegratorKind::ALL.iter().map(|(n, _)| *n))
 }
 
-fn refuse_unimplemented(args: &RenderArgs) -> Result<()> {
-    let pending = [
-        (args.lens_radius.is_some(), "-b (thin-lens aperture)"),
-        (args.focal_distance.is_some(), "-d (focal distance)"),
-        (args.camera_file.is_some(), "-c (camera settings file)"),
-        (args.cell.is_some(), "-p (partial render)"),
-    ];
-    if let Some((_, what)) = pending.iter().find(|(set, _)| *set) {
-        bail!("{what} is not implemented yet");
-    }
-    Ok(())
-}
-
 /// CS184's name for the sample-rate map: the output's name minus its extension, plus `_rate.png`.
 fn rate_map_path(output: &Path) -> PathBuf {
-    let stem = output
-        .file_stem()
-        .map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
+    let stem = output.file_stem().map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
     output.with_file_name(format!("{stem}_rate.png"))
 }
 
 fn default_output(scene: &Path) -> PathBuf {
-    let stem = scene
-        .file_stem()
-        .map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
+    let stem = scene.file_stem().map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
     PathBuf::from(format!("{stem}.png"))
 }
 
 /// Renders a scene as the arguments ask.
 pub fn run(args: &RenderArgs) -> Result<()> {
-    refuse_unimplemented(args)?;
     let scene_path = args.scene.as_deref().context("a scene file is required")?;
     let (width, height) = (args.resolution[0], args.resolution[1]);
     if width == 0 || height == 0 || u64::from(width) * u64::from(height) > MAX_PIXELS {
@@ -189,10 +189,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the render threads")?;
+    let pool =
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start the render threads")?;
 
     let t0 = Instant::now();
     let mut scene = pathtracer_scene::load(scene_path)?;
@@ -204,10 +202,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     if scene.camera.is_none() {
-        eprintln!(
-            "warning: {}: the scene has no camera; viewing it from +z",
-            scene_path.display()
-        );
+        eprintln!("warning: {}: the scene has no camera; viewing it from +z", scene_path.display());
     }
 
     let integrator = IntegratorKind::from_name(&args.integrator).context("unknown integrator")?;
@@ -219,10 +214,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Some(k) = args.only_bounce.or(args.max_bounce)
         && k > args.max_depth
     {
-        bail!(
-            "bounce {k} is deeper than the maximum depth -m {}: raise -m",
-            args.max_depth
-        );
+        bail!("bounce {k} is deeper than the maximum depth -m {}: raise -m", args.max_depth);
     }
     if args.bounce_layers && pathtracer_film::OutputFormat::from_path(&output)? != pathtracer_film::OutputFormat::Exr {
         bail!("--bounce-layers needs an .exr output (-f NAME.exr)");
@@ -232,10 +224,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             if !(*batch >= 1.0 && batch.fract() == 0.0) || !(*tol >= 0.0) {
                 bail!("-a {batch} {tol}: the batch must be a whole number ≥ 1 and the tolerance ≥ 0");
             }
-            Some(Adaptive {
-                batch: *batch as u32,
-                tolerance: *tol,
-            })
+            Some(Adaptive { batch: *batch as u32, tolerance: *tol })
         }
         _ => None,
     };
@@ -259,7 +248,45 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let scene = pool.install(|| RenderScene::with_env_sampling(scene, &args.bvh.options(), env_sampling));
     let build_time = t1.elapsed();
 
-    let camera = Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), width, height);
+    let mut camera = match &args.camera_file {
+        Some(f) => {
+            let text =
+                std::fs::read_to_string(f).with_context(|| format!("{}: cannot read the camera file", f.display()))?;
+            Camera::from_cs184_settings(&text, width, height).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?
+        }
+        None => {
+            let mut c = Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), width, height);
+            c.lens.focal_distance = c.target_distance();
+            c
+        }
+    };
+    if let Some(r) = args.lens_radius {
+        if !(r >= 0.0 && r.is_finite()) {
+            bail!("-b {r}: the lens radius must be ≥ 0");
+        }
+        camera.lens.radius = r;
+    }
+    if let Some(d) = args.focal_distance {
+        if !(d > 0.0 && d.is_finite()) {
+            bail!("-d {d}: the focal distance must be positive");
+        }
+        camera.lens.focal_distance = d;
+    }
+    camera.lens.aperture = Aperture::parse(&args.aperture).map_err(|e| anyhow::anyhow!("--aperture: {e}"))?;
+    if let Some(out) = &args.camera_out {
+        let (znear, zfar) = camera_desc.map_or((0.01, 1e6), |d| (d.znear, d.zfar));
+        std::fs::write(out, camera.to_cs184_settings(znear, zfar))
+            .with_context(|| format!("{}: cannot write the camera file", out.display()))?;
+    }
+    let region = match args.cell.as_deref() {
+        Some(&[x, y, dx, dy]) => {
+            if dx == 0 || dy == 0 || x.saturating_add(dx) > width || y.saturating_add(dy) > height {
+                bail!("-p {x} {y} {dx} {dy}: the cell must be non-empty and inside the {width}×{height} image");
+            }
+            Some([x, y, dx, dy])
+        }
+        _ => None,
+    };
     let settings = RenderSettings {
         spp: args.spp,
         light_samples: args.light_samples,
@@ -272,6 +299,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         integrator,
         direct,
         count_traversal: args.stats,
+        region,
     };
 
     let cancel = Arc::new(AtomicBool::new(false));
@@ -284,7 +312,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             }
         });
     }
-    let total = u64::from(width) * u64::from(height);
+    let total = region.map_or(u64::from(width) * u64::from(height), |[_, _, dx, dy]| u64::from(dx) * u64::from(dy));
     let bar = ProgressBar::new(total).with_style(
         ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent:>3}% {elapsed_precise} ETA {eta}")
             .expect("valid template")
@@ -294,9 +322,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     bar.finish_and_clear();
     let stats = out.stats;
 
-    let image = out.film.to_image();
+    let crop = |img: pathtracer_film::Image| match (region, args.crop_output) {
+        (Some([x, y, dx, dy]), true) => img.crop(x, y, dx, dy),
+        _ => img,
+    };
+    let image = crop(out.film.to_image());
     if settings.bounce_layers {
-        let layers: Vec<pathtracer_film::Image> = out.bounce_layers.iter().map(|f| f.to_image()).collect();
+        let layers: Vec<pathtracer_film::Image> = out.bounce_layers.iter().map(|f| crop(f.to_image())).collect();
         let names: Vec<String> = (0..layers.len()).map(|k| format!("bounce{k}")).collect();
         let mut all = vec![("", &image)];
         all.extend(names.iter().map(String::as_str).zip(layers.iter()));
@@ -328,9 +360,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         max_samples,
         100.0 * stats.samples as f64 / max_samples.max(1) as f64,
         stats.samples as f64 / secs.max(1e-9),
-        rate_path
-            .as_ref()
-            .map_or(String::new(), |p| format!("; sample-rate map {}", p.display()))
+        rate_path.as_ref().map_or(String::new(), |p| format!("; sample-rate map {}", p.display()))
     );
     if args.stats {
         let c = &stats.counters;

@@ -88,20 +88,14 @@ fn base_with(old: &str, new: &str) -> String {
 fn line_col(text: &str, needle: &str) -> String {
     assert_eq!(text.matches(needle).count(), 1, "{needle:?} must occur exactly once");
     let before = &text[..text.find(needle).unwrap()];
-    format!(
-        "{}:{}",
-        before.matches('\n').count() + 1,
-        before.rsplit('\n').next().unwrap().chars().count() + 1
-    )
+    format!("{}:{}", before.matches('\n').count() + 1, before.rsplit('\n').next().unwrap().chars().count() + 1)
 }
 
 /// A fresh empty folder for one test.
 fn tmp_dir(test: &str) -> PathBuf {
     static N: AtomicUsize = AtomicUsize::new(0);
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let dir = std::env::temp_dir()
-        .join(format!("pt-cli-{}", std::process::id()))
-        .join(format!("{test}-{n}"));
+    let dir = std::env::temp_dir().join(format!("pt-cli-{}", std::process::id())).join(format!("{test}-{n}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -109,19 +103,10 @@ fn tmp_dir(test: &str) -> PathBuf {
 
 /// Runs `pathtracer` in `dir`.
 fn pathtracer(dir: &Path, args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_pathtracer"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the binary runs");
-    let (stdout, stderr) = (
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr),
-    );
-    assert!(
-        !stdout.contains("panicked") && !stderr.contains("panicked"),
-        "a panic:\n{stdout}\n{stderr}"
-    );
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_pathtracer")).args(args).current_dir(dir).output().expect("the binary runs");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(!stdout.contains("panicked") && !stderr.contains("panicked"), "a panic:\n{stdout}\n{stderr}");
     out
 }
 
@@ -130,10 +115,7 @@ fn pathtracer(dir: &Path, args: &[&str]) -> Output {
 fn assert_fails(out: &Output, parts: &[&str]) -> String {
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(2), "exit code; stderr:\n{stderr}");
-    assert!(
-        stderr.starts_with("error:"),
-        "stderr should start with 'error:':\n{stderr}"
-    );
+    assert!(stderr.starts_with("error:"), "stderr should start with 'error:':\n{stderr}");
     for p in parts {
         assert!(stderr.contains(p), "stderr should contain {p:?}:\n{stderr}");
     }
@@ -146,17 +128,8 @@ fn run_scene(test: &str, text: impl AsRef<[u8]>) -> (PathBuf, Output) {
     let dir = tmp_dir(test);
     let scene = dir.join("scene.dae");
     std::fs::write(&scene, text).unwrap();
-    let out = pathtracer(
-        &dir,
-        &[
-            scene.to_str().unwrap(),
-            "-r",
-            "16",
-            "12",
-            "-f",
-            dir.join("out.png").to_str().unwrap(),
-        ],
-    );
+    let out =
+        pathtracer(&dir, &[scene.to_str().unwrap(), "-r", "16", "12", "-f", dir.join("out.png").to_str().unwrap()]);
     (scene, out)
 }
 
@@ -177,13 +150,7 @@ fn a_missing_scene_file_is_an_error_naming_it() {
 #[test]
 fn a_file_that_is_not_xml_is_an_error() {
     let (scene, out) = run_scene("not-xml", "ply\nformat ascii 1.0\nend_header\n");
-    assert_fails(
-        &out,
-        &[&format!(
-            "error: {}: not an XML document: it starts with \"ply",
-            scene.display()
-        )],
-    );
+    assert_fails(&out, &[&format!("error: {}: not an XML document: it starts with \"ply", scene.display())]);
 }
 
 #[test]
@@ -193,10 +160,7 @@ fn an_xml_syntax_error_gives_its_line_and_column() {
     let (scene, out) = run_scene("xml", &text);
     assert_fails(
         &out,
-        &[&format!(
-            "error: {}:{at}: XML syntax error: expected 'up_axis' tag, not 'asset'",
-            scene.display()
-        )],
+        &[&format!("error: {}:{at}: XML syntax error: expected 'up_axis' tag, not 'asset'", scene.display())],
     );
 }
 
@@ -207,10 +171,7 @@ fn an_unresolved_reference_is_named() {
     let (scene, out) = run_scene("unresolved", &text);
     assert_fails(
         &out,
-        &[&format!(
-            "error: {}:{at}: <instance_geometry>: reference '#no-such-mesh' does not resolve",
-            scene.display()
-        )],
+        &[&format!("error: {}:{at}: <instance_geometry>: reference '#no-such-mesh' does not resolve", scene.display())],
     );
 }
 
@@ -230,10 +191,8 @@ fn an_out_of_range_index_is_refused() {
 
 #[test]
 fn an_absurd_count_is_refused_quickly() {
-    let text = base_with(
-        r#"id="tri-positions-array" count="9""#,
-        r#"id="tri-positions-array" count="18446744073709551615""#,
-    );
+    let text =
+        base_with(r#"id="tri-positions-array" count="9""#, r#"id="tri-positions-array" count="18446744073709551615""#);
     let at = line_col(&text, "<float_array id=\"tri-positions");
     let t0 = std::time::Instant::now();
     let (scene, out) = run_scene("absurd", &text);
@@ -268,10 +227,7 @@ fn an_unsupported_element_is_warned_about_once() {
     let warnings: Vec<&str> = stderr.lines().filter(|l| l.starts_with("warning:")).collect();
     assert_eq!(warnings.len(), 1, "{stderr}");
     assert!(
-        warnings[0].starts_with(&format!(
-            "warning: {}:{at}: <lines> primitives are not supported",
-            scene.display()
-        )),
+        warnings[0].starts_with(&format!("warning: {}:{at}: <lines> primitives are not supported", scene.display())),
         "{stderr}"
     );
 }
@@ -296,10 +252,7 @@ fn an_unwritable_output_is_refused_before_rendering() {
         &["error: /nonexistent-dir/out.png: cannot write the output file: No such file or directory"],
     );
     assert_eq!(stderr.matches("(os error 2)").count(), 1, "{stderr}");
-    assert!(
-        !stderr.contains("triangles") && !stderr.contains("render"),
-        "nothing was rendered:\n{stderr}"
-    );
+    assert!(!stderr.contains("triangles") && !stderr.contains("render"), "nothing was rendered:\n{stderr}");
 
     // A folder is not a file either.
     let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-f", dir.to_str().unwrap()]);
@@ -310,10 +263,7 @@ fn an_unwritable_output_is_refused_before_rendering() {
 fn an_unknown_output_format_is_refused() {
     let (dir, scene) = valid_scene("jpg");
     let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-f", "out.jpg"]);
-    assert_fails(
-        &out,
-        &["error: out.jpg: unsupported output format '.jpg' (use .png or .exr)"],
-    );
+    assert_fails(&out, &["error: out.jpg: unsupported output format '.jpg' (use .png or .exr)"]);
     assert!(!dir.join("out.jpg").exists());
 }
 
@@ -324,10 +274,7 @@ fn zero_samples_sizes_or_threads_are_refused() {
         (&["-s", "0"], "error: -s 0: at least one sample per pixel is needed"),
         (&["-r", "0", "10"], "error: -r 0 10: the image must have between 1 and"),
         (&["-r", "10", "0"], "error: -r 10 0: the image must have between 1 and"),
-        (
-            &["-r", "100000", "100000"],
-            "error: -r 100000 100000: the image must have between 1 and",
-        ),
+        (&["-r", "100000", "100000"], "error: -r 100000 100000: the image must have between 1 and"),
         (&["-t", "0"], "error: -t 0: at least one thread is needed"),
     ];
     for (flags, msg) in cases {
@@ -345,35 +292,44 @@ fn zero_samples_sizes_or_threads_are_refused() {
 }
 
 #[test]
-fn flags_not_implemented_yet_are_refused() {
-    let (dir, scene) = valid_scene("pending");
-    let cases: &[(&[&str], &str)] = &[
-        (&["-b", "0.1"], "-b (thin-lens aperture)"),
-        (&["-d", "1"], "-d (focal distance)"),
-        (&["-e", "x.exr"], "-e (environment map)"),
-        (&["-c", "cam.txt"], "-c (camera settings file)"),
-        (&["-p", "0", "0", "10", "10"], "-p (partial render)"),
-    ];
-    for (flags, what) in cases {
-        let mut args = vec![scene.as_str(), "-r", "16", "12", "-f", "out.png"];
-        args.extend_from_slice(flags);
-        let out = pathtracer(&dir, &args);
-        assert_fails(&out, &[&format!("error: {what} is not implemented yet")]);
-        assert!(!dir.join("out.png").exists(), "{flags:?}: nothing is written");
-    }
+fn camera_files_round_trip_and_cells_can_be_cropped() {
+    let (dir, scene) = valid_scene("camera");
+    let a = pathtracer(
+        &dir,
+        &[&scene, "-r", "20", "16", "-s", "2", "-b", "0.05", "--camera-out", "cam.txt", "-f", "a.exr"],
+    );
+    assert_eq!(a.status.code(), Some(0), "{}", String::from_utf8_lossy(&a.stderr));
+    let text = std::fs::read_to_string(dir.join("cam.txt")).unwrap();
+    assert_eq!(text.lines().count(), 6, "{text}");
+    // Rendering from the written camera file gives the same image.
+    let b = pathtracer(&dir, &[&scene, "-r", "20", "16", "-s", "2", "-c", "cam.txt", "-f", "b.exr"]);
+    assert_eq!(b.status.code(), Some(0), "{}", String::from_utf8_lossy(&b.stderr));
+    assert_eq!(std::fs::read(dir.join("a.exr")).unwrap(), std::fs::read(dir.join("b.exr")).unwrap());
+    // A cropped cell is DX × DY; an uncropped one keeps the full frame.
+    let c = pathtracer(&dir, &[&scene, "-r", "20", "16", "-p", "3", "4", "7", "5", "--crop-output", "-f", "c.png"]);
+    assert_eq!(c.status.code(), Some(0), "{}", String::from_utf8_lossy(&c.stderr));
+    let img = image::open(dir.join("c.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (7, 5));
+    let d = pathtracer(&dir, &[&scene, "-r", "20", "16", "-p", "3", "4", "7", "5", "-f", "d.png"]);
+    assert_eq!(d.status.code(), Some(0));
+    assert_eq!(image::open(dir.join("d.png")).unwrap().width(), 20);
+    // Bad values are refused clearly.
+    assert_fails(
+        &pathtracer(&dir, &[&scene, "-p", "15", "0", "10", "10", "-r", "20", "16", "-f", "x.png"]),
+        &["-p 15 0 10 10"],
+    );
+    assert_fails(&pathtracer(&dir, &[&scene, "--aperture", "blob", "-f", "x.png"]), &["unknown aperture"]);
+    assert_fails(&pathtracer(&dir, &[&scene, "-b=-1", "-f", "x.png"]), &["lens radius"]);
+    std::fs::write(dir.join("bad.txt"), "1 2\n").unwrap();
+    assert_fails(&pathtracer(&dir, &[&scene, "-c", "bad.txt", "-f", "x.png"]), &["bad.txt", "6 lines"]);
+    assert_fails(&pathtracer(&dir, &[&scene, "-e", "missing.exr", "-f", "x.png"]), &["missing.exr"]);
 }
-
-// ---------------------------------------------------------------------------------------------
-// A valid render.
 
 #[test]
 fn a_tiny_scene_renders_to_png_and_exr() {
     let (dir, scene) = valid_scene("render");
     let png = dir.join("out.png");
-    let out = pathtracer(
-        &dir,
-        &[&scene, "-r", "16", "12", "-s", "2", "-f", png.to_str().unwrap()],
-    );
+    let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "-f", png.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("warning:") && !stderr.contains("error:"), "{stderr}");
@@ -384,68 +340,35 @@ fn a_tiny_scene_renders_to_png_and_exr() {
     assert_ne!(img.get_pixel(8, 6).0, [0, 0, 0], "the centre pixel shows the triangle");
 
     let exr = dir.join("out.exr");
-    let out = pathtracer(
-        &dir,
-        &[&scene, "-r", "16", "12", "-s", "2", "-f", exr.to_str().unwrap()],
-    );
+    let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "-f", exr.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let bytes = std::fs::read(&exr).expect("the EXR exists");
     assert_eq!(bytes[..4], [0x76, 0x2f, 0x31, 0x01], "OpenEXR magic number");
     let has = |attr: &[u8]| bytes.windows(attr.len()).any(|w| w == attr);
-    assert!(
-        has(b"channels\0") && has(b"dataWindow\0"),
-        "an EXR header follows the magic number"
-    );
+    assert!(has(b"channels\0") && has(b"dataWindow\0"), "an EXR header follows the magic number");
 }
 
 #[test]
 fn hemisphere_flag_is_the_hemisphere_strategy() {
     let (dir, scene) = valid_scene("hemisphere");
     let a = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "-H", "-f", "h1.exr"]);
-    let b = pathtracer(
-        &dir,
-        &[
-            &scene,
-            "-r",
-            "16",
-            "12",
-            "-s",
-            "2",
-            "--direct",
-            "hemisphere",
-            "-f",
-            "h2.exr",
-        ],
-    );
-    let c = pathtracer(
-        &dir,
-        &[&scene, "-r", "16", "12", "-s", "2", "--direct", "lights", "-f", "l.exr"],
-    );
+    let b = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "--direct", "hemisphere", "-f", "h2.exr"]);
+    let c = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "2", "--direct", "lights", "-f", "l.exr"]);
     for o in [&a, &b, &c] {
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let read = |n: &str| std::fs::read(dir.join(n)).unwrap();
-    assert_eq!(
-        read("h1.exr"),
-        read("h2.exr"),
-        "-H and --direct hemisphere give the same image"
-    );
+    assert_eq!(read("h1.exr"), read("h2.exr"), "-H and --direct hemisphere give the same image");
     assert_ne!(read("h1.exr"), read("l.exr"), "light sampling is another estimator");
 }
 
 #[test]
 fn adaptive_sampling_writes_the_rate_map_beside_the_image() {
     let (dir, scene) = valid_scene("adaptive");
-    let out = pathtracer(
-        &dir,
-        &[&scene, "-r", "16", "12", "-s", "8", "-a", "4", "0.05", "-f", "img.png"],
-    );
+    let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "8", "-a", "4", "0.05", "-f", "img.png"]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        stderr.contains("samples:") && stderr.contains("img_rate.png"),
-        "{stderr}"
-    );
+    assert!(stderr.contains("samples:") && stderr.contains("img_rate.png"), "{stderr}");
     let rate = image::open(dir.join("img_rate.png")).unwrap().to_rgb8();
     assert_eq!((rate.width(), rate.height()), (16, 12));
     // Every pixel is on CS184's ramp: blue to green to red, no other mix.

@@ -40,12 +40,7 @@ impl Film {
     #[must_use]
     pub fn new(width: u32, height: u32) -> Self {
         let n = width as usize * height as usize;
-        Self {
-            width,
-            height,
-            sum: vec![Vec3::ZERO; n],
-            weight: vec![0.0; n],
-        }
+        Self { width, height, sum: vec![Vec3::ZERO; n], weight: vec![0.0; n] }
     }
 
     /// Width in pixels.
@@ -90,29 +85,16 @@ impl Film {
 
     #[inline]
     fn index(&self, x: u32, y: u32) -> usize {
-        assert!(
-            x < self.width && y < self.height,
-            "pixel ({x}, {y}) outside a {}×{} film",
-            self.width,
-            self.height
-        );
+        assert!(x < self.width && y < self.height, "pixel ({x}, {y}) outside a {}×{} film", self.width, self.height);
         y as usize * self.width as usize + x as usize
     }
 
     /// The averaged image (unsampled pixels are black).
     #[must_use]
     pub fn to_image(&self) -> Image {
-        let pixels = self
-            .sum
-            .iter()
-            .zip(&self.weight)
-            .map(|(&s, &w)| if w > 0.0 { s / w } else { Vec3::ZERO })
-            .collect();
-        Image {
-            width: self.width,
-            height: self.height,
-            pixels,
-        }
+        let pixels =
+            self.sum.iter().zip(&self.weight).map(|(&s, &w)| if w > 0.0 { s / w } else { Vec3::ZERO }).collect();
+        Image { width: self.width, height: self.height, pixels }
     }
 }
 
@@ -128,6 +110,18 @@ pub struct Image {
 }
 
 impl Image {
+    /// The `w × h` sub-image whose top-left pixel is (x, y).
+    ///
+    /// # Panics
+    /// If the rectangle is not inside the image.
+    #[must_use]
+    pub fn crop(&self, x: u32, y: u32, w: u32, h: u32) -> Image {
+        assert!(x + w <= self.width && y + h <= self.height, "crop outside the image");
+        let pixels =
+            (y..y + h).flat_map(|yy| (x..x + w).map(move |xx| (xx, yy))).map(|(xx, yy)| self.get(xx, yy)).collect();
+        Image { width: w, height: h, pixels }
+    }
+
     /// Pixel (x, y).
     #[must_use]
     pub fn get(&self, x: u32, y: u32) -> Vec3 {

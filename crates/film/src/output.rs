@@ -17,18 +17,12 @@ impl OutputFormat {
     /// # Errors
     /// [`FilmError::UnsupportedFormat`] for any other extension.
     pub fn from_path(path: &Path) -> Result<Self, FilmError> {
-        match path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-            .as_deref()
-        {
+        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
             Some("png") => Ok(Self::Png),
             Some("exr") => Ok(Self::Exr),
-            other => Err(FilmError::UnsupportedFormat {
-                path: path.to_path_buf(),
-                ext: other.unwrap_or("").to_string(),
-            }),
+            other => {
+                Err(FilmError::UnsupportedFormat { path: path.to_path_buf(), ext: other.unwrap_or("").to_string() })
+            }
         }
     }
 }
@@ -71,23 +65,12 @@ pub enum FilmError {
 /// [`FilmError::UnsupportedFormat`] or [`FilmError::Io`].
 pub fn check_writable(path: &Path) -> Result<OutputFormat, FilmError> {
     let format = OutputFormat::from_path(path)?;
-    let io = |source| FilmError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let io = |source| FilmError::Io { path: path.to_path_buf(), source };
     if path.is_dir() {
-        return Err(io(std::io::Error::new(
-            std::io::ErrorKind::IsADirectory,
-            "it is a directory",
-        )));
+        return Err(io(std::io::Error::new(std::io::ErrorKind::IsADirectory, "it is a directory")));
     }
     let existed = path.exists();
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(path)
-        .map_err(io)?;
+    std::fs::OpenOptions::new().write(true).create(true).truncate(false).open(path).map_err(io)?;
     if !existed {
         std::fs::remove_file(path).map_err(io)?;
     }
@@ -99,11 +82,7 @@ pub fn check_writable(path: &Path) -> Result<OutputFormat, FilmError> {
 #[must_use]
 pub fn encode_srgb8(linear: f32) -> u8 {
     let c = if linear.is_nan() { 0.0 } else { linear.clamp(0.0, 1.0) };
-    let v = if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    };
+    let v = if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
     (v * 255.0 + 0.5) as u8
 }
 
@@ -114,20 +93,10 @@ pub fn encode_srgb8(linear: f32) -> u8 {
 pub fn write_image(image: &Image, path: &Path) -> Result<(), FilmError> {
     match OutputFormat::from_path(path)? {
         OutputFormat::Png => {
-            let bytes: Vec<u8> = image
-                .pixels
-                .iter()
-                .flat_map(|p| p.to_array().map(encode_srgb8))
-                .collect();
+            let bytes: Vec<u8> = image.pixels.iter().flat_map(|p| p.to_array().map(encode_srgb8)).collect();
             image::save_buffer(path, &bytes, image.width, image.height, image::ColorType::Rgb8).map_err(|e| match e {
-                image::ImageError::IoError(source) => FilmError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                },
-                other => FilmError::Encode {
-                    path: path.to_path_buf(),
-                    message: other.to_string(),
-                },
+                image::ImageError::IoError(source) => FilmError::Io { path: path.to_path_buf(), source },
+                other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
             })
         }
         OutputFormat::Exr => {
@@ -137,14 +106,8 @@ pub fn write_image(image: &Image, path: &Path) -> Result<(), FilmError> {
                 (p.x, p.y, p.z)
             })
             .map_err(|e| match e {
-                exr::error::Error::Io(source) => FilmError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                },
-                other => FilmError::Encode {
-                    path: path.to_path_buf(),
-                    message: other.to_string(),
-                },
+                exr::error::Error::Io(source) => FilmError::Io { path: path.to_path_buf(), source },
+                other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
             })
         }
     }
@@ -155,11 +118,7 @@ pub fn write_image(image: &Image, path: &Path) -> Result<(), FilmError> {
 #[must_use]
 pub fn rate_colour(rate: f32) -> [u8; 3] {
     let r = if rate.is_nan() { 0.0 } else { rate.clamp(0.0, 1.0) };
-    let (red, green, blue) = if r < 0.5 {
-        (0.0, 2.0 * r, 1.0 - 2.0 * r)
-    } else {
-        (2.0 * r - 1.0, 2.0 - 2.0 * r, 0.0)
-    };
+    let (red, green, blue) = if r < 0.5 { (0.0, 2.0 * r, 1.0 - 2.0 * r) } else { (2.0 * r - 1.0, 2.0 - 2.0 * r, 0.0) };
     [red, green, blue].map(|c: f32| (c * 255.0 + 0.5) as u8)
 }
 
@@ -169,19 +128,10 @@ pub fn rate_colour(rate: f32) -> [u8; 3] {
 /// # Errors
 /// See [`FilmError`].
 pub fn write_rate_map(path: &Path, width: u32, height: u32, counts: &[u32], max: u32) -> Result<(), FilmError> {
-    let bytes: Vec<u8> = counts
-        .iter()
-        .flat_map(|&n| rate_colour(n as f32 / max.max(1) as f32))
-        .collect();
+    let bytes: Vec<u8> = counts.iter().flat_map(|&n| rate_colour(n as f32 / max.max(1) as f32)).collect();
     image::save_buffer(path, &bytes, width, height, image::ColorType::Rgb8).map_err(|e| match e {
-        image::ImageError::IoError(source) => FilmError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-        other => FilmError::Encode {
-            path: path.to_path_buf(),
-            message: other.to_string(),
-        },
+        image::ImageError::IoError(source) => FilmError::Io { path: path.to_path_buf(), source },
+        other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
     })
 }
 
@@ -200,42 +150,18 @@ pub fn write_exr_layers(path: &Path, layers: &[(&str, &Image)]) -> Result<(), Fi
     let (w, h) = (layers[0].1.width as usize, layers[0].1.height as usize);
     let mut channels = Vec::new();
     for (name, img) in layers {
-        assert_eq!(
-            (img.width as usize, img.height as usize),
-            (w, h),
-            "EXR layers must have one size"
-        );
+        assert_eq!((img.width as usize, img.height as usize), (w, h), "EXR layers must have one size");
         for (k, c) in ["R", "G", "B"].iter().enumerate() {
-            let full = if name.is_empty() {
-                (*c).to_string()
-            } else {
-                format!("{name}.{c}")
-            };
-            channels.push(AnyChannel::new(
-                full.as_str(),
-                FlatSamples::F32(img.pixels.iter().map(|p| p[k]).collect()),
-            ));
+            let full = if name.is_empty() { (*c).to_string() } else { format!("{name}.{c}") };
+            channels.push(AnyChannel::new(full.as_str(), FlatSamples::F32(img.pixels.iter().map(|p| p[k]).collect())));
         }
     }
-    let layer = Layer::new(
-        (w, h),
-        LayerAttributes::default(),
-        Encoding::FAST_LOSSLESS,
-        AnyChannels::sort(channels.into()),
-    );
-    exr::image::Image::from_layer(layer)
-        .write()
-        .to_file(path)
-        .map_err(|e| match e {
-            exr::error::Error::Io(source) => FilmError::Io {
-                path: path.to_path_buf(),
-                source,
-            },
-            other => FilmError::Encode {
-                path: path.to_path_buf(),
-                message: other.to_string(),
-            },
-        })
+    let layer =
+        Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels.into()));
+    exr::image::Image::from_layer(layer).write().to_file(path).map_err(|e| match e {
+        exr::error::Error::Io(source) => FilmError::Io { path: path.to_path_buf(), source },
+        other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
+    })
 }
 
 #[cfg(test)]
@@ -251,14 +177,8 @@ mod tests {
 
     fn gradient() -> Image {
         let (w, h) = (7, 3);
-        let pixels = (0..w * h)
-            .map(|i| Vec3::new(i as f32 / 20.0, 0.5, 2.0 - i as f32 / 10.0))
-            .collect();
-        Image {
-            width: w,
-            height: h,
-            pixels,
-        }
+        let pixels = (0..w * h).map(|i| Vec3::new(i as f32 / 20.0, 0.5, 2.0 - i as f32 / 10.0)).collect();
+        Image { width: w, height: h, pixels }
     }
 
     #[test]
@@ -337,10 +257,7 @@ mod tests {
     #[test]
     fn unwritable_and_unknown_outputs_are_refused_before_rendering() {
         let e = check_writable(Path::new("/nonexistent-dir/x.png")).unwrap_err();
-        assert!(
-            matches!(e, FilmError::Io { .. }) && e.to_string().contains("/nonexistent-dir/x.png"),
-            "{e}"
-        );
+        assert!(matches!(e, FilmError::Io { .. }) && e.to_string().contains("/nonexistent-dir/x.png"), "{e}");
         let e = check_writable(&tmp("x.jpg")).unwrap_err();
         assert!(e.to_string().contains("unsupported output format '.jpg'"), "{e}");
         let ok = tmp("fresh.exr");

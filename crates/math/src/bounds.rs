@@ -19,19 +19,13 @@ impl Default for Bounds3 {
 
 impl Bounds3 {
     /// The empty box (the identity of [`Bounds3::union`]).
-    pub const EMPTY: Self = Self {
-        min: Vec3::splat(f32::INFINITY),
-        max: Vec3::splat(f32::NEG_INFINITY),
-    };
+    pub const EMPTY: Self = Self { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
 
     /// The box spanned by two points.
     #[inline]
     #[must_use]
     pub fn from_points(a: Vec3, b: Vec3) -> Self {
-        Self {
-            min: a.min(b),
-            max: a.max(b),
-        }
+        Self { min: a.min(b), max: a.max(b) }
     }
 
     /// Whether the box contains no point.
@@ -52,10 +46,7 @@ impl Bounds3 {
     #[inline]
     #[must_use]
     pub fn union(&self, o: &Self) -> Self {
-        Self {
-            min: self.min.min(o.min),
-            max: self.max.max(o.max),
-        }
+        Self { min: self.min.min(o.min), max: self.max.max(o.max) }
     }
 
     /// `max − min` (negative for the empty box).

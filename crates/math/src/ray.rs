@@ -19,12 +19,7 @@ impl Ray {
     #[inline]
     #[must_use]
     pub fn new(o: Vec3, d: Vec3) -> Self {
-        Self {
-            o,
-            d,
-            t_min: 0.0,
-            t_max: f32::INFINITY,
-        }
+        Self { o, d, t_min: 0.0, t_max: f32::INFINITY }
     }
 
     /// A ray over `(t_min, t_max)`.

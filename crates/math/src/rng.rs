@@ -13,10 +13,7 @@ impl Pcg32 {
     /// A generator for `seed` on stream `stream` (distinct streams are independent sequences).
     #[must_use]
     pub fn new(seed: u64, stream: u64) -> Self {
-        let mut r = Self {
-            state: 0,
-            inc: (stream << 1) | 1,
-        };
+        let mut r = Self { state: 0, inc: (stream << 1) | 1 };
         r.next_u32();
         r.state = r.state.wrapping_add(seed);
         r.next_u32();
@@ -59,14 +56,7 @@ mod tests {
     fn matches_the_reference_pcg32_sequence() {
         // pcg32-demo from the PCG reference implementation: seed 42, stream 54.
         let mut r = Pcg32::new(42, 54);
-        let want = [
-            0xa15c02b7u32,
-            0x7b47f409,
-            0xba1d3330,
-            0x83d2f293,
-            0xbfa4784b,
-            0xcbed606e,
-        ];
+        let want = [0xa15c02b7u32, 0x7b47f409, 0xba1d3330, 0x83d2f293, 0xbfa4784b, 0xcbed606e];
         for w in want {
             assert_eq!(r.next_u32(), w);
         }

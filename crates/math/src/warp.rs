@@ -12,11 +12,8 @@ pub fn square_to_uniform_disk_concentric(u: Vec2) -> Vec2 {
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) = if o.x.abs() > o.y.abs() {
-        (o.x, FRAC_PI_4 * (o.y / o.x))
-    } else {
-        (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y))
-    };
+    let (r, theta) =
+        if o.x.abs() > o.y.abs() { (o.x, FRAC_PI_4 * (o.y / o.x)) } else { (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y)) };
     r * Vec2::new(theta.cos(), theta.sin())
 }
 
@@ -69,16 +66,8 @@ mod tests {
             sum_pdf += f64::from(square_to_cosine_hemisphere_pdf(v) / square_to_uniform_hemisphere_pdf(v));
         }
         // E[cos θ] under cos θ/π is 2/3 (σ ≈ 0.24, so the standard error is ~5e-4).
-        assert!(
-            (sum_z / f64::from(n) - 2.0 / 3.0).abs() < 3e-3,
-            "{}",
-            sum_z / f64::from(n)
-        );
-        assert!(
-            (sum_pdf / f64::from(n) - 1.0).abs() < 5e-3,
-            "{}",
-            sum_pdf / f64::from(n)
-        );
+        assert!((sum_z / f64::from(n) - 2.0 / 3.0).abs() < 3e-3, "{}", sum_z / f64::from(n));
+        assert!((sum_pdf / f64::from(n) - 1.0).abs() < 5e-3, "{}", sum_pdf / f64::from(n));
     }
 
     #[test]

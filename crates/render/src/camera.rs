@@ -10,11 +10,111 @@
 //!    changes: `-r 480 360` renders the central 480×360 crop of the 800×600 view.
 //!
 //! Camera space is right-handed: +x right, +y up, the camera looks down −z.
-use pathtracer_math::{Bounds3, DVec3, Ray, Vec2, Vec3};
+//!
+//! # Thin lens
+//! With a [`ThinLens`] of radius R > 0 (`-b`), rays start at a point on the aperture (sampled
+//! uniformly by area from the pixel sample's stream) and pass through the point where the
+//! pinhole ray meets the plane of focus at distance `focal_distance` (`-d`, measured along the
+//! view axis). The image plane is scaled with the focus so the framing does not change.
+use pathtracer_math::{Bounds3, DVec3, Ray, Vec2, Vec3, warp};
 use pathtracer_scene::CameraDesc;
+use std::f32::consts::TAU;
 
 /// The window CS184 fits the field of view to.
 pub const CS184_WINDOW: (u32, u32) = (800, 600);
+
+/// The shape of the lens aperture; every shape is sampled uniformly by area.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum Aperture {
+    /// A disk of radius R (Shirley–Chiu concentric mapping).
+    #[default]
+    Circle,
+    /// A square of half-side R.
+    Square,
+    /// A regular polygon with circumradius R, one vertex at `rotation` radians from +x.
+    Polygon {
+        /// Number of sides (≥ 3).
+        sides: u32,
+        /// Rotation, radians.
+        rotation: f32,
+    },
+}
+
+impl Aperture {
+    /// A point of the unit-size aperture (radius, half-side or circumradius 1) from `u`.
+    #[must_use]
+    pub fn sample(&self, u: Vec2) -> Vec2 {
+        match *self {
+            Self::Circle => warp::square_to_uniform_disk_concentric(u),
+            Self::Square => 2.0 * u - Vec2::ONE,
+            Self::Polygon { sides, rotation } => {
+                // Pick one of the n equal triangles (centre, v_i, v_i+1), then a uniform point in it.
+                let n = sides.max(3);
+                let x = u.x * n as f32;
+                let i = (x as u32).min(n - 1);
+                let ux = x - i as f32;
+                let (a0, a1) = (rotation + TAU * i as f32 / n as f32, rotation + TAU * (i + 1) as f32 / n as f32);
+                let (v0, v1) = (Vec2::new(a0.cos(), a0.sin()), Vec2::new(a1.cos(), a1.sin()));
+                let s = ux.sqrt();
+                // Barycentrics (1 − s, s(1 − uy), s·uy) of (centre, v0, v1).
+                s * (1.0 - u.y) * v0 + s * u.y * v1
+            }
+        }
+    }
+
+    /// Area of the unit-size aperture.
+    #[must_use]
+    pub fn area(&self) -> f32 {
+        match *self {
+            Self::Circle => std::f32::consts::PI,
+            Self::Square => 4.0,
+            Self::Polygon { sides, .. } => {
+                let n = sides.max(3) as f32;
+                0.5 * n * (TAU / n).sin()
+            }
+        }
+    }
+
+    /// Parses `circle`, `square` or `polygon:N[:ROTATION_DEGREES]`.
+    ///
+    /// # Errors
+    /// A message naming what is wrong.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = s.split(':').collect();
+        match parts.as_slice() {
+            ["circle"] => Ok(Self::Circle),
+            ["square"] => Ok(Self::Square),
+            ["polygon", n, rest @ ..] if rest.len() <= 1 => {
+                let sides: u32 = n.parse().map_err(|_| format!("'{n}' is not a number of sides"))?;
+                if !(3..=64).contains(&sides) {
+                    return Err(format!("a polygon aperture needs 3 to 64 sides, not {sides}"));
+                }
+                let rotation = match rest {
+                    [r] => r.parse::<f32>().map_err(|_| format!("'{r}' is not a rotation in degrees"))?.to_radians(),
+                    _ => 0.0,
+                };
+                Ok(Self::Polygon { sides, rotation })
+            }
+            _ => Err(format!("unknown aperture '{s}' (use circle, square or polygon:N[:ROTATION])")),
+        }
+    }
+}
+
+/// A thin lens: aperture radius and focus.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThinLens {
+    /// Aperture radius (`-b`); 0 is a pinhole.
+    pub radius: f32,
+    /// Distance of the plane of focus along the view axis (`-d`).
+    pub focal_distance: f32,
+    /// Aperture shape.
+    pub aperture: Aperture,
+}
+
+impl ThinLens {
+    /// A pinhole (everything in focus).
+    pub const PINHOLE: Self = Self { radius: 0.0, focal_distance: 1.0, aperture: Aperture::Circle };
+}
 
 /// A pinhole camera producing rays through film positions.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,6 +135,8 @@ pub struct Camera {
     pub width: u32,
     /// Output height in pixels.
     pub height: u32,
+    /// The lens ([`ThinLens::PINHOLE`] unless `-b` is given).
+    pub lens: ThinLens,
 }
 
 impl Camera {
@@ -50,11 +152,7 @@ impl Camera {
             }
             None => {
                 let h: f64 = 49.134_34;
-                (
-                    h,
-                    2.0 * ((h.to_radians() / 2.0).tan() / (4.0 / 3.0)).atan().to_degrees(),
-                    DVec3::Z,
-                )
+                (h, 2.0 * ((h.to_radians() / 2.0).tan() / (4.0 / 3.0)).atan().to_degrees(), DVec3::Z)
             }
         };
         // Fit to the 800×600 window: widen the narrower axis.
@@ -80,11 +178,7 @@ impl Camera {
         let to_eye = DVec3::new(phi.sin() * theta.sin(), phi.cos(), phi.sin() * theta.cos());
         let eye = centroid + r * to_eye;
         let back = to_eye.normalize();
-        let up_hint = if back.cross(DVec3::Y).length_squared() < 1e-12 {
-            DVec3::NEG_Z
-        } else {
-            DVec3::Y
-        };
+        let up_hint = if back.cross(DVec3::Y).length_squared() < 1e-12 { DVec3::NEG_Z } else { DVec3::Y };
         let right = up_hint.cross(back).normalize();
         let up = back.cross(right);
         Self {
@@ -96,6 +190,7 @@ impl Camera {
             screen_dist,
             width,
             height,
+            lens: ThinLens::PINHOLE,
         }
     }
 
@@ -104,17 +199,194 @@ impl Camera {
     #[inline]
     #[must_use]
     pub fn generate_ray(&self, p: Vec2) -> Ray {
+        self.generate_ray_lens(p, Vec2::splat(0.5))
+    }
+
+    /// The ray through film position `p` from the aperture point chosen by `u_lens` ∈ [0, 1)²
+    /// (ignored for a pinhole).
+    #[inline]
+    #[must_use]
+    pub fn generate_ray_lens(&self, p: Vec2, u_lens: Vec2) -> Ray {
         let sd = self.screen_dist as f32;
         let x = (p.x - 0.5 * self.width as f32) / sd;
         let y = (0.5 * self.height as f32 - p.y) / sd;
         let [r, u, b] = self.basis;
-        Ray::new(self.eye, (x * r + y * u - b).normalize())
+        // Camera-space direction with unit depth: (x, y, −1).
+        let pinhole = x * r + y * u - b;
+        if self.lens.radius <= 0.0 {
+            return Ray::new(self.eye, pinhole.normalize());
+        }
+        let focus = self.eye + self.lens.focal_distance * pinhole;
+        let a = self.lens.radius * self.lens.aperture.sample(u_lens);
+        let origin = self.eye + a.x * r + a.y * u;
+        Ray::new(origin, (focus - origin).normalize())
+    }
+
+    /// Distance from the eye to the target point (CS184's default focal distance here).
+    #[must_use]
+    pub fn target_distance(&self) -> f32 {
+        (self.target - self.eye).length()
+    }
+}
+
+impl Camera {
+    /// The camera in CS184's camera-settings text format (what its `D` key writes to
+    /// `<scene>_cam_settings.txt`), six lines:
+    /// `hFov vFov ar nClip fClip` / `pos target` / `phi theta r minR maxR` / the 3×3
+    /// camera-to-world matrix, row by row / `W H screenDist` / `focalDist lensRadius`.
+    /// Angles are in degrees; `minR`, `maxR` (CS184's zoom limits) are written as r/10 and 10·r.
+    #[must_use]
+    pub fn to_cs184_settings(&self, znear: f64, zfar: f64) -> String {
+        let c = (self.eye - self.target).normalize_or_zero();
+        let r = f64::from((self.eye - self.target).length());
+        let phi = f64::from(c.y.clamp(-1.0, 1.0)).acos();
+        let theta = f64::from(c.x).atan2(f64::from(c.z));
+        let [x, y, z] = self.basis;
+        let m = [x.x, y.x, z.x, x.y, y.y, z.y, x.z, y.z, z.z];
+        format!(
+            "{} {} {} {} {}\n{} {} {} {} {} {}\n{} {} {} {} {}\n{}\n{} {} {}\n{} {}\n",
+            self.hfov,
+            self.vfov,
+            f64::from(self.width) / f64::from(self.height),
+            znear,
+            zfar,
+            self.eye.x,
+            self.eye.y,
+            self.eye.z,
+            self.target.x,
+            self.target.y,
+            self.target.z,
+            phi,
+            theta,
+            r,
+            r / 10.0,
+            r * 10.0,
+            m.map(|v| v.to_string()).join(" "),
+            self.width,
+            self.height,
+            self.screen_dist,
+            self.lens.focal_distance,
+            self.lens.radius
+        )
+    }
+
+    /// Reads CS184's camera-settings format (see [`Camera::to_cs184_settings`]). The position,
+    /// target, orientation and screen distance come from the file; the output size is the
+    /// caller's (`-r`), with the screen distance kept, as CS184 does, so a different size
+    /// crops or widens the same view. Focal distance and lens radius come from the file.
+    ///
+    /// # Errors
+    /// A message naming the line and what is wrong.
+    pub fn from_cs184_settings(text: &str, width: u32, height: u32) -> Result<Self, String> {
+        let lines: Vec<Vec<f64>> = text
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .enumerate()
+            .map(|(i, l)| {
+                l.split_ascii_whitespace()
+                    .map(|t| t.parse::<f64>().map_err(|_| format!("line {}: '{t}' is not a number", i + 1)))
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .collect::<Result<_, _>>()?;
+        let want = [5usize, 6, 5, 9, 3, 2];
+        if lines.len() < want.len() {
+            return Err(format!("expected 6 lines, found {}", lines.len()));
+        }
+        for (i, (l, n)) in lines.iter().zip(want).enumerate() {
+            if l.len() < n {
+                return Err(format!("line {}: expected {n} numbers, found {}", i + 1, l.len()));
+            }
+            if l.iter().any(|v| !v.is_finite()) {
+                return Err(format!("line {}: numbers must be finite", i + 1));
+            }
+        }
+        let v3 = |l: &[f64], k: usize| Vec3::new(l[k] as f32, l[k + 1] as f32, l[k + 2] as f32);
+        let (eye, target) = (v3(&lines[1], 0), v3(&lines[1], 3));
+        let m = &lines[3];
+        let col = |j: usize| Vec3::new(m[j] as f32, m[3 + j] as f32, m[6 + j] as f32);
+        let basis = [col(0), col(1), col(2)];
+        if basis.iter().any(|b| (b.length() - 1.0).abs() > 1e-3) {
+            return Err("line 4: the camera-to-world matrix is not a rotation".into());
+        }
+        let screen_dist = lines[4][2];
+        if !(screen_dist > 0.0) {
+            return Err(format!("line 5: screen distance {screen_dist} must be positive"));
+        }
+        let (focal_distance, radius) = (lines[5][0] as f32, lines[5][1] as f32);
+        if !(focal_distance > 0.0) || radius < 0.0 {
+            return Err("line 6: the focal distance must be positive and the lens radius not negative".into());
+        }
+        Ok(Self {
+            eye,
+            target,
+            basis,
+            hfov: 2.0 * (f64::from(width) / (2.0 * screen_dist)).atan().to_degrees(),
+            vfov: 2.0 * (f64::from(height) / (2.0 * screen_dist)).atan().to_degrees(),
+            screen_dist,
+            width,
+            height,
+            lens: ThinLens { radius, focal_distance, aperture: Aperture::Circle },
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn camera_settings_round_trip() {
+        let b = Bounds3::from_points(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0));
+        let mut c = Camera::cs184(None, b, 480, 360);
+        c.lens = ThinLens { radius: 0.1, focal_distance: 4.2, aperture: Aperture::Circle };
+        let text = c.to_cs184_settings(0.1, 100.0);
+        assert_eq!(text.lines().count(), 6);
+        let back = Camera::from_cs184_settings(&text, 480, 360).unwrap();
+        assert!((back.eye - c.eye).length() < 1e-5 && (back.target - c.target).length() < 1e-5);
+        assert!((back.hfov - c.hfov).abs() < 1e-6 && (back.screen_dist - c.screen_dist).abs() < 1e-9);
+        for (a, b) in back.basis.iter().zip(&c.basis) {
+            assert!((*a - *b).length() < 1e-6);
+        }
+        assert_eq!(back.lens, c.lens);
+        let p = Vec2::new(100.0, 50.0);
+        assert!((back.generate_ray(p).d - c.generate_ray(p).d).length() < 1e-5);
+        assert!(Camera::from_cs184_settings("1 2 3", 10, 10).unwrap_err().contains("6 lines"));
+        let bad = text.replacen("480 360", "480 x", 1);
+        assert!(Camera::from_cs184_settings(&bad, 10, 10).unwrap_err().contains("line 5"));
+    }
+
+    #[test]
+    fn apertures_are_sampled_inside_their_shape_with_the_right_area() {
+        let mut rng = crate::IndependentSampler::new(3);
+        for (shape, area) in [
+            (Aperture::Circle, std::f32::consts::PI),
+            (Aperture::Square, 4.0),
+            (Aperture::Polygon { sides: 6, rotation: 0.0 }, 1.5 * 3f32.sqrt()),
+            (Aperture::Polygon { sides: 5, rotation: 0.3 }, 2.5 * (TAU / 5.0).sin()),
+        ] {
+            assert!((shape.area() - area).abs() < 1e-5, "{shape:?}");
+            // Monte Carlo area: fraction of a [-1,1]² grid covered, vs the samples' spread.
+            rng.start_pixel_sample(1, 1);
+            let mut inside_half = 0;
+            let n = 20_000;
+            for _ in 0..n {
+                let p = shape.sample(rng.get_2d());
+                assert!(p.abs().max_element() <= 1.0 + 1e-5, "{shape:?}: {p}");
+                if p.length() < 0.5 {
+                    inside_half += 1;
+                }
+            }
+            // Uniform by area: the disk of radius ½ (inside every shape here) gets π/4 / area.
+            let f = f64::from(inside_half) / f64::from(n);
+            let want = f64::from(std::f32::consts::PI / 4.0 / area);
+            assert!((f - want).abs() < 0.015, "{shape:?}: {f} vs {want}");
+        }
+        assert!(Aperture::parse("polygon:2").is_err() && Aperture::parse("triangle").is_err());
+        assert_eq!(
+            Aperture::parse("polygon:6:30").unwrap(),
+            Aperture::Polygon { sides: 6, rotation: 30f32.to_radians() }
+        );
+    }
 
     #[test]
     fn no_camera_looks_from_plus_z_at_the_centroid() {

@@ -91,18 +91,8 @@ impl SceneGeometry {
             }
         }
         let n_tris = shapes.len() as u32;
-        shapes.extend(scene.spheres.iter().map(|s| Shape::Sphere {
-            center: s.center,
-            radius: s.radius,
-        }));
-        Self {
-            bvh: Bvh::build(&shapes, opts),
-            tri_mesh,
-            mesh_start,
-            mesh_emitters,
-            sphere_emitters,
-            n_tris,
-        }
+        shapes.extend(scene.spheres.iter().map(|s| Shape::Sphere { center: s.center, radius: s.radius }));
+        Self { bvh: Bvh::build(&shapes, opts), tri_mesh, mesh_start, mesh_emitters, sphere_emitters, n_tris }
     }
 
     /// The BVH.
@@ -222,11 +212,7 @@ impl SurfaceInteraction {
     #[must_use]
     pub fn spawn_shadow_ray(&self, d: Vec3, dist: f32) -> Ray {
         let o = offset_ray_origin(self.p, self.n_toward(d));
-        let t_max = if dist.is_finite() {
-            (dist - (o - self.p).length()) * (1.0 - 1e-4)
-        } else {
-            f32::INFINITY
-        };
+        let t_max = if dist.is_finite() { (dist - (o - self.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
         Ray::with_interval(o, d, 0.0, t_max)
     }
 }

@@ -31,11 +31,8 @@ pub enum IntegratorKind {
 
 impl IntegratorKind {
     /// All integrators with their command-line names.
-    pub const ALL: &'static [(&'static str, IntegratorKind)] = &[
-        ("path", IntegratorKind::Path),
-        ("direct", IntegratorKind::Direct),
-        ("normals", IntegratorKind::Normals),
-    ];
+    pub const ALL: &'static [(&'static str, IntegratorKind)] =
+        &[("path", IntegratorKind::Path), ("direct", IntegratorKind::Direct), ("normals", IntegratorKind::Normals)];
 
     /// The integrator called `name`.
     #[must_use]
@@ -60,11 +57,8 @@ pub enum DirectStrategy {
 
 impl DirectStrategy {
     /// All strategies with their command-line names.
-    pub const ALL: &'static [(&'static str, DirectStrategy)] = &[
-        ("hemisphere", DirectStrategy::Hemisphere),
-        ("lights", DirectStrategy::Lights),
-        ("mis", DirectStrategy::Mis),
-    ];
+    pub const ALL: &'static [(&'static str, DirectStrategy)] =
+        &[("hemisphere", DirectStrategy::Hemisphere), ("lights", DirectStrategy::Lights), ("mis", DirectStrategy::Mis)];
 
     /// The strategy called `name`.
     #[must_use]
@@ -161,8 +155,7 @@ impl Integrator<'_> {
     /// Radiance emitted by the surface at `si` toward `wo`.
     #[must_use]
     pub fn emitted(&self, si: &SurfaceInteraction, wo: Vec3) -> Vec3 {
-        si.light
-            .map_or(Vec3::ZERO, |l| self.scene.lights[l as usize].le(si.n, wo))
+        si.light.map_or(Vec3::ZERO, |l| self.scene.lights[l as usize].le(si.n, wo))
     }
 
     /// The radiance arriving along `ray` (toward its origin), restricted to the bounces the
@@ -175,11 +168,8 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         layers: Option<&mut [Vec3]>,
     ) -> Vec3 {
-        let mut out = Contributions {
-            filter: self.bounces,
-            total: Vec3::ZERO,
-            layers: layers.filter(|l| !l.is_empty()),
-        };
+        let mut out =
+            Contributions { filter: self.bounces, total: Vec3::ZERO, layers: layers.filter(|l| !l.is_empty()) };
         match self.kind {
             IntegratorKind::Normals => {
                 let n = self.scene.geometry.intersect(&self.scene.scene, ray, counters);
@@ -256,9 +246,8 @@ impl Integrator<'_> {
                 let light = &self.scene.lights[li as usize];
                 let le = light.le(si.n, wo);
                 if le != Vec3::ZERO {
-                    let p_light = prev.map_or(0.0, |(p, _, _)| {
-                        dist.pmf(li as usize) * light.pdf_li(p, ray.d, si.p, si.n)
-                    });
+                    let p_light =
+                        prev.map_or(0.0, |(p, _, _)| dist.pmf(li as usize) * light.pdf_li(p, ray.d, si.p, si.n));
                     out.add(depth, beta * le * weight_of(p_light));
                 }
             }
@@ -440,11 +429,7 @@ impl Integrator<'_> {
         if f == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        if self
-            .scene
-            .geometry
-            .occluded(&si.spawn_shadow_ray(ls.wi, ls.dist), counters)
-        {
+        if self.scene.geometry.occluded(&si.spawn_shadow_ray(ls.wi, ls.dist), counters) {
             return Vec3::ZERO;
         }
         let p_light = p_choose * ls.pdf;
@@ -477,11 +462,7 @@ impl Integrator<'_> {
         if le == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        let weight = if bs.is_delta {
-            1.0
-        } else {
-            power_heuristic(1.0, bs.pdf, 1.0, p_light)
-        };
+        let weight = if bs.is_delta { 1.0 } else { power_heuristic(1.0, bs.pdf, 1.0, p_light) };
         f * le * weight / bs.pdf
     }
 }

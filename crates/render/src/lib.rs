@@ -29,7 +29,7 @@ pub mod render_scene;
 pub mod renderer;
 pub mod sampler;
 
-pub use camera::Camera;
+pub use camera::{Aperture, Camera, ThinLens};
 pub use geometry::{RayCounters, SceneGeometry, SurfaceInteraction};
 pub use integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 pub use light::{EnvSampling, EnvironmentLight, Light, LightDistribution, LightSample};

@@ -207,20 +207,11 @@ impl Light {
             Self::Triangle { p, radiance } => radiance * 2.0 * PI * 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
             Self::Sphere { radius, radiance, .. } => radiance * PI * 4.0 * PI * radius * radius,
             Self::Point { intensity, .. } => intensity * 4.0 * PI,
-            Self::Spot {
-                intensity,
-                cos_cutoff,
-                exponent,
-                ..
-            } => {
+            Self::Spot { intensity, cos_cutoff, exponent, .. } => {
                 // ∫ cos^e θ dω over the cone = 2π (1 − cos^(e+1) θc) / (e + 1)
                 intensity * TAU * (1.0 - cos_cutoff.powf(exponent + 1.0)) / (exponent + 1.0)
             }
-            Self::Directional {
-                irradiance,
-                scene_radius,
-                ..
-            } => irradiance * PI * scene_radius * scene_radius,
+            Self::Directional { irradiance, scene_radius, .. } => irradiance * PI * scene_radius * scene_radius,
             Self::Ambient { radiance, scene_radius } => radiance * 4.0 * PI * PI * scene_radius * scene_radius,
             Self::Environment(ref e) => return e.power.max(0.0),
         };
@@ -258,13 +249,7 @@ impl Light {
     #[must_use]
     pub fn sample_li(&self, p: Vec3, u: Vec2) -> Option<LightSample> {
         match *self {
-            Self::Rect {
-                corner,
-                e1,
-                e2,
-                n,
-                radiance,
-            } => {
+            Self::Rect { corner, e1, e2, n, radiance } => {
                 let q = corner + u.x * e1 + u.y * e2;
                 // One-sided: nothing reaches points behind the panel.
                 if n.dot(p - q) <= 0.0 {
@@ -281,11 +266,7 @@ impl Light {
                 let area = 0.5 * c.length();
                 area_sample(p, q, c.normalize(), area, radiance)
             }
-            Self::Sphere {
-                center,
-                radius,
-                radiance,
-            } => {
+            Self::Sphere { center, radius, radiance } => {
                 let to_c = center - p;
                 let d2 = to_c.length_squared();
                 if d2 <= radius * radius {
@@ -303,42 +284,22 @@ impl Light {
                 let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
                 let phi = TAU * u.y;
                 let frame = Frame::from_normal(to_c / d);
-                let wi = frame
-                    .to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t))
-                    .normalize();
+                let wi = frame.to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)).normalize();
                 // The cone's edge can miss by rounding: clamp the hit distance to the tangent.
                 let t = intersect_sphere(&Ray::new(p, wi), center, radius)
                     .unwrap_or((d2 - radius * radius).max(0.0).sqrt());
                 let pdf = 1.0 / (TAU * (1.0 - cos_max));
-                (pdf.is_finite()).then_some(LightSample {
-                    li: radiance,
-                    wi,
-                    pdf,
-                    dist: t,
-                    is_delta: false,
-                })
+                (pdf.is_finite()).then_some(LightSample { li: radiance, wi, pdf, dist: t, is_delta: false })
             }
             Self::Point { p: lp, intensity } => {
                 let d = lp - p;
                 let r2 = d.length_squared();
                 (r2 > 0.0).then(|| {
                     let r = r2.sqrt();
-                    LightSample {
-                        li: intensity / r2,
-                        wi: d / r,
-                        pdf: 1.0,
-                        dist: r,
-                        is_delta: true,
-                    }
+                    LightSample { li: intensity / r2, wi: d / r, pdf: 1.0, dist: r, is_delta: true }
                 })
             }
-            Self::Spot {
-                p: lp,
-                axis,
-                intensity,
-                cos_cutoff,
-                exponent,
-            } => {
+            Self::Spot { p: lp, axis, intensity, cos_cutoff, exponent } => {
                 let d = lp - p;
                 let r2 = d.length_squared();
                 if r2 == 0.0 {
@@ -350,21 +311,11 @@ impl Light {
                 if cos < cos_cutoff {
                     return None;
                 }
-                Some(LightSample {
-                    li: intensity * cos.powf(exponent) / r2,
-                    wi,
-                    pdf: 1.0,
-                    dist: r,
-                    is_delta: true,
-                })
+                Some(LightSample { li: intensity * cos.powf(exponent) / r2, wi, pdf: 1.0, dist: r, is_delta: true })
             }
-            Self::Directional { dir, irradiance, .. } => Some(LightSample {
-                li: irradiance,
-                wi: -dir,
-                pdf: 1.0,
-                dist: f32::INFINITY,
-                is_delta: true,
-            }),
+            Self::Directional { dir, irradiance, .. } => {
+                Some(LightSample { li: irradiance, wi: -dir, pdf: 1.0, dist: f32::INFINITY, is_delta: true })
+            }
             Self::Ambient { radiance, .. } => Some(LightSample {
                 li: radiance,
                 wi: uniform_sphere(u),
@@ -384,11 +335,7 @@ impl Light {
         let area_pdf = |area: f32| {
             let d2 = (q - p).length_squared();
             let cos = nq.dot(wi).abs();
-            if cos == 0.0 || area == 0.0 {
-                0.0
-            } else {
-                d2 / (cos * area)
-            }
+            if cos == 0.0 || area == 0.0 { 0.0 } else { d2 / (cos * area) }
         };
         match *self {
             Self::Rect { e1, e2, n, .. } => {
@@ -427,13 +374,7 @@ fn area_sample(p: Vec3, q: Vec3, n: Vec3, area: f32, li: Vec3) -> Option<LightSa
     if cos == 0.0 {
         return None;
     }
-    Some(LightSample {
-        li,
-        wi,
-        pdf: d2 / (cos * area),
-        dist,
-        is_delta: false,
-    })
+    Some(LightSample { li, wi, pdf: d2 / (cos * area), dist, is_delta: false })
 }
 
 /// Chooses lights in proportion to their power (uniformly if none has any).

@@ -52,6 +52,10 @@ pub struct RenderSettings {
     pub adaptive: Option<Adaptive>,
     /// Count BVH nodes visited and primitives tested (see [`RenderStats::counters`]).
     pub count_traversal: bool,
+    /// Render only the pixels x ∈ [x0, x0 + w), y ∈ [y0, y0 + h) (`-p`, y from the top); the
+    /// others get no samples. Each pixel keeps the random streams it has in a full render, so
+    /// a region is bit-identical to the same pixels of the whole image.
+    pub region: Option<[u32; 4]>,
 }
 
 impl Default for RenderSettings {
@@ -68,6 +72,7 @@ impl Default for RenderSettings {
             bounce_layers: false,
             adaptive: None,
             count_traversal: false,
+            region: None,
         }
     }
 }
@@ -81,7 +86,7 @@ pub struct RenderStats {
     pub samples: u64,
     /// Wall-clock time of the render loop.
     pub time: Duration,
-    /// Whether the render was stopped before every pixel was done.
+    /// Whether the render was stopped before every pixel (of the region) was done.
     pub cancelled: bool,
     /// Pixels finished.
     pub pixels_done: u64,
@@ -138,15 +143,15 @@ pub fn render(
         rr_depth: settings.rr_depth,
         bounces: settings.bounces,
     };
-    let n_layers = if settings.bounce_layers {
-        settings.max_depth as usize + 1
-    } else {
-        0
-    };
+    let n_layers = if settings.bounce_layers { settings.max_depth as usize + 1 } else { 0 };
     let (w, h) = (camera.width, camera.height);
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE_SIZE))
-        .flat_map(|ty| (0..w.div_ceil(TILE_SIZE)).map(move |tx| (tx * TILE_SIZE, ty * TILE_SIZE)))
+    let [rx, ry, rw, rh] = settings.region.unwrap_or([0, 0, w, h]);
+    let (rx1, ry1) = ((rx.saturating_add(rw)).min(w), (ry.saturating_add(rh)).min(h));
+    let (rx, ry) = (rx.min(rx1), ry.min(ry1));
+    let tiles: Vec<(u32, u32)> = (0..(ry1 - ry).div_ceil(TILE_SIZE))
+        .flat_map(|ty| (0..(rx1 - rx).div_ceil(TILE_SIZE)).map(move |tx| (rx + tx * TILE_SIZE, ry + ty * TILE_SIZE)))
         .collect();
+    let region_pixels = u64::from(rx1 - rx) * u64::from(ry1 - ry);
     let done = AtomicU64::new(0);
     let spp = settings.spp.max(1);
     let adaptive = settings.adaptive.filter(|a| a.batch > 0 && a.tolerance > 0.0);
@@ -156,12 +161,9 @@ pub fn render(
             if cancel.load(Ordering::Relaxed) {
                 return None;
             }
-            let (x1, y1) = ((x0 + TILE_SIZE).min(w), (y0 + TILE_SIZE).min(h));
+            let (x1, y1) = ((x0 + TILE_SIZE).min(rx1), (y0 + TILE_SIZE).min(ry1));
             let mut sampler = IndependentSampler::new(settings.seed);
-            let mut counters = RayCounters {
-                count_traversal: settings.count_traversal,
-                ..Default::default()
-            };
+            let mut counters = RayCounters { count_traversal: settings.count_traversal, ..Default::default() };
             let n_pixels = ((x1 - x0) * (y1 - y0)) as usize;
             let mut sums = Vec::with_capacity(n_pixels);
             let mut layers = vec![Vec3::ZERO; n_pixels * n_layers];
@@ -176,7 +178,12 @@ pub fn render(
                     for s in 0..spp {
                         sampler.start_pixel_sample(pixel, u64::from(s));
                         let offset = if spp == 1 { Vec2::splat(0.5) } else { sampler.get_2d() };
-                        let ray = camera.generate_ray(Vec2::new(x as f32, y as f32) + offset);
+                        let film = Vec2::new(x as f32, y as f32) + offset;
+                        let ray = if camera.lens.radius > 0.0 {
+                            camera.generate_ray_lens(film, sampler.get_2d())
+                        } else {
+                            camera.generate_ray(film)
+                        };
                         let l = integrator.li(&ray, &mut sampler, &mut counters, Some(&mut *pixel_layers));
                         sum += l;
                         taken = s + 1;
@@ -200,15 +207,7 @@ pub fn render(
             }
             let n = done.fetch_add(n_pixels as u64, Ordering::Relaxed) + n_pixels as u64;
             progress(n);
-            Some(Tile {
-                x0,
-                y0,
-                x1,
-                y1,
-                sums,
-                layers,
-                counters,
-            })
+            Some(Tile { x0, y0, x1, y1, sums, layers, counters })
         })
         .collect();
     let mut film = Film::new(w, h);
@@ -232,12 +231,7 @@ pub fn render(
         stats.counters.merge(&t.counters);
         stats.pixels_done += u64::from((t.x1 - t.x0) * (t.y1 - t.y0));
     }
-    stats.cancelled = stats.pixels_done < u64::from(w) * u64::from(h);
+    stats.cancelled = stats.pixels_done < region_pixels;
     stats.time = start.elapsed();
-    RenderOutput {
-        film,
-        bounce_layers,
-        sample_counts,
-        stats,
-    }
+    RenderOutput { film, bounce_layers, sample_counts, stats }
 }

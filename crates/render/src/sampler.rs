@@ -15,10 +15,7 @@ impl IndependentSampler {
     /// A sampler for the render seed `seed`.
     #[must_use]
     pub fn new(seed: u64) -> Self {
-        Self {
-            seed,
-            rng: Pcg32::new(seed, 0),
-        }
+        Self { seed, rng: Pcg32::new(seed, 0) }
     }
 
     /// Starts the stream of sample `sample_index` of the pixel with linear index `pixel`

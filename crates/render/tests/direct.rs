@@ -8,12 +8,8 @@ use std::f32::consts::PI;
 const RHO: f32 = 0.7;
 
 fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3, material: u32) -> Mesh {
-    let mut m = Mesh {
-        positions: vec![a, b, c, d],
-        indices: vec![[0, 1, 2], [0, 2, 3]],
-        material,
-        ..Default::default()
-    };
+    let mut m =
+        Mesh { positions: vec![a, b, c, d], indices: vec![[0, 1, 2], [0, 2, 3]], material, ..Default::default() };
     m.compute_vertex_normals();
     m
 }
@@ -21,12 +17,7 @@ fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3, material: u32) -> Mesh {
 /// A floor y = 0 spanning ±s, diffuse RHO, as material 0.
 fn floor_scene(s: f32) -> Scene {
     let mut scene = Scene::default();
-    scene.materials.push(Material::new(
-        "floor",
-        MaterialKind::Diffuse {
-            reflectance: Vec3::splat(RHO),
-        },
-    ));
+    scene.materials.push(Material::new("floor", MaterialKind::Diffuse { reflectance: Vec3::splat(RHO) }));
     scene.meshes.push(quad(
         Vec3::new(-s, 0.0, -s),
         Vec3::new(-s, 0.0, s),
@@ -52,10 +43,7 @@ fn integrator(scene: &RenderScene, direct: DirectStrategy, light_samples: u32) -
 /// The surface point a downward ray from `from` hits.
 fn hit_below(scene: &RenderScene, from: Vec3) -> SurfaceInteraction {
     let mut c = RayCounters::default();
-    scene
-        .geometry
-        .intersect(&scene.scene, &Ray::new(from, Vec3::NEG_Y), &mut c)
-        .expect("the floor is below")
+    scene.geometry.intersect(&scene.scene, &Ray::new(from, Vec3::NEG_Y), &mut c).expect("the floor is below")
 }
 
 /// Mean and standard error of `n` independent one-sample estimates of Lo toward +y.
@@ -89,10 +77,7 @@ fn assert_within(name: &str, (mean, se): (f64, f64), exact: f64) {
     // 4.5 standard errors: a false alarm about once in 150,000 runs; fixed seeds make it stable.
     let tol = 4.5 * se + 1e-6 * exact.abs();
     assert!((mean - exact).abs() <= tol, "{name}: {mean} ± {se} vs exact {exact}");
-    assert!(
-        se < 0.05 * exact,
-        "{name}: standard error {se} too large to test anything"
-    );
+    assert!(se < 0.05 * exact, "{name}: standard error {se} too large to test anything");
 }
 
 #[test]
@@ -112,11 +97,7 @@ fn irradiance_under_a_rectangle_matches_the_form_factor() {
     let exact = f64::from(RHO * l) * f; // Lo = ρ/π · E, E = π L F
     assert_within("lights", estimate(&scene, &si, DirectStrategy::Lights, 4000, 1), exact);
     assert_within("mis", estimate(&scene, &si, DirectStrategy::Mis, 4000, 2), exact);
-    assert_within(
-        "hemisphere",
-        estimate(&scene, &si, DirectStrategy::Hemisphere, 200_000, 3),
-        exact,
-    );
+    assert_within("hemisphere", estimate(&scene, &si, DirectStrategy::Hemisphere, 200_000, 3), exact);
 }
 
 #[test]
@@ -124,12 +105,7 @@ fn emissive_triangles_and_spheres_are_lights() {
     // The same rectangle as two emissive triangles (two-sided), and an emissive sphere.
     let (w, d, h, l) = (0.6f32, 0.8f32, 1.0f32, 10.0f32);
     let mut scene = floor_scene(5.0);
-    scene.materials.push(Material::new(
-        "e",
-        MaterialKind::Emission {
-            radiance: Vec3::splat(l),
-        },
-    ));
+    scene.materials.push(Material::new("e", MaterialKind::Emission { radiance: Vec3::splat(l) }));
     scene.meshes.push(quad(
         Vec3::new(-w / 2.0, h, -d / 2.0),
         Vec3::new(w / 2.0, h, -d / 2.0),
@@ -141,55 +117,28 @@ fn emissive_triangles_and_spheres_are_lights() {
     assert_eq!(tri_scene.lights.len(), 2);
     let si = hit_below(&tri_scene, Vec3::new(0.0, 0.5, 0.0));
     let exact = f64::from(RHO * l) * 4.0 * corner_form_factor(f64::from(w / 2.0), f64::from(d / 2.0), f64::from(h));
-    assert_within(
-        "triangles/lights",
-        estimate(&tri_scene, &si, DirectStrategy::Lights, 4000, 4),
-        exact,
-    );
-    assert_within(
-        "triangles/mis",
-        estimate(&tri_scene, &si, DirectStrategy::Mis, 4000, 5),
-        exact,
-    );
+    assert_within("triangles/lights", estimate(&tri_scene, &si, DirectStrategy::Lights, 4000, 4), exact);
+    assert_within("triangles/mis", estimate(&tri_scene, &si, DirectStrategy::Mis, 4000, 5), exact);
 
     // A sphere of radius r at height c: E = π L (r / c)² when it is wholly above the horizon.
     let (r, c) = (0.25f32, 1.2f32);
     let mut scene = floor_scene(5.0);
-    scene.materials.push(Material::new(
-        "e",
-        MaterialKind::Emission {
-            radiance: Vec3::splat(l),
-        },
-    ));
-    scene.spheres.push(Sphere {
-        center: Vec3::new(0.0, c, 0.0),
-        radius: r,
-        material: 1,
-    });
+    scene.materials.push(Material::new("e", MaterialKind::Emission { radiance: Vec3::splat(l) }));
+    scene.spheres.push(Sphere { center: Vec3::new(0.0, c, 0.0), radius: r, material: 1 });
     let sph = RenderScene::new(scene, &Default::default());
     let si = hit_below(&sph, Vec3::new(0.0, 0.5, 0.0));
     let exact = f64::from(RHO * l * (r / c) * (r / c));
-    assert_within(
-        "sphere/lights",
-        estimate(&sph, &si, DirectStrategy::Lights, 2000, 6),
-        exact,
-    );
+    assert_within("sphere/lights", estimate(&sph, &si, DirectStrategy::Lights, 2000, 6), exact);
     assert_within("sphere/mis", estimate(&sph, &si, DirectStrategy::Mis, 2000, 7), exact);
-    assert_within(
-        "sphere/hemisphere",
-        estimate(&sph, &si, DirectStrategy::Hemisphere, 200_000, 8),
-        exact,
-    );
+    assert_within("sphere/hemisphere", estimate(&sph, &si, DirectStrategy::Hemisphere, 200_000, 8), exact);
 }
 
 #[test]
 fn point_light_follows_the_inverse_square_law_and_the_cosine_exactly() {
     let intensity = 3.0f32;
-    for (lp, x) in [
-        (Vec3::new(0.0, 1.0, 0.0), 0.0f32),
-        (Vec3::new(0.0, 2.0, 0.0), 0.0),
-        (Vec3::new(1.0, 1.5, 0.5), 0.3),
-    ] {
+    for (lp, x) in
+        [(Vec3::new(0.0, 1.0, 0.0), 0.0f32), (Vec3::new(0.0, 2.0, 0.0), 0.0), (Vec3::new(1.0, 1.5, 0.5), 0.3)]
+    {
         let mut scene = floor_scene(5.0);
         scene.lights.push(SceneLight::Point {
             position: lp,
@@ -202,10 +151,7 @@ fn point_light_follows_the_inverse_square_law_and_the_cosine_exactly() {
         let exact = RHO / PI * intensity * (to.normalize().y) / to.length_squared();
         for strategy in [DirectStrategy::Lights, DirectStrategy::Mis] {
             let (mean, se) = estimate(&scene, &si, strategy, 16, 9);
-            assert!(
-                se < 1e-7 && (mean as f32 - exact).abs() < 1e-5 * exact,
-                "{strategy:?}: {mean} vs {exact}"
-            );
+            assert!(se < 1e-7 && (mean as f32 - exact).abs() < 1e-5 * exact, "{strategy:?}: {mean} vs {exact}");
         }
         // Hemisphere sampling cannot find a point light.
         assert_eq!(estimate(&scene, &si, DirectStrategy::Hemisphere, 64, 9).0, 0.0);
@@ -217,33 +163,20 @@ fn directional_and_ambient_lights() {
     // Directional: Lo = ρ/π · E cos θ.
     let mut scene = floor_scene(5.0);
     let dir = Vec3::new(0.6, -0.8, 0.0);
-    scene.lights.push(SceneLight::Directional {
-        direction: dir,
-        radiance: Vec3::splat(2.0),
-    });
+    scene.lights.push(SceneLight::Directional { direction: dir, radiance: Vec3::splat(2.0) });
     let s = RenderScene::new(scene, &Default::default());
     let si = hit_below(&s, Vec3::new(0.0, 0.5, 0.0));
     let (mean, _) = estimate(&s, &si, DirectStrategy::Lights, 4, 1);
     assert!((mean as f32 - RHO / PI * 2.0 * 0.8).abs() < 1e-5, "{mean}");
     // Ambient: a floor under a uniform sky of radiance L reflects ρ L (it sees the upper half).
     let mut scene = floor_scene(5.0);
-    scene.lights.push(SceneLight::Ambient {
-        radiance: Vec3::splat(1.5),
-    });
+    scene.lights.push(SceneLight::Ambient { radiance: Vec3::splat(1.5) });
     let s = RenderScene::new(scene, &Default::default());
     let si = hit_below(&s, Vec3::new(0.0, 0.5, 0.0));
     let exact = f64::from(RHO * 1.5);
-    assert_within(
-        "ambient/lights",
-        estimate(&s, &si, DirectStrategy::Lights, 20_000, 2),
-        exact,
-    );
+    assert_within("ambient/lights", estimate(&s, &si, DirectStrategy::Lights, 20_000, 2), exact);
     assert_within("ambient/mis", estimate(&s, &si, DirectStrategy::Mis, 20_000, 3), exact);
-    assert_within(
-        "ambient/hemisphere",
-        estimate(&s, &si, DirectStrategy::Hemisphere, 20_000, 4),
-        exact,
-    );
+    assert_within("ambient/hemisphere", estimate(&s, &si, DirectStrategy::Hemisphere, 20_000, 4), exact);
 }
 
 #[test]
@@ -254,15 +187,8 @@ fn the_three_estimators_agree_in_a_cornell_box() {
     let scene = RenderScene::new(loaded, &Default::default());
     let mut counters = RayCounters::default();
     // Points on the floor, the walls and the back wall, seen from the camera.
-    for (k, (x, y)) in [
-        (400.0, 450.0),
-        (250.0, 300.0),
-        (560.0, 250.0),
-        (400.0, 200.0),
-        (330.0, 480.0),
-    ]
-    .iter()
-    .enumerate()
+    for (k, (x, y)) in
+        [(400.0, 450.0), (250.0, 300.0), (560.0, 250.0), (400.0, 200.0), (330.0, 480.0)].iter().enumerate()
     {
         let ray = camera.generate_ray(Vec2::new(*x, *y));
         let si = scene.geometry.intersect(&scene.scene, &ray, &mut counters).unwrap();
@@ -287,10 +213,7 @@ fn the_three_estimators_agree_in_a_cornell_box() {
         let (c, sc) = run(DirectStrategy::Hemisphere, 400_000, 13);
         let z = |x: f64, sx: f64, y: f64, sy: f64| (x - y).abs() / (sx * sx + sy * sy).sqrt().max(1e-12);
         assert!(z(a, sa, b, sb) < 4.5, "point {k}: lights {a}±{sa} vs mis {b}±{sb}");
-        assert!(
-            z(a, sa, c, sc) < 4.5,
-            "point {k}: lights {a}±{sa} vs hemisphere {c}±{sc}"
-        );
+        assert!(z(a, sa, c, sc) < 4.5, "point {k}: lights {a}±{sa} vs hemisphere {c}±{sc}");
         assert!(a > 0.0, "point {k} is lit");
     }
 }
@@ -298,17 +221,8 @@ fn the_three_estimators_agree_in_a_cornell_box() {
 #[test]
 fn light_choice_and_light_pdfs_are_consistent() {
     let mut scene = floor_scene(5.0);
-    scene.materials.push(Material::new(
-        "e",
-        MaterialKind::Emission {
-            radiance: Vec3::new(1.0, 2.0, 3.0),
-        },
-    ));
-    scene.spheres.push(Sphere {
-        center: Vec3::new(1.0, 1.0, 0.0),
-        radius: 0.3,
-        material: 1,
-    });
+    scene.materials.push(Material::new("e", MaterialKind::Emission { radiance: Vec3::new(1.0, 2.0, 3.0) }));
+    scene.spheres.push(Sphere { center: Vec3::new(1.0, 1.0, 0.0), radius: 0.3, material: 1 });
     scene.meshes.push(quad(
         Vec3::new(-1.0, 1.0, -0.5),
         Vec3::new(-0.5, 1.0, -0.5),
@@ -328,9 +242,7 @@ fn light_choice_and_light_pdfs_are_consistent() {
         intensity: Vec3::ONE,
         attenuation: Attenuation::default(),
     });
-    scene.lights.push(SceneLight::Ambient {
-        radiance: Vec3::splat(0.1),
-    });
+    scene.lights.push(SceneLight::Ambient { radiance: Vec3::splat(0.1) });
     let s = RenderScene::new(scene, &Default::default());
     let dist = &s.light_distribution;
     let total: f32 = (0..s.lights.len()).map(|i| dist.pmf(i)).sum();
@@ -353,11 +265,7 @@ fn light_choice_and_light_pdfs_are_consistent() {
     let mut rng = pathtracer_math::Pcg32::new(4, 4);
     let mut checked = 0;
     for _ in 0..3000 {
-        let p = Vec3::new(
-            rng.next_f32() * 4.0 - 2.0,
-            rng.next_f32() * 0.9,
-            rng.next_f32() * 4.0 - 2.0,
-        );
+        let p = Vec3::new(rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 0.9, rng.next_f32() * 4.0 - 2.0);
         for l in &s.lights {
             let Some(ls) = l.sample_li(p, Vec2::new(rng.next_f32(), rng.next_f32())) else {
                 continue;
@@ -375,11 +283,7 @@ fn light_choice_and_light_pdfs_are_consistent() {
                 _ => Vec3::ZERO,
             };
             let pdf = l.pdf_li(p, ls.wi, q, nq);
-            assert!(
-                (pdf - ls.pdf).abs() <= 2e-3 * ls.pdf,
-                "{l:?}: sampled pdf {} vs pdf_li {pdf}",
-                ls.pdf
-            );
+            assert!((pdf - ls.pdf).abs() <= 2e-3 * ls.pdf, "{l:?}: sampled pdf {} vs pdf_li {pdf}", ls.pdf);
             checked += 1;
         }
     }
@@ -390,14 +294,8 @@ fn light_choice_and_light_pdfs_are_consistent() {
 fn light_pdfs_integrate_to_one_over_the_directions_that_reach_the_light() {
     // E over uniform directions of pdf_li(ω)·4π is ∫ pdf_li dω = 1 for a light seen whole.
     let mut scene = Scene::default();
-    scene
-        .materials
-        .push(Material::new("e", MaterialKind::Emission { radiance: Vec3::ONE }));
-    scene.spheres.push(Sphere {
-        center: Vec3::new(0.0, 2.0, 0.0),
-        radius: 0.5,
-        material: 0,
-    });
+    scene.materials.push(Material::new("e", MaterialKind::Emission { radiance: Vec3::ONE }));
+    scene.spheres.push(Sphere { center: Vec3::new(0.0, 2.0, 0.0), radius: 0.5, material: 0 });
     scene.meshes.push(quad(
         Vec3::new(1.0, -1.0, -0.5),
         Vec3::new(1.5, -1.0, -0.5),
@@ -439,11 +337,7 @@ fn light_pdfs_integrate_to_one_over_the_directions_that_reach_the_light() {
         let nf = f64::from(n);
         let v = sums[k] / nf;
         let se = ((sums2[k] / nf - v * v).max(0.0) / nf).sqrt();
-        assert!(
-            (v - 1.0).abs() < 4.5 * se && se < 0.03,
-            "light {k} ({:?}): ∫ pdf = {v} ± {se}",
-            s.lights[k]
-        );
+        assert!((v - 1.0).abs() < 4.5 * se && se < 0.03, "light {k} ({:?}): ∫ pdf = {v} ± {se}", s.lights[k]);
     }
 }
 
@@ -451,14 +345,9 @@ fn light_pdfs_integrate_to_one_over_the_directions_that_reach_the_light() {
 fn no_shadow_acne_far_from_the_origin() {
     // A tilted plane far from the origin, lit by a point light: every point gets the exact value.
     let c = Vec3::new(1000.0, 250.0, -730.0);
-    let (u, v) = (
-        Vec3::new(1.0, 0.2, 0.0).normalize() * 50.0,
-        Vec3::new(0.0, 0.3, 1.0).normalize() * 50.0,
-    );
+    let (u, v) = (Vec3::new(1.0, 0.2, 0.0).normalize() * 50.0, Vec3::new(0.0, 0.3, 1.0).normalize() * 50.0);
     let mut scene = Scene::default();
-    scene
-        .materials
-        .push(Material::new("d", MaterialKind::Diffuse { reflectance: Vec3::ONE }));
+    scene.materials.push(Material::new("d", MaterialKind::Diffuse { reflectance: Vec3::ONE }));
     scene.meshes.push(quad(c - u - v, c + u - v, c + u + v, c - u + v, 0));
     let n = u.cross(v).normalize();
     let lp = c + 20.0 * n + Vec3::new(3.0, 0.0, 1.0);

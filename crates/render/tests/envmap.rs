@@ -92,7 +92,8 @@ fn a_tiny_sun_is_found_by_importance_sampling_and_both_strategies_agree() {
     for (sampling, n, seed) in [(EnvSampling::Importance, 20_000u32, 1u64), (EnvSampling::Uniform, 200_000, 2)] {
         let rs = RenderScene::with_env_sampling(floor_scene(map.clone()), &Default::default(), sampling);
         let mut counters = RayCounters::default();
-        let si = rs.geometry.intersect(&rs.scene, &Ray::new(Vec3::new(0.0, 1.0, 0.0), Vec3::NEG_Y), &mut counters).unwrap();
+        let si =
+            rs.geometry.intersect(&rs.scene, &Ray::new(Vec3::new(0.0, 1.0, 0.0), Vec3::NEG_Y), &mut counters).unwrap();
         let it = Integrator {
             scene: &rs,
             kind: IntegratorKind::Direct,
@@ -107,7 +108,13 @@ fn a_tiny_sun_is_found_by_importance_sampling_and_both_strategies_agree() {
         let (mut s1, mut s2) = (0.0f64, 0.0f64);
         for i in 0..n {
             sampler.start_pixel_sample(0, u64::from(i));
-            let l = f64::from(pathtracer_math::luminance(it.estimate_direct(&si, &bsdf, Vec3::Y, &mut sampler, &mut counters)));
+            let l = f64::from(pathtracer_math::luminance(it.estimate_direct(
+                &si,
+                &bsdf,
+                Vec3::Y,
+                &mut sampler,
+                &mut counters,
+            )));
             s1 += l;
             s2 += l * l;
         }

@@ -22,6 +22,7 @@ fn camera_at(eye: Vec3, w: u32, h: u32) -> Camera {
         screen_dist,
         width: w,
         height: h,
+        lens: ThinLens::PINHOLE,
     }
 }
 
@@ -36,19 +37,10 @@ fn pixel_mean(img: &pathtracer_film::Image) -> (f64, f64) {
 
 fn furnace(rho: f32, le: f32) -> RenderScene {
     let mut scene = Scene::default();
-    let mut m = Material::new(
-        "furnace",
-        MaterialKind::Diffuse {
-            reflectance: Vec3::splat(rho),
-        },
-    );
+    let mut m = Material::new("furnace", MaterialKind::Diffuse { reflectance: Vec3::splat(rho) });
     m.emission = Vec3::splat(le);
     scene.materials.push(m);
-    scene.spheres.push(Sphere {
-        center: Vec3::ZERO,
-        radius: 1.0,
-        material: 0,
-    });
+    scene.spheres.push(Sphere { center: Vec3::ZERO, radius: 1.0, material: 0 });
     RenderScene::new(scene, &Default::default())
 }
 
@@ -61,26 +53,14 @@ fn white_furnace_gives_le_over_one_minus_rho_with_and_without_russian_roulette()
     let exact = f64::from(le / (1.0 - rho));
     let mut costs = Vec::new();
     for (rr, seed) in [(None, 1), (Some(1), 2), (Some(3), 3)] {
-        let settings = RenderSettings {
-            spp: 32,
-            max_depth,
-            rr_depth: rr,
-            seed,
-            ..Default::default()
-        };
+        let settings = RenderSettings { spp: 32, max_depth, rr_depth: rr, seed, ..Default::default() };
         let out = run(&scene, &camera, &settings);
         let (m, se) = pixel_mean(&out.film.to_image());
-        assert!(
-            (m - exact).abs() < 4.5 * se && se < 0.01 * exact,
-            "rr {rr:?}: {m} ± {se} vs {exact}"
-        );
+        assert!((m - exact).abs() < 4.5 * se && se < 0.01 * exact, "rr {rr:?}: {m} ± {se} vs {exact}");
         costs.push(out.stats.counters.rays as f64 / out.stats.samples as f64);
     }
     // Russian roulette ends paths early: fewer rays per sample than running all 40 bounces.
-    assert!(
-        costs[1] < 0.5 * costs[0] && costs[2] < costs[0],
-        "rays per sample {costs:?}"
-    );
+    assert!(costs[1] < 0.5 * costs[0] && costs[2] < costs[0], "rays per sample {costs:?}");
 }
 
 fn cornell() -> (RenderScene, Camera) {
@@ -96,70 +76,27 @@ fn cornell() -> (RenderScene, Camera) {
 #[test]
 fn single_bounces_add_up_to_the_cumulative_image() {
     let (scene, camera) = cornell();
-    let base = RenderSettings {
-        spp: 4,
-        max_depth: 4,
-        seed: 5,
-        ..Default::default()
-    };
-    let upto = run(
-        &scene,
-        &camera,
-        &RenderSettings {
-            bounces: BounceFilter::UpTo(3),
-            ..base.clone()
-        },
-    )
-    .film
-    .to_image();
+    let base = RenderSettings { spp: 4, max_depth: 4, seed: 5, ..Default::default() };
+    let upto = run(&scene, &camera, &RenderSettings { bounces: BounceFilter::UpTo(3), ..base.clone() }).film.to_image();
     let mut sum = vec![Vec3::ZERO; upto.pixels.len()];
     for k in 0..=3 {
-        let only = run(
-            &scene,
-            &camera,
-            &RenderSettings {
-                bounces: BounceFilter::Only(k),
-                ..base.clone()
-            },
-        )
-        .film
-        .to_image();
+        let only =
+            run(&scene, &camera, &RenderSettings { bounces: BounceFilter::Only(k), ..base.clone() }).film.to_image();
         for (s, p) in sum.iter_mut().zip(&only.pixels) {
             *s += *p;
         }
         if k == 2 {
-            assert!(
-                only.pixels.iter().any(|p| p.max_element() > 0.0),
-                "bounce 2 carries light"
-            );
+            assert!(only.pixels.iter().any(|p| p.max_element() > 0.0), "bounce 2 carries light");
         }
     }
     for (i, (a, b)) in sum.iter().zip(&upto.pixels).enumerate() {
-        assert!(
-            (*a - *b).abs().max_element() <= 1e-5 * b.max_element().max(1e-3),
-            "pixel {i}: {a} vs {b}"
-        );
+        assert!((*a - *b).abs().max_element() <= 1e-5 * b.max_element().max(1e-3), "pixel {i}: {a} vs {b}");
     }
     // And the layers of one render are the same single bounces.
-    let layered = run(
-        &scene,
-        &camera,
-        &RenderSettings {
-            bounce_layers: true,
-            ..base.clone()
-        },
-    );
+    let layered = run(&scene, &camera, &RenderSettings { bounce_layers: true, ..base.clone() });
     assert_eq!(layered.bounce_layers.len(), 5);
-    let only1 = run(
-        &scene,
-        &camera,
-        &RenderSettings {
-            bounces: BounceFilter::Only(1),
-            ..base.clone()
-        },
-    )
-    .film
-    .to_image();
+    let only1 =
+        run(&scene, &camera, &RenderSettings { bounces: BounceFilter::Only(1), ..base.clone() }).film.to_image();
     let layer1 = layered.bounce_layers[1].to_image();
     for (a, b) in layer1.pixels.iter().zip(&only1.pixels) {
         assert!((*a - *b).abs().max_element() <= 1e-6 * b.max_element().max(1e-3));
@@ -169,48 +106,19 @@ fn single_bounces_add_up_to_the_cumulative_image() {
 #[test]
 fn russian_roulette_keeps_the_mean_and_lowers_the_cost() {
     let (scene, camera) = cornell();
-    let base = RenderSettings {
-        spp: 16,
-        max_depth: 12,
-        ..Default::default()
-    };
-    let off = run(
-        &scene,
-        &camera,
-        &RenderSettings {
-            rr_depth: None,
-            seed: 1,
-            ..base.clone()
-        },
-    );
-    let on = run(
-        &scene,
-        &camera,
-        &RenderSettings {
-            rr_depth: Some(2),
-            seed: 2,
-            ..base.clone()
-        },
-    );
+    let base = RenderSettings { spp: 16, max_depth: 12, ..Default::default() };
+    let off = run(&scene, &camera, &RenderSettings { rr_depth: None, seed: 1, ..base.clone() });
+    let on = run(&scene, &camera, &RenderSettings { rr_depth: Some(2), seed: 2, ..base.clone() });
     // Compare per-pixel differences: their mean is 0 if both are unbiased.
     let (a, b) = (off.film.to_image(), on.film.to_image());
-    let d: Vec<f64> = a
-        .pixels
-        .iter()
-        .zip(&b.pixels)
-        .map(|(x, y)| f64::from(luminance(*x)) - f64::from(luminance(*y)))
-        .collect();
+    let d: Vec<f64> =
+        a.pixels.iter().zip(&b.pixels).map(|(x, y)| f64::from(luminance(*x)) - f64::from(luminance(*y))).collect();
     let n = d.len() as f64;
     let m = d.iter().sum::<f64>() / n;
     let se = (d.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) / n).sqrt();
     assert!(m.abs() < 4.5 * se, "mean difference {m} ± {se}");
     let cost = |o: &RenderOutput| o.stats.counters.rays as f64 / o.stats.samples as f64;
-    assert!(
-        cost(&on) < 0.8 * cost(&off),
-        "rays per sample: on {} off {}",
-        cost(&on),
-        cost(&off)
-    );
+    assert!(cost(&on) < 0.8 * cost(&off), "rays per sample: on {} off {}", cost(&on), cost(&off));
 }
 
 #[test]
@@ -227,42 +135,22 @@ fn adaptive_sampling_stops_flat_pixels_early() {
     camera.height = 120;
     camera.screen_dist /= 5.0;
     let (spp, batch) = (64, 8);
-    let settings = RenderSettings {
-        spp,
-        max_depth: 3,
-        adaptive: Some(Adaptive { batch, tolerance: 0.05 }),
-        ..Default::default()
-    };
+    let settings =
+        RenderSettings { spp, max_depth: 3, adaptive: Some(Adaptive { batch, tolerance: 0.05 }), ..Default::default() };
     let out = run(&scene, &camera, &settings);
     let counts = &out.sample_counts;
     // The black surround (no geometry) is flat: it stops at the first check.
     assert_eq!(counts[0], batch, "corner pixel");
     assert_eq!(counts[counts.len() - 1], batch);
     // Inside the box, pixels are noisy and take more samples on average.
-    let centre: Vec<u32> = (50..70)
-        .flat_map(|y| (70..90).map(move |x| (x, y)))
-        .map(|(x, y)| counts[y * 160 + x])
-        .collect();
+    let centre: Vec<u32> =
+        (50..70).flat_map(|y| (70..90).map(move |x| (x, y))).map(|(x, y)| counts[y * 160 + x]).collect();
     let mean_centre = centre.iter().map(|&c| f64::from(c)).sum::<f64>() / centre.len() as f64;
-    assert!(
-        mean_centre > 2.0 * f64::from(batch),
-        "box pixels average {mean_centre} samples"
-    );
-    assert!(
-        counts
-            .iter()
-            .all(|&c| c >= batch && c <= spp && (c % batch == 0 || c == spp))
-    );
+    assert!(mean_centre > 2.0 * f64::from(batch), "box pixels average {mean_centre} samples");
+    assert!(counts.iter().all(|&c| c >= batch && c <= spp && (c % batch == 0 || c == spp)));
     assert_eq!(out.stats.samples, counts.iter().map(|&c| u64::from(c)).sum::<u64>());
     // Tolerance 0: every pixel takes every sample.
-    let all = run(
-        &scene,
-        &camera,
-        &RenderSettings {
-            adaptive: Some(Adaptive { batch, tolerance: 0.0 }),
-            ..settings
-        },
-    );
+    let all = run(&scene, &camera, &RenderSettings { adaptive: Some(Adaptive { batch, tolerance: 0.0 }), ..settings });
     assert!(all.sample_counts.iter().all(|&c| c == spp));
 }
 
@@ -326,41 +214,22 @@ fn converged_references_are_matched() {
         let desc = loaded.camera;
         let scene = RenderScene::new(loaded, &Default::default());
         let camera = Camera::cs184(desc.as_ref(), scene.camera_bounds(), 480, 360);
-        let settings = RenderSettings {
-            spp,
-            light_samples: 1,
-            max_depth: 5,
-            seed: 1,
-            ..Default::default()
-        };
+        let settings = RenderSettings { spp, light_samples: 1, max_depth: 5, seed: 1, ..Default::default() };
         let ours = run(&scene, &camera, &settings).film.to_image().pixels;
         let (w, h, converged) = read_exr(&refs.join(format!("{name}_m5.exr")));
         let (_, _, mitsuba64) = read_exr(&refs.join(format!("{name}_m5_64spp.exr")));
         assert_eq!((w, h), (480, 360));
         let (lo, lr) = (mean_luminance(&ours), mean_luminance(&converged));
-        assert!(
-            (lo / lr - 1.0).abs() < 0.02,
-            "{name}: mean luminance {lo} vs reference {lr}"
-        );
+        assert!((lo / lr - 1.0).abs() < 0.02, "{name}: mean luminance {lo} vs reference {lr}");
         let scale = 64.0 / f64::from(spp);
-        let (yard, yard_block) = (
-            rel_mse(&mitsuba64, &converged, w, h, 1),
-            rel_mse(&mitsuba64, &converged, w, h, 8),
-        );
+        let (yard, yard_block) = (rel_mse(&mitsuba64, &converged, w, h, 1), rel_mse(&mitsuba64, &converged, w, h, 8));
         let (ours_px, ours_block) = (rel_mse(&ours, &converged, w, h, 1), rel_mse(&ours, &converged, w, h, 8));
         eprintln!(
             "{name}: mean luminance {lo:.5} vs {lr:.5}; relMSE {ours_px:.3e} (yardstick ×{scale}: {:.3e}), 8×8 blocks {ours_block:.3e} ({:.3e})",
             yard * scale,
             yard_block * scale
         );
-        assert!(
-            ours_px < 1.3 * scale * yard,
-            "{name}: relMSE {ours_px} vs {scale}× the 64-spp yardstick {yard}"
-        );
-        assert!(
-            ours_block < 1.3 * scale * yard_block,
-            "{name}: block relMSE {ours_block} vs {}",
-            scale * yard_block
-        );
+        assert!(ours_px < 1.3 * scale * yard, "{name}: relMSE {ours_px} vs {scale}× the 64-spp yardstick {yard}");
+        assert!(ours_block < 1.3 * scale * yard_block, "{name}: block relMSE {ours_block} vs {}", scale * yard_block);
     }
 }

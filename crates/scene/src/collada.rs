@@ -45,16 +45,10 @@ use std::path::Path;
 /// # Errors
 /// See [`LoadError`].
 pub fn load(path: &Path) -> Result<Scene, LoadError> {
-    let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
     let text = String::from_utf8(bytes).map_err(|e| LoadError::NotXml {
         path: path.to_path_buf(),
-        reason: format!(
-            "the file is not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        ),
+        reason: format!("the file is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
     })?;
     parse_str(&text, path)
 }
@@ -72,26 +66,16 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Scene, LoadError> {
             reason: format!("it starts with {start:?}, not with '<'"),
         });
     }
-    let opts = roxmltree::ParsingOptions {
-        allow_dtd: true,
-        ..Default::default()
-    };
+    let opts = roxmltree::ParsingOptions { allow_dtd: true, ..Default::default() };
     let doc = Document::parse_with_options(text, opts).map_err(|e| {
         let loc = match e {
             // roxmltree reports 1:1 for these; the parser stopped at the end of the text.
             roxmltree::Error::UnclosedRootNode | roxmltree::Error::UnexpectedEndOfStream => end_of(text),
-            _ => Location {
-                line: e.pos().row,
-                col: e.pos().col,
-            },
+            _ => Location { line: e.pos().row, col: e.pos().col },
         };
         // The location is already in front of the message; drop roxmltree's own " at L:C".
         let message = e.to_string().replacen(&format!(" at {}", e.pos()), "", 1);
-        LoadError::Xml {
-            path: path.to_path_buf(),
-            loc,
-            message,
-        }
+        LoadError::Xml { path: path.to_path_buf(), loc, message }
     })?;
     Parser::new(&doc, path).run()
 }
@@ -101,10 +85,7 @@ fn end_of(text: &str) -> Location {
     let last_line = text.rsplit('\n').next().unwrap_or("");
     let line = text.bytes().filter(|&b| b == b'\n').count() + 1;
     let col = last_line.chars().count() + 1;
-    Location {
-        line: u32::try_from(line).unwrap_or(u32::MAX),
-        col: u32::try_from(col).unwrap_or(u32::MAX),
-    }
+    Location { line: u32::try_from(line).unwrap_or(u32::MAX), col: u32::try_from(col).unwrap_or(u32::MAX) }
 }
 
 /// The up axis a file declares.
@@ -121,13 +102,9 @@ impl UpAxis {
         let rows = match self {
             Self::Y => return DMat4::IDENTITY,
             // (x, y, z) -> (-x, z, y)
-            Self::Z => [
-                -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-            ],
+            Self::Z => [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
             // (x, y, z) -> (y, x, -z)
-            Self::X => [
-                0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-            ],
+            Self::X => [0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
         };
         DMat4::from_cols_array(&rows).transpose()
     }
@@ -188,23 +165,14 @@ fn children<'a, 'i: 'a>(n: Node<'a, 'i>, name: &'a str) -> impl Iterator<Item = 
 
 /// The `<technique profile="CGL">` inside an element's `<extra>`.
 fn cgl_technique<'a, 'i>(n: Node<'a, 'i>) -> Option<Node<'a, 'i>> {
-    children(n, "extra")
-        .flat_map(|e| children(e, "technique"))
-        .find(|t| t.attribute("profile") == Some("CGL"))
+    children(n, "extra").flat_map(|e| children(e, "technique")).find(|t| t.attribute("profile") == Some("CGL"))
 }
 
 impl<'a, 'input> Parser<'a, 'input> {
     fn new(doc: &'a Document<'input>, path: &'a Path) -> Self {
-        let ids = doc
-            .descendants()
-            .filter_map(|n| n.attribute("id").map(|id| (id, n)))
-            .collect();
-        let geometry_index = doc
-            .descendants()
-            .filter(|n| is(n, "geometry"))
-            .enumerate()
-            .map(|(i, n)| (n.id(), i as u32))
-            .collect();
+        let ids = doc.descendants().filter_map(|n| n.attribute("id").map(|id| (id, n))).collect();
+        let geometry_index =
+            doc.descendants().filter(|n| is(n, "geometry")).enumerate().map(|(i, n)| (n.id(), i as u32)).collect();
         Self {
             doc,
             path,
@@ -222,10 +190,7 @@ impl<'a, 'input> Parser<'a, 'input> {
 
     fn loc(&self, n: Node) -> Location {
         let p = self.doc.text_pos_at(n.range().start);
-        Location {
-            line: p.row,
-            col: p.col,
-        }
+        Location { line: p.row, col: p.col }
     }
 
     fn err(&self, n: Node, message: impl Into<String>) -> LoadError {
@@ -241,11 +206,7 @@ impl<'a, 'input> Parser<'a, 'input> {
     fn warn(&mut self, key: &str, n: Node, message: impl Into<String>) {
         if self.warned.insert(key.to_string()) {
             let loc = self.loc(n);
-            self.scene.warnings.push(format!(
-                "{}:{loc}: {} (reported once)",
-                self.path.display(),
-                message.into()
-            ));
+            self.scene.warnings.push(format!("{}:{loc}: {} (reported once)", self.path.display(), message.into()));
         }
     }
 
@@ -253,18 +214,14 @@ impl<'a, 'input> Parser<'a, 'input> {
         let Some(id) = url.strip_prefix('#') else {
             return Err(self.err(from, format!("reference '{url}' is not a local '#id' reference")));
         };
-        self.ids.get(id).copied().ok_or_else(|| {
-            self.err(
-                from,
-                format!("reference '{url}' does not resolve: no element has id '{id}'"),
-            )
-        })
+        self.ids
+            .get(id)
+            .copied()
+            .ok_or_else(|| self.err(from, format!("reference '{url}' does not resolve: no element has id '{id}'")))
     }
 
     fn attr_url(&self, n: Node<'a, 'input>, attr: &str) -> Res<Node<'a, 'input>> {
-        let url = n
-            .attribute(attr)
-            .ok_or_else(|| self.err(n, format!("missing attribute '{attr}'")))?;
+        let url = n.attribute(attr).ok_or_else(|| self.err(n, format!("missing attribute '{attr}'")))?;
         self.resolve(n, url)
     }
 
@@ -273,9 +230,7 @@ impl<'a, 'input> Parser<'a, 'input> {
         let text = n.text().unwrap_or("");
         let mut out = Vec::new();
         for (i, tok) in text.split_ascii_whitespace().enumerate() {
-            let v: f64 = tok
-                .parse()
-                .map_err(|_| self.err(n, format!("value {} ('{tok}') is not a number", i + 1)))?;
+            let v: f64 = tok.parse().map_err(|_| self.err(n, format!("value {} ('{tok}') is not a number", i + 1)))?;
             if !v.is_finite() {
                 return Err(self.err(n, format!("value {} ('{tok}') is not finite", i + 1)));
             }
@@ -317,17 +272,13 @@ impl<'a, 'input> Parser<'a, 'input> {
     }
 
     fn unsigned(&self, n: Node, tok: &str, what: &str) -> Res<usize> {
-        tok.parse()
-            .map_err(|_| self.err(n, format!("{what} '{tok}' is not a non-negative integer")))
+        tok.parse().map_err(|_| self.err(n, format!("{what} '{tok}' is not a non-negative integer")))
     }
 
     fn run(mut self) -> Res<Scene> {
         let root = self.doc.root_element();
         if root.tag_name().name() != "COLLADA" {
-            return Err(self.err(
-                root,
-                "the root element is not <COLLADA>; this is not a COLLADA document",
-            ));
+            return Err(self.err(root, "the root element is not <COLLADA>; this is not a COLLADA document"));
         }
         let up = match child(root, "asset").and_then(|a| child(a, "up_axis")) {
             Some(u) => match u.text().map(str::trim) {
@@ -363,16 +314,12 @@ impl<'a, 'input> Parser<'a, 'input> {
             },
         };
         if visual_scene.tag_name().name() != "visual_scene" {
-            return Err(self.err(
-                visual_scene,
-                "<instance_visual_scene> does not point to a <visual_scene>",
-            ));
+            return Err(self.err(visual_scene, "<instance_visual_scene> does not point to a <visual_scene>"));
         }
 
         // Depth-first, document order, without recursion.
-        let mut stack: Vec<(Node<'a, 'input>, DMat4)> = children(visual_scene, "node")
-            .map(|n| (n, self.to_y_up))
-            .collect::<Vec<_>>();
+        let mut stack: Vec<(Node<'a, 'input>, DMat4)> =
+            children(visual_scene, "node").map(|n| (n, self.to_y_up)).collect::<Vec<_>>();
         stack.reverse();
         while let Some((node, parent)) = stack.pop() {
             let world = parent * self.node_transform(node)?;
@@ -386,11 +333,7 @@ impl<'a, 'input> Parser<'a, 'input> {
                     "instance_camera" => self.instance_camera(c, &world)?,
                     other => {
                         let other = other.to_string();
-                        self.warn(
-                            &other,
-                            c,
-                            format!("<{other}> in a <node> is not supported and is ignored"),
-                        );
+                        self.warn(&other, c, format!("<{other}> in a <node> is not supported and is ignored"));
                     }
                 }
             }
@@ -398,10 +341,9 @@ impl<'a, 'input> Parser<'a, 'input> {
         }
         if self.cameras_seen > 1 {
             let n = self.cameras_seen;
-            self.scene.warnings.push(format!(
-                "{}: {n} cameras are instanced; the first one is used",
-                self.path.display()
-            ));
+            self.scene
+                .warnings
+                .push(format!("{}: {n} cameras are instanced; the first one is used", self.path.display()));
         }
         Ok(self.scene)
     }
@@ -436,11 +378,7 @@ impl<'a, 'input> Parser<'a, 'input> {
                 }
                 "lookat" | "skew" => {
                     let name = c.tag_name().name().to_string();
-                    self.warn(
-                        &name,
-                        c,
-                        format!("<{name}> transforms are not supported and are ignored"),
-                    );
+                    self.warn(&name, c, format!("<{name}> transforms are not supported and are ignored"));
                     continue;
                 }
                 _ => continue,
@@ -456,35 +394,21 @@ impl<'a, 'input> Parser<'a, 'input> {
         if self.scene.camera.is_some() {
             return Ok(());
         }
-        let Some(persp) = child(cam, "optics")
-            .and_then(|o| child(o, "technique_common"))
-            .and_then(|t| child(t, "perspective"))
+        let Some(persp) =
+            child(cam, "optics").and_then(|o| child(o, "technique_common")).and_then(|t| child(t, "perspective"))
         else {
-            self.warn(
-                "camera-kind",
-                cam,
-                "only perspective cameras are supported; this camera is ignored",
-            );
+            self.warn("camera-kind", cam, "only perspective cameras are supported; this camera is ignored");
             return Ok(());
         };
-        let get = |name| -> Res<Option<f64>> {
-            child(persp, name)
-                .map(|e| self.floats_n::<1>(e).map(|v| v[0]))
-                .transpose()
-        };
+        let get =
+            |name| -> Res<Option<f64>> { child(persp, name).map(|e| self.floats_n::<1>(e).map(|v| v[0])).transpose() };
         let (xfov, yfov, aspect) = (get("xfov")?, get("yfov")?, get("aspect_ratio")?);
         // Without an aspect ratio, assume CS184's 4:3 window.
         let aspect_or_default = aspect.unwrap_or(4.0 / 3.0);
         let (hfov, vfov) = match (xfov, yfov) {
             (Some(x), Some(y)) => (x, y),
-            (Some(x), None) => (
-                x,
-                2.0 * ((x.to_radians() / 2.0).tan() / aspect_or_default).atan().to_degrees(),
-            ),
-            (None, Some(y)) => (
-                2.0 * ((y.to_radians() / 2.0).tan() * aspect_or_default).atan().to_degrees(),
-                y,
-            ),
+            (Some(x), None) => (x, 2.0 * ((x.to_radians() / 2.0).tan() / aspect_or_default).atan().to_degrees()),
+            (None, Some(y)) => (2.0 * ((y.to_radians() / 2.0).tan() * aspect_or_default).atan().to_degrees(), y),
             (None, None) => return Err(self.err(persp, "the camera has neither <xfov> nor <yfov>")),
         };
         for (v, name) in [(hfov, "field of view (x)"), (vfov, "field of view (y)")] {
@@ -508,10 +432,7 @@ impl<'a, 'input> Parser<'a, 'input> {
             .and_then(|t| t.children().find(Node::is_element))
             .or_else(|| child(light, "technique_common").and_then(|t| t.children().find(Node::is_element)));
         let Some(kind) = kind else {
-            return Err(self.err(
-                light,
-                "the light has no type (no CGL technique and no <technique_common> child)",
-            ));
+            return Err(self.err(light, "the light has no type (no CGL technique and no <technique_common> child)"));
         };
         let p = world.transform_point3(DVec3::ZERO).as_vec3();
         let dir = |v: DVec3| world.transform_vector3(v).as_vec3();
@@ -528,19 +449,9 @@ impl<'a, 'input> Parser<'a, 'input> {
                 if forward == Vec3::ZERO || dim_x.cross(dim_y).length_squared() == 0.0 {
                     return Err(self.err(inst, "the area light's transform is degenerate (zero area)"));
                 }
-                Light::Area {
-                    position: p,
-                    normal: forward,
-                    dim_x,
-                    dim_y,
-                    radiance: color,
-                }
+                Light::Area { position: p, normal: forward, dim_x, dim_y, radiance: color }
             }
-            "point" => Light::Point {
-                position: p,
-                intensity: color,
-                attenuation,
-            },
+            "point" => Light::Point { position: p, intensity: color, attenuation },
             "spot" => Light::Spot {
                 position: p,
                 direction: forward,
@@ -549,10 +460,7 @@ impl<'a, 'input> Parser<'a, 'input> {
                 falloff_exponent: self.scalar_of(kind, "falloff_exponent", 0.0)?,
                 attenuation,
             },
-            "directional" => Light::Directional {
-                direction: forward,
-                radiance: color,
-            },
+            "directional" => Light::Directional { direction: forward, radiance: color },
             "ambient" => Light::Ambient { radiance: color },
             other => {
                 let other = other.to_string();
@@ -610,25 +518,15 @@ impl<'a, 'input> Parser<'a, 'input> {
         if material.tag_name().name() != "material" {
             return Err(self.err(material, "a material binding does not point to a <material>"));
         }
-        let name = material
-            .attribute("name")
-            .or(material.attribute("id"))
-            .unwrap_or("material")
-            .to_string();
+        let name = material.attribute("name").or(material.attribute("id")).unwrap_or("material").to_string();
         let kind = match child(material, "instance_effect") {
             Some(ie) => {
                 let effect = self.attr_url(ie, "url")?;
                 self.effect(effect)?
             }
             None => {
-                self.warn(
-                    "no-effect",
-                    material,
-                    "a <material> has no <instance_effect>; diffuse 0.5 is used",
-                );
-                MaterialKind::Diffuse {
-                    reflectance: Vec3::splat(0.5),
-                }
+                self.warn("no-effect", material, "a <material> has no <instance_effect>; diffuse 0.5 is used");
+                MaterialKind::Diffuse { reflectance: Vec3::splat(0.5) }
             }
         };
         self.scene.materials.push(Material::new(name, kind));
@@ -645,12 +543,8 @@ impl<'a, 'input> Parser<'a, 'input> {
             && let Some(last) = cgl.children().filter(Node::is_element).last()
         {
             let kind = match last.tag_name().name() {
-                "emission" => MaterialKind::Emission {
-                    radiance: self.color_of(last, "radiance", Vec3::ONE)?,
-                },
-                "mirror" => MaterialKind::Mirror {
-                    reflectance: self.color_of(last, "reflectance", Vec3::ONE)?,
-                },
+                "emission" => MaterialKind::Emission { radiance: self.color_of(last, "radiance", Vec3::ONE)? },
+                "mirror" => MaterialKind::Mirror { reflectance: self.color_of(last, "reflectance", Vec3::ONE)? },
                 "glass" => MaterialKind::Glass {
                     reflectance: self.color_of(last, "reflectance", Vec3::ONE)?,
                     transmittance: self.color_of(last, "transmittance", Vec3::ONE)?,
@@ -689,23 +583,16 @@ impl<'a, 'input> Parser<'a, 'input> {
 
     /// The `profile_COMMON` diffuse colour as a Lambertian reflectance (0.5 if there is none).
     fn common_diffuse(&mut self, effect: Node<'a, 'input>) -> Res<MaterialKind> {
-        let shader = child(effect, "profile_COMMON")
-            .and_then(|p| child(p, "technique"))
-            .and_then(|t| {
-                t.children()
-                    .find(|c| matches!(c.tag_name().name(), "phong" | "lambert" | "blinn" | "constant"))
-            });
+        let shader = child(effect, "profile_COMMON").and_then(|p| child(p, "technique")).and_then(|t| {
+            t.children().find(|c| matches!(c.tag_name().name(), "phong" | "lambert" | "blinn" | "constant"))
+        });
         let mut reflectance = Vec3::splat(0.5);
         if let Some(diffuse) = shader.and_then(|s| child(s, "diffuse")) {
             if let Some(color) = child(diffuse, "color") {
                 let [r, g, b] = self.floats_n::<3>(color)?;
                 reflectance = Vec3::new(r as f32, g as f32, b as f32);
             } else if child(diffuse, "texture").is_some() {
-                self.warn(
-                    "texture",
-                    diffuse,
-                    "diffuse textures are not supported yet; diffuse 0.5 is used",
-                );
+                self.warn("texture", diffuse, "diffuse textures are not supported yet; diffuse 0.5 is used");
             }
         }
         Ok(MaterialKind::Diffuse { reflectance })
@@ -716,11 +603,7 @@ impl<'a, 'input> Parser<'a, 'input> {
         if geom.tag_name().name() != "geometry" {
             return Err(self.err(inst, "<instance_geometry> does not point to a <geometry>"));
         }
-        let name = geom
-            .attribute("name")
-            .or(geom.attribute("id"))
-            .unwrap_or("geometry")
-            .to_string();
+        let name = geom.attribute("name").or(geom.attribute("id")).unwrap_or("geometry").to_string();
         self.instances += 1;
         if let Some(mesh) = child(geom, "mesh") {
             return self.mesh(inst, mesh, &name, world);
@@ -758,21 +641,15 @@ impl<'a, 'input> Parser<'a, 'input> {
         if let Some(count) = array.attribute("count") {
             let count = self.unsigned(array, count, "count")?;
             if values.len() < count {
-                return Err(self.err(
-                    array,
-                    format!("count is {count} but the array holds only {} numbers", values.len()),
-                ));
+                return Err(
+                    self.err(array, format!("count is {count} but the array holds only {} numbers", values.len()))
+                );
             }
         }
         let Some(acc) = child(src, "technique_common").and_then(|t| child(t, "accessor")) else {
             // No accessor: tightly packed.
             let count = values.len() / dims;
-            return Ok(Source {
-                values,
-                offset: 0,
-                stride: dims,
-                count,
-            });
+            return Ok(Source { values, offset: 0, stride: dims, count });
         };
         let num = |name: &str, default: usize| -> Res<usize> {
             acc.attribute(name).map_or(Ok(default), |v| self.unsigned(acc, v, name))
@@ -793,12 +670,7 @@ impl<'a, 'input> Parser<'a, 'input> {
                 ),
             ));
         }
-        Ok(Source {
-            values,
-            offset,
-            stride,
-            count,
-        })
+        Ok(Source { values, offset, stride, count })
     }
 
     fn mesh(&mut self, inst: Node<'a, 'input>, mesh: Node<'a, 'input>, name: &str, world: &DMat4) -> Res<()> {
@@ -813,10 +685,7 @@ impl<'a, 'input> Parser<'a, 'input> {
             sources.insert(src.id(), s.clone());
             Ok(s)
         };
-        let geometry_order = mesh
-            .parent()
-            .and_then(|g| self.geometry_index.get(&g.id()).copied())
-            .unwrap_or(0);
+        let geometry_order = mesh.parent().and_then(|g| self.geometry_index.get(&g.id()).copied()).unwrap_or(0);
         for (list_order, prim) in mesh.children().filter(Node::is_element).enumerate() {
             let kind = prim.tag_name().name();
             match kind {
@@ -824,11 +693,7 @@ impl<'a, 'input> Parser<'a, 'input> {
                 "source" | "vertices" | "extra" => continue,
                 other => {
                     let other = other.to_string();
-                    self.warn(
-                        &other,
-                        prim,
-                        format!("<{other}> primitives are not supported and are ignored"),
-                    );
+                    self.warn(&other, prim, format!("<{other}> primitives are not supported and are ignored"));
                     continue;
                 }
             }
@@ -874,16 +739,10 @@ impl<'a, 'input> Parser<'a, 'input> {
 
             // Polygon sizes and the index lists they are read from.
             let mut polys: Vec<(Node<'a, 'input>, Vec<usize>, Vec<usize>)> = Vec::new(); // (<p>, sizes, indices)
-            let declared: Option<usize> = prim
-                .attribute("count")
-                .map(|c| self.unsigned(prim, c, "count"))
-                .transpose()?;
+            let declared: Option<usize> =
+                prim.attribute("count").map(|c| self.unsigned(prim, c, "count")).transpose()?;
             let parse_p = |this: &Self, p: Node<'a, 'input>| -> Res<Vec<usize>> {
-                p.text()
-                    .unwrap_or("")
-                    .split_ascii_whitespace()
-                    .map(|t| this.unsigned(p, t, "index"))
-                    .collect()
+                p.text().unwrap_or("").split_ascii_whitespace().map(|t| this.unsigned(p, t, "index")).collect()
             };
             match kind {
                 "polylist" => {
@@ -901,15 +760,10 @@ impl<'a, 'input> Parser<'a, 'input> {
                     if let Some(c) = declared
                         && c != sizes.len()
                     {
-                        return Err(self.err(
-                            prim,
-                            format!("count is {c} but <vcount> lists {} polygons", sizes.len()),
-                        ));
+                        return Err(self.err(prim, format!("count is {c} but <vcount> lists {} polygons", sizes.len())));
                     }
-                    let total = sizes
-                        .iter()
-                        .try_fold(0usize, |a, &s| a.checked_add(s))
-                        .and_then(|n| n.checked_mul(stride));
+                    let total =
+                        sizes.iter().try_fold(0usize, |a, &s| a.checked_add(s)).and_then(|n| n.checked_mul(stride));
                     if total != Some(idx.len()) {
                         return Err(self.err(
                             p,
@@ -927,10 +781,9 @@ impl<'a, 'input> Parser<'a, 'input> {
                     let p = child(prim, "p").ok_or_else(|| self.err(prim, "missing <p>"))?;
                     let idx = parse_p(self, p)?;
                     if idx.len() % (3 * stride) != 0 {
-                        return Err(self.err(
-                            p,
-                            format!("<p> holds {} indices, not a multiple of 3 × {stride}", idx.len()),
-                        ));
+                        return Err(
+                            self.err(p, format!("<p> holds {} indices, not a multiple of 3 × {stride}", idx.len()))
+                        );
                     }
                     let n = idx.len() / (3 * stride);
                     if let Some(c) = declared
@@ -961,10 +814,9 @@ impl<'a, 'input> Parser<'a, 'input> {
                         };
                         let idx = parse_p(self, p)?;
                         if idx.len() % stride != 0 {
-                            return Err(self.err(
-                                p,
-                                format!("<p> holds {} indices, not a multiple of {stride}", idx.len()),
-                            ));
+                            return Err(
+                                self.err(p, format!("<p> holds {} indices, not a multiple of {stride}", idx.len()))
+                            );
                         }
                         n += 1;
                         polys.push((p, vec![idx.len() / stride], idx));
@@ -1033,8 +885,7 @@ impl<'a, 'input> Parser<'a, 'input> {
                             if remap[pi] == u32::MAX {
                                 remap[pi] = out.positions.len() as u32;
                                 let [x, y, z] = positions.get::<3>(pi);
-                                out.positions
-                                    .push(world.transform_point3(DVec3::new(x, y, z)).as_vec3());
+                                out.positions.push(world.transform_point3(DVec3::new(x, y, z)).as_vec3());
                             }
                             *slot = remap[pi];
                         }

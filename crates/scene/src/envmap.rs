@@ -138,10 +138,7 @@ pub fn load(path: &Path) -> Result<EnvironmentMap, LoadError> {
             EnvironmentMap::new(w, h, texels)
         }
         _ => {
-            return Err(LoadError::UnsupportedFormat {
-                path: path.to_path_buf(),
-                ext: ext.unwrap_or_default(),
-            });
+            return Err(LoadError::UnsupportedFormat { path: path.to_path_buf(), ext: ext.unwrap_or_default() });
         }
     };
     if map.texels.iter().any(|t| !t.is_finite() || t.min_element() < 0.0) {

@@ -45,14 +45,8 @@ pub fn load(path: &Path) -> Result<Scene, LoadError> {
         Some("ply") => ply::load(path),
         _ => {
             // Check readability first so that a missing file is reported as such.
-            std::fs::metadata(path).map_err(|source| LoadError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-            Err(LoadError::UnsupportedFormat {
-                path: path.to_path_buf(),
-                ext: ext.unwrap_or_default(),
-            })
+            std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+            Err(LoadError::UnsupportedFormat { path: path.to_path_buf(), ext: ext.unwrap_or_default() })
         }
     }
 }

@@ -167,22 +167,13 @@ impl Material {
     /// CS184's default: diffuse 0.5 (used for geometry with no material bound).
     #[must_use]
     pub fn default_diffuse() -> Self {
-        Self::new(
-            "default",
-            MaterialKind::Diffuse {
-                reflectance: Vec3::splat(0.5),
-            },
-        )
+        Self::new("default", MaterialKind::Diffuse { reflectance: Vec3::splat(0.5) })
     }
 
     /// A material that does not emit (unless `kind` is [`MaterialKind::Emission`]).
     #[must_use]
     pub fn new(name: impl Into<String>, kind: MaterialKind) -> Self {
-        Self {
-            name: name.into(),
-            kind,
-            emission: Vec3::ZERO,
-        }
+        Self { name: name.into(), kind, emission: Vec3::ZERO }
     }
 
     /// The radiance the material emits, if it is an emitter.
@@ -209,11 +200,7 @@ pub struct Attenuation {
 
 impl Default for Attenuation {
     fn default() -> Self {
-        Self {
-            constant: 1.0,
-            linear: 0.0,
-            quadratic: 0.0,
-        }
+        Self { constant: 1.0, linear: 0.0, quadratic: 0.0 }
     }
 }
 

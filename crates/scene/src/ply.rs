@@ -21,10 +21,7 @@ use std::path::Path;
 /// # Errors
 /// See [`LoadError`]; header errors name the header line.
 pub fn load(path: &Path) -> Result<Scene, LoadError> {
-    let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
     parse(&bytes, path)
 }
 
@@ -163,11 +160,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
     let mut line_no = 0u32;
     loop {
         let Some(end) = bytes[pos..].iter().position(|&b| b == b'\n') else {
-            return Err(invalid(
-                line_no + 1,
-                "header",
-                "the header has no 'end_header' line".into(),
-            ));
+            return Err(invalid(line_no + 1, "header", "the header has no 'end_header' line".into()));
         };
         let raw = &bytes[pos..pos + end];
         pos += end + 1;
@@ -184,11 +177,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
                     Some("binary_little_endian") => Format::BinaryLe,
                     Some("binary_big_endian") => Format::BinaryBe,
                     other => {
-                        return Err(invalid(
-                            line_no,
-                            "format",
-                            format!("unknown format {:?}", other.unwrap_or("")),
-                        ));
+                        return Err(invalid(line_no, "format", format!("unknown format {:?}", other.unwrap_or(""))));
                     }
                 });
             }
@@ -197,18 +186,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
                     return Err(invalid(line_no, "element", "expected 'element NAME COUNT'".into()));
                 };
                 let count: usize = count.parse().map_err(|_| {
-                    invalid(
-                        line_no,
-                        "element",
-                        format!("count '{count}' is not a non-negative integer"),
-                    )
+                    invalid(line_no, "element", format!("count '{count}' is not a non-negative integer"))
                 })?;
-                elements.push(Element {
-                    name: name.to_string(),
-                    count,
-                    props: Vec::new(),
-                    line: line_no,
-                });
+                elements.push(Element { name: name.to_string(), count, props: Vec::new(), line: line_no });
             }
             Some("property") => {
                 let Some(el) = elements.last_mut() else {
@@ -221,26 +201,15 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
                             return Err(invalid(line_no, "property", format!("unknown list types '{c} {i}'")));
                         };
                         if matches!(count, Scalar::F32 | Scalar::F64) {
-                            return Err(invalid(
-                                line_no,
-                                "property",
-                                "a list count must be an integer type".into(),
-                            ));
+                            return Err(invalid(line_no, "property", "a list count must be an integer type".into()));
                         }
-                        Property::List {
-                            name: (*name).to_string(),
-                            count,
-                            item,
-                        }
+                        Property::List { name: (*name).to_string(), count, item }
                     }
                     [t, name] => {
                         let Some(ty) = Scalar::parse(t) else {
                             return Err(invalid(line_no, "property", format!("unknown type '{t}'")));
                         };
-                        Property::Scalar {
-                            name: (*name).to_string(),
-                            ty,
-                        }
+                        Property::Scalar { name: (*name).to_string(), ty }
                     }
                     _ => return Err(invalid(line_no, "property", format!("cannot read '{line}'"))),
                 };
@@ -296,29 +265,17 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
 
     let vertex = &elements[vi];
     let find = |names: &[&str]| {
-        names.iter().find_map(|n| {
-            vertex
-                .props
-                .iter()
-                .position(|p| matches!(p, Property::Scalar { name, .. } if name == n))
-        })
+        names
+            .iter()
+            .find_map(|n| vertex.props.iter().position(|p| matches!(p, Property::Scalar { name, .. } if name == n)))
     };
     let (Some(px), Some(py), Some(pz)) = (find(&["x"]), find(&["y"]), find(&["z"])) else {
-        return Err(invalid(
-            vertex.line,
-            "element",
-            "the vertex element has no x, y and z properties".into(),
-        ));
+        return Err(invalid(vertex.line, "element", "the vertex element has no x, y and z properties".into()));
     };
     let normal_props = (find(&["nx"]), find(&["ny"]), find(&["nz"]));
     let uv_props = (find(&["u", "s", "texture_u"]), find(&["v", "t", "texture_v"]));
 
-    let mut body = Body {
-        format,
-        bytes,
-        pos,
-        line: line_no + 1,
-    };
+    let mut body = Body { format, bytes, pos, line: line_no + 1 };
     let mut positions = Vec::with_capacity(vertex.count);
     let mut normals: Option<Vec<Vec3>> = matches!(normal_props, (Some(_), Some(_), Some(_))).then(Vec::new);
     let mut uvs: Option<Vec<Vec2>> = matches!(uv_props, (Some(_), Some(_))).then(Vec::new);
@@ -334,19 +291,12 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
         );
         for r in 0..e.count {
             let truncated = |body: &Body| {
-                let where_ = if format == Format::Ascii {
-                    format!("line {}", body.line)
-                } else {
-                    format!("byte {}", body.pos)
-                };
+                let where_ =
+                    if format == Format::Ascii { format!("line {}", body.line) } else { format!("byte {}", body.pos) };
                 invalid(
                     e.line,
                     "element",
-                    format!(
-                        "record {} of element '{}' is truncated or not a number ({where_})",
-                        r + 1,
-                        e.name
-                    ),
+                    format!("record {} of element '{}' is truncated or not a number ({where_})", r + 1, e.name),
                 )
             };
             values.clear();
@@ -383,11 +333,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
             if ei == vi {
                 let p = Vec3::new(values[px] as f32, values[py] as f32, values[pz] as f32);
                 if !p.is_finite() {
-                    return Err(invalid(
-                        e.line,
-                        "element",
-                        format!("vertex {} has a non-finite position", r + 1),
-                    ));
+                    return Err(invalid(e.line, "element", format!("vertex {} has a non-finite position", r + 1)));
                 }
                 positions.push(p);
                 if let (Some(ns), (Some(a), Some(b), Some(c))) = (normals.as_mut(), normal_props) {
@@ -406,11 +352,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
                         return Err(invalid(
                             e.line,
                             "element",
-                            format!(
-                                "face {} refers to vertex {v}, but there are {} vertices",
-                                r + 1,
-                                vertex.count
-                            ),
+                            format!("face {} refers to vertex {v}, but there are {} vertices", r + 1, vertex.count),
                         ));
                     }
                 }
@@ -423,20 +365,14 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
         }
     }
     if !elements.iter().any(|e| e.name == "face") {
-        return Err(invalid(
-            line_no,
-            "header",
-            "there is no 'face' element: point clouds are not supported".into(),
-        ));
+        return Err(invalid(line_no, "header", "there is no 'face' element: point clouds are not supported".into()));
     }
 
     let mut scene = Scene::default();
     scene.materials.push(Material::default_diffuse());
     let file_normals = normals.map(|ns| tri_corners.iter().map(|t| t.map(|i| ns[i as usize])).collect());
     let uvs = uvs.map(|us| tri_corners.iter().map(|t| t.map(|i| us[i as usize])).collect());
-    let name = path
-        .file_stem()
-        .map_or_else(|| "mesh".to_string(), |s| s.to_string_lossy().into_owned());
+    let name = path.file_stem().map_or_else(|| "mesh".to_string(), |s| s.to_string_lossy().into_owned());
     let mut mesh = Mesh {
         name,
         positions,
@@ -450,10 +386,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
     mesh.compute_vertex_normals();
     scene.meshes.push(mesh);
     if skipped_faces > 0 {
-        scene.warnings.push(format!(
-            "{}: {skipped_faces} face(s) with fewer than 3 vertices are skipped",
-            path.display()
-        ));
+        scene
+            .warnings
+            .push(format!("{}: {skipped_faces} face(s) with fewer than 3 vertices are skipped", path.display()));
     }
     scene.warnings.push(format!(
         "{}: a PLY file has no camera, lights or materials: default diffuse 0.5 is used",
@@ -504,24 +439,15 @@ mod tests {
     fn bad_files_are_refused_with_a_location() {
         let e = parse_str("hello").unwrap_err().to_string();
         assert!(e.contains("t.ply") && e.contains("does not start with 'ply'"), "{e}");
-        let e = parse_str(&QUAD.replace("element vertex 4", "element vertex 99999999999"))
-            .unwrap_err()
-            .to_string();
+        let e = parse_str(&QUAD.replace("element vertex 4", "element vertex 99999999999")).unwrap_err().to_string();
         assert!(e.contains("t.ply:4:") && e.contains("more than"), "{e}");
-        let e = parse_str(&QUAD.replace("4 0 1 2 3", "4 0 1 2 9"))
-            .unwrap_err()
-            .to_string();
+        let e = parse_str(&QUAD.replace("4 0 1 2 3", "4 0 1 2 9")).unwrap_err().to_string();
         assert!(e.contains("refers to vertex 9"), "{e}");
         let e = parse_str(&QUAD.replace("1 1 0\n", "1 x 0\n")).unwrap_err().to_string();
-        assert!(
-            e.contains("record 3 of element 'vertex'") && e.contains("line 13"),
-            "{e}"
-        );
+        assert!(e.contains("record 3 of element 'vertex'") && e.contains("line 13"), "{e}");
         let e = parse_str(&QUAD.replace("end_header\n", "")).unwrap_err().to_string();
         assert!(e.contains("end_header"), "{e}");
-        let e = parse_str(&QUAD.replace("format ascii", "format weird"))
-            .unwrap_err()
-            .to_string();
+        let e = parse_str(&QUAD.replace("format ascii", "format weird")).unwrap_err().to_string();
         assert!(e.contains("t.ply:2:") && e.contains("unknown format"), "{e}");
     }
 }

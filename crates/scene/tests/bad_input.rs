@@ -130,11 +130,7 @@ const BASE: &str = r##"<?xml version="1.0" encoding="utf-8"?>
 fn doc(edits: &[(&str, &str)]) -> String {
     let mut text = BASE.to_string();
     for (old, new) in edits {
-        assert_eq!(
-            text.matches(old).count(),
-            1,
-            "the edit target {old:?} must occur exactly once"
-        );
+        assert_eq!(text.matches(old).count(), 1, "the edit target {old:?} must occur exactly once");
         text = text.replacen(old, new, 1);
     }
     text
@@ -154,9 +150,7 @@ fn line_col(text: &str, needle: &str) -> (u32, u32) {
 fn tmp_dir(test: &str) -> PathBuf {
     static N: AtomicUsize = AtomicUsize::new(0);
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let dir = std::env::temp_dir()
-        .join(format!("pt-bad-input-{}", std::process::id()))
-        .join(format!("{test}-{n}"));
+    let dir = std::env::temp_dir().join(format!("pt-bad-input-{}", std::process::id())).join(format!("{test}-{n}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -180,16 +174,9 @@ fn load_err(test: &str, bytes: impl AsRef<[u8]>) -> (PathBuf, LoadError, String)
         Ok(_) => panic!("{test}: the document should be refused"),
         Err(e) => e,
     };
-    assert!(
-        t0.elapsed() < Duration::from_secs(2),
-        "{test}: refusing took {:?}",
-        t0.elapsed()
-    );
+    assert!(t0.elapsed() < Duration::from_secs(2), "{test}: refusing took {:?}", t0.elapsed());
     let msg = e.to_string();
-    assert!(
-        msg.starts_with(&path.display().to_string()),
-        "{test}: the message must start with the path: {msg}"
-    );
+    assert!(msg.starts_with(&path.display().to_string()), "{test}: the message must start with the path: {msg}");
     (path, e, msg)
 }
 
@@ -226,10 +213,7 @@ fn close(a: [f32; 3], b: [f32; 3]) -> bool {
 fn the_base_document_loads_with_the_expected_content() {
     let s = load_ok("base", BASE);
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
-    assert_eq!(
-        (s.meshes.len(), s.triangle_count(), s.spheres.len(), s.lights.len()),
-        (1, 1, 0, 1)
-    );
+    assert_eq!((s.meshes.len(), s.triangle_count(), s.spheres.len(), s.lights.len()), (1, 1, 0, 1));
     assert_eq!(s.materials.len(), 1);
     assert_eq!(s.materials[0].name, "white");
     assert!(
@@ -240,10 +224,7 @@ fn the_base_document_loads_with_the_expected_content() {
     assert_eq!(m.name, "tri");
     assert_eq!(m.material, 0);
     // Z_UP: (x, y, z) -> (-x, z, y).
-    let tri: Vec<[f32; 3]> = m.indices[0]
-        .iter()
-        .map(|&i| m.positions[i as usize].to_array())
-        .collect();
+    let tri: Vec<[f32; 3]> = m.indices[0].iter().map(|&i| m.positions[i as usize].to_array()).collect();
     assert_eq!(tri, [[1.0, -1.0, 0.0], [-1.0, -1.0, 0.0], [0.0, 1.0, 0.0]]);
     let normals = m.file_normals.as_ref().expect("the file has normals");
     for n in normals[0] {
@@ -265,10 +246,7 @@ fn the_base_document_loads_with_the_expected_content() {
 fn a_missing_file_is_an_io_error_naming_the_path() {
     let path = tmp_dir("missing").join("nowhere.dae");
     let e = pathtracer_scene::load(&path).unwrap_err();
-    assert!(
-        matches!(&e, LoadError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound),
-        "{e:?}"
-    );
+    assert!(matches!(&e, LoadError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound), "{e:?}");
     let msg = e.to_string();
     assert_contains(&msg, &[&format!("{}: cannot read the file: ", path.display())]);
     // The same for an extension no loader reads: "missing", not "unsupported".
@@ -285,10 +263,7 @@ fn an_unreadable_file_is_an_io_error_naming_the_path() {
     std::fs::create_dir(&path).unwrap();
     let e = pathtracer_scene::load(&path).unwrap_err();
     assert!(matches!(e, LoadError::Io { .. }), "{e:?}");
-    assert_contains(
-        &e.to_string(),
-        &[&format!("{}: cannot read the file: ", path.display())],
-    );
+    assert_contains(&e.to_string(), &[&format!("{}: cannot read the file: ", path.display())]);
 }
 
 #[test]
@@ -296,14 +271,8 @@ fn an_unknown_extension_is_refused() {
     let path = tmp_dir("ext").join("scene.obj");
     std::fs::write(&path, "v 0 0 0\n").unwrap();
     let e = pathtracer_scene::load(&path).unwrap_err();
-    assert!(
-        matches!(&e, LoadError::UnsupportedFormat { ext, .. } if ext == "obj"),
-        "{e:?}"
-    );
-    assert_contains(
-        &e.to_string(),
-        &[&path.display().to_string(), "unsupported scene format '.obj'"],
-    );
+    assert!(matches!(&e, LoadError::UnsupportedFormat { ext, .. } if ext == "obj"), "{e:?}");
+    assert_contains(&e.to_string(), &[&path.display().to_string(), "unsupported scene format '.obj'"]);
 }
 
 #[test]
@@ -348,10 +317,7 @@ fn an_unclosed_tag_is_an_xml_error_at_its_line_and_column() {
     let (line, col) = line_col(&text, "</asset>");
     let msg = assert_xml_error("unclosed", &text, line, col);
     assert_contains(&msg, &["expected 'up_axis' tag, not 'asset'"]);
-    assert!(
-        !msg.ends_with(&format!(" at {line}:{col}")),
-        "the location is given once: {msg}"
-    );
+    assert!(!msg.ends_with(&format!(" at {line}:{col}")), "the location is given once: {msg}");
 }
 
 #[test]
@@ -417,13 +383,7 @@ fn an_unresolved_instance_material_target_is_named() {
 #[test]
 fn an_unresolved_instance_effect_url_is_named() {
     let text = doc(&[(r##"url="#white-effect""##, r##"url="#no-such-effect""##)]);
-    assert_invalid(
-        "effect-url",
-        &text,
-        "<instance_effect",
-        "instance_effect",
-        &["'#no-such-effect' does not resolve"],
-    );
+    assert_invalid("effect-url", &text, "<instance_effect", "instance_effect", &["'#no-such-effect' does not resolve"]);
 }
 
 #[test]
@@ -459,21 +419,9 @@ fn an_unresolved_input_source_is_named() {
 #[test]
 fn an_unresolved_camera_light_or_visual_scene_is_named() {
     let text = doc(&[(r##"url="#cam""##, r##"url="#no-cam""##)]);
-    assert_invalid(
-        "cam-url",
-        &text,
-        "<instance_camera",
-        "instance_camera",
-        &["'#no-cam' does not resolve"],
-    );
+    assert_invalid("cam-url", &text, "<instance_camera", "instance_camera", &["'#no-cam' does not resolve"]);
     let text = doc(&[(r##"url="#lamp""##, r##"url="#no-lamp""##)]);
-    assert_invalid(
-        "lamp-url",
-        &text,
-        "<instance_light",
-        "instance_light",
-        &["'#no-lamp' does not resolve"],
-    );
+    assert_invalid("lamp-url", &text, "<instance_light", "instance_light", &["'#no-lamp' does not resolve"]);
     let text = doc(&[(r##"url="#Scene""##, r##"url="#no-scene""##)]);
     assert_invalid(
         "vs-url",
@@ -505,10 +453,8 @@ const POLYLIST: &str = r#"<polylist material="white-material" count="1">"#;
 
 #[test]
 fn a_float_array_with_a_non_number_names_the_token() {
-    let text = doc(&[(
-        POSITIONS,
-        r#"<float_array id="tri-positions-array" count="9">-1 0 -1 1 zero -1 0 0 1</float_array>"#,
-    )]);
+    let text =
+        doc(&[(POSITIONS, r#"<float_array id="tri-positions-array" count="9">-1 0 -1 1 zero -1 0 0 1</float_array>"#)]);
     assert_invalid(
         "nan-token",
         &text,
@@ -516,10 +462,8 @@ fn a_float_array_with_a_non_number_names_the_token() {
         "float_array",
         &["value 5 ('zero') is not a number"],
     );
-    let text = doc(&[(
-        POSITIONS,
-        r#"<float_array id="tri-positions-array" count="9">-1 0 -1 1 inf -1 0 0 1</float_array>"#,
-    )]);
+    let text =
+        doc(&[(POSITIONS, r#"<float_array id="tri-positions-array" count="9">-1 0 -1 1 inf -1 0 0 1</float_array>"#)]);
     assert_invalid(
         "inf-token",
         &text,
@@ -531,10 +475,8 @@ fn a_float_array_with_a_non_number_names_the_token() {
 
 #[test]
 fn a_float_array_with_fewer_values_than_its_count_is_refused() {
-    let text = doc(&[(
-        POSITIONS,
-        r#"<float_array id="tri-positions-array" count="12">-1 0 -1 1 0 -1 0 0 1</float_array>"#,
-    )]);
+    let text =
+        doc(&[(POSITIONS, r#"<float_array id="tri-positions-array" count="12">-1 0 -1 1 0 -1 0 0 1</float_array>"#)]);
     assert_invalid(
         "short-array",
         &text,
@@ -546,10 +488,7 @@ fn a_float_array_with_fewer_values_than_its_count_is_refused() {
 
 #[test]
 fn an_accessor_reaching_past_its_array_is_refused() {
-    let text = doc(&[(
-        POS_ACCESSOR,
-        r##"<accessor source="#tri-positions-array" count="4" stride="3">"##,
-    )]);
+    let text = doc(&[(POS_ACCESSOR, r##"<accessor source="#tri-positions-array" count="4" stride="3">"##)]);
     assert_invalid(
         "accessor-count",
         &text,
@@ -557,10 +496,7 @@ fn an_accessor_reaching_past_its_array_is_refused() {
         "accessor",
         &["count 4 × stride 3 (+ offset 0) exceeds the 9 numbers of the array"],
     );
-    let text = doc(&[(
-        POS_ACCESSOR,
-        r##"<accessor source="#tri-positions-array" count="3" stride="3" offset="1">"##,
-    )]);
+    let text = doc(&[(POS_ACCESSOR, r##"<accessor source="#tri-positions-array" count="3" stride="3" offset="1">"##)]);
     assert_invalid(
         "accessor-offset",
         &text,
@@ -568,10 +504,7 @@ fn an_accessor_reaching_past_its_array_is_refused() {
         "accessor",
         &["count 3 × stride 3 (+ offset 1) exceeds the 9 numbers"],
     );
-    let text = doc(&[(
-        POS_ACCESSOR,
-        r##"<accessor source="#tri-positions-array" count="3" stride="2">"##,
-    )]);
+    let text = doc(&[(POS_ACCESSOR, r##"<accessor source="#tri-positions-array" count="3" stride="2">"##)]);
     assert_invalid(
         "accessor-stride",
         &text,
@@ -609,34 +542,13 @@ fn an_out_of_range_normal_index_is_refused() {
 fn negative_or_fractional_indices_are_refused() {
     for bad in ["-1", "1.5", "1e0", "x"] {
         let text = doc(&[("<p>0 0 1 0 2 0</p>", &format!("<p>0 0 {bad} 0 2 0</p>"))]);
-        assert_invalid(
-            "bad-index",
-            &text,
-            "<p>",
-            "p",
-            &[&format!("index '{bad}' is not a non-negative integer")],
-        );
+        assert_invalid("bad-index", &text, "<p>", "p", &[&format!("index '{bad}' is not a non-negative integer")]);
     }
     let text = doc(&[("<vcount>3 </vcount>", "<vcount>-3 </vcount>")]);
-    assert_invalid(
-        "bad-vcount",
-        &text,
-        "<vcount>",
-        "vcount",
-        &["vertex count '-3' is not a non-negative integer"],
-    );
+    assert_invalid("bad-vcount", &text, "<vcount>", "vcount", &["vertex count '-3' is not a non-negative integer"]);
     let text = doc(&[(POLYLIST, r#"<polylist material="white-material" count="-1">"#)]);
-    assert_invalid(
-        "bad-count",
-        &text,
-        "<polylist",
-        "polylist",
-        &["count '-1' is not a non-negative integer"],
-    );
-    let text = doc(&[(
-        r##"source="#tri-normals" offset="1""##,
-        r##"source="#tri-normals" offset="-1""##,
-    )]);
+    assert_invalid("bad-count", &text, "<polylist", "polylist", &["count '-1' is not a non-negative integer"]);
+    let text = doc(&[(r##"source="#tri-normals" offset="1""##, r##"source="#tri-normals" offset="-1""##)]);
     assert_invalid(
         "bad-offset",
         &text,
@@ -657,25 +569,13 @@ fn a_vcount_that_does_not_match_p_is_refused() {
         &["<vcount> needs 8 indices (2 inputs per vertex) but <p> holds 6"],
     );
     let text = doc(&[("<p>0 0 1 0 2 0</p>", "<p>0 0 1 0 2 0 1</p>")]);
-    assert_invalid(
-        "p-long",
-        &text,
-        "<p>",
-        "p",
-        &["<vcount> needs 6 indices (2 inputs per vertex) but <p> holds 7"],
-    );
+    assert_invalid("p-long", &text, "<p>", "p", &["<vcount> needs 6 indices (2 inputs per vertex) but <p> holds 7"]);
 }
 
 #[test]
 fn a_polylist_count_that_does_not_match_vcount_is_refused() {
     let text = doc(&[(POLYLIST, r#"<polylist material="white-material" count="2">"#)]);
-    assert_invalid(
-        "polylist-count",
-        &text,
-        "<polylist",
-        "polylist",
-        &["count is 2 but <vcount> lists 1 polygons"],
-    );
+    assert_invalid("polylist-count", &text, "<polylist", "polylist", &["count is 2 but <vcount> lists 1 polygons"]);
 }
 
 #[test]
@@ -694,10 +594,8 @@ fn absurd_counts_are_refused_quickly_without_allocating() {
             &[&format!("count is {big} but the array holds only 9 numbers")],
         );
 
-        let text = doc(&[(
-            POS_ACCESSOR,
-            &format!(r##"<accessor source="#tri-positions-array" count="{big}" stride="3">"##),
-        )]);
+        let text =
+            doc(&[(POS_ACCESSOR, &format!(r##"<accessor source="#tri-positions-array" count="{big}" stride="3">"##))]);
         assert_invalid(
             "accessor-count",
             &text,
@@ -706,10 +604,7 @@ fn absurd_counts_are_refused_quickly_without_allocating() {
             &[&format!("count {big} × stride 3")],
         );
 
-        let text = doc(&[(
-            POLYLIST,
-            &format!(r#"<polylist material="white-material" count="{big}">"#),
-        )]);
+        let text = doc(&[(POLYLIST, &format!(r#"<polylist material="white-material" count="{big}">"#))]);
         assert_invalid(
             "polylist-count",
             &text,
@@ -722,10 +617,8 @@ fn absurd_counts_are_refused_quickly_without_allocating() {
         assert_invalid("vcount", &text, "<p>", "p", &["but <p> holds 6"]);
     }
     // count × stride and offset + count × stride overflow 64 bits.
-    let text = doc(&[(
-        POS_ACCESSOR,
-        r##"<accessor source="#tri-positions-array" count="6148914691236517206" stride="3">"##,
-    )]);
+    let text =
+        doc(&[(POS_ACCESSOR, r##"<accessor source="#tri-positions-array" count="6148914691236517206" stride="3">"##)]);
     assert_invalid(
         "accessor-mul",
         &text,
@@ -733,10 +626,8 @@ fn absurd_counts_are_refused_quickly_without_allocating() {
         "accessor",
         &["count 6148914691236517206 × stride 3", "exceeds the 9 numbers"],
     );
-    let text = doc(&[(
-        POS_ACCESSOR,
-        &format!(r##"<accessor source="#tri-positions-array" count="1" stride="{MAX}">"##),
-    )]);
+    let text =
+        doc(&[(POS_ACCESSOR, &format!(r##"<accessor source="#tri-positions-array" count="1" stride="{MAX}">"##))]);
     assert_invalid(
         "accessor-stride",
         &text,
@@ -748,25 +639,13 @@ fn absurd_counts_are_refused_quickly_without_allocating() {
         POS_ACCESSOR,
         &format!(r##"<accessor source="#tri-positions-array" count="3" stride="3" offset="{MAX}">"##),
     )]);
-    assert_invalid(
-        "accessor-add",
-        &text,
-        "<accessor source=\"#tri-positions",
-        "accessor",
-        &["exceeds the 9 numbers"],
-    );
+    assert_invalid("accessor-add", &text, "<accessor source=\"#tri-positions", "accessor", &["exceeds the 9 numbers"]);
     // The vertex counts' sum overflows.
     let text = doc(&[
         (POLYLIST, r#"<polylist material="white-material" count="2">"#),
         ("<vcount>3 </vcount>", &format!("<vcount>{MAX} {MAX}</vcount>")),
     ]);
-    assert_invalid(
-        "vcount-sum",
-        &text,
-        "<p>",
-        "p",
-        &["<vcount> needs too many indices", "but <p> holds 6"],
-    );
+    assert_invalid("vcount-sum", &text, "<p>", "p", &["<vcount> needs too many indices", "but <p> holds 6"]);
     // Beyond 64 bits.
     let text = doc(&[(
         POSITIONS,
@@ -780,17 +659,8 @@ fn absurd_counts_are_refused_quickly_without_allocating() {
         &["count '18446744073709551616' is not a non-negative integer"],
     );
     // An absurd input offset (which would make every vertex that many indices wide).
-    let text = doc(&[(
-        r##"source="#tri-normals" offset="1""##,
-        &format!(r##"source="#tri-normals" offset="{MAX}""##),
-    )]);
-    assert_invalid(
-        "offset",
-        &text,
-        r#"<input semantic="NORMAL""#,
-        "input",
-        &[&format!("offset {MAX} is absurd")],
-    );
+    let text = doc(&[(r##"source="#tri-normals" offset="1""##, &format!(r##"source="#tri-normals" offset="{MAX}""##))]);
+    assert_invalid("offset", &text, r#"<input semantic="NORMAL""#, "input", &[&format!("offset {MAX} is absurd")]);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -802,36 +672,20 @@ fn unsupported_elements_warn_once_per_kind_and_loading_succeeds() {
     let lookat = "<lookat>0 0 5 0 0 0 0 1 0</lookat>";
     let anim = "  <library_animations>\n    <animation id=\"spin\"/>\n  </library_animations>\n";
     let text = doc(&[
-        (
-            "</polylist>",
-            &format!("</polylist>\n        {lines}\n        {lines}\n        {lines}"),
-        ),
-        (
-            "0 1 0 -3 0 0 1 2 0 0 0 1</matrix>",
-            &format!("0 1 0 -3 0 0 1 2 0 0 0 1</matrix>\n        {lookat}"),
-        ),
-        (
-            "0 1 0 0 0 0 1 0 0 0 0 1</matrix>",
-            &format!("0 1 0 0 0 0 1 0 0 0 0 1</matrix>\n        {lookat}"),
-        ),
+        ("</polylist>", &format!("</polylist>\n        {lines}\n        {lines}\n        {lines}")),
+        ("0 1 0 -3 0 0 1 2 0 0 0 1</matrix>", &format!("0 1 0 -3 0 0 1 2 0 0 0 1</matrix>\n        {lookat}")),
+        ("0 1 0 0 0 0 1 0 0 0 0 1</matrix>", &format!("0 1 0 0 0 0 1 0 0 0 0 1</matrix>\n        {lookat}")),
         (
             "    </visual_scene>",
             &format!(
                 "      <node id=\"Extra\">\n        {lookat}\n        <instance_node url=\"#Lamp\"/>\n        <instance_node url=\"#Tri\"/>\n      </node>\n    </visual_scene>"
             ),
         ),
-        (
-            "  <library_visual_scenes>",
-            &format!("{anim}{anim}  <library_controllers/>\n  <library_visual_scenes>"),
-        ),
+        ("  <library_visual_scenes>", &format!("{anim}{anim}  <library_controllers/>\n  <library_visual_scenes>")),
     ]);
     let path = write("unsupported", &text);
     let s = pathtracer_scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(
-        (s.triangle_count(), s.lights.len()),
-        (1, 1),
-        "the supported content still loads"
-    );
+    assert_eq!((s.triangle_count(), s.lights.len()), (1, 1), "the supported content still loads");
     let first = |needle: &str| {
         // The first occurrence.
         let at = text.find(needle).unwrap();
@@ -847,16 +701,8 @@ fn unsupported_elements_warn_once_per_kind_and_loading_succeeds() {
     for (kind, at) in &expected {
         let hits: Vec<&String> = s.warnings.iter().filter(|w| w.contains(kind)).collect();
         assert_eq!(hits.len(), 1, "exactly one warning for {kind}: {:?}", s.warnings);
-        assert!(
-            hits[0].starts_with(at.as_str()),
-            "the warning names the first {kind}, at {at}: {}",
-            hits[0]
-        );
-        assert!(
-            hits[0].contains("not supported") && hits[0].contains("(reported once)"),
-            "{}",
-            hits[0]
-        );
+        assert!(hits[0].starts_with(at.as_str()), "the warning names the first {kind}, at {at}: {}", hits[0]);
+        assert!(hits[0].contains("not supported") && hits[0].contains("(reported once)"), "{}", hits[0]);
     }
     assert_eq!(
         s.warnings.len(),
@@ -878,10 +724,7 @@ fn block(start: &str, end: &str) -> &'static str {
 
 /// Each triangle as its three corner positions.
 fn corners(m: &pathtracer_scene::Mesh) -> Vec<[[f32; 3]; 3]> {
-    m.indices
-        .iter()
-        .map(|t| t.map(|i| m.positions[i as usize].to_array()))
-        .collect()
+    m.indices.iter().map(|t| t.map(|i| m.positions[i as usize].to_array())).collect()
 }
 
 #[test]
@@ -904,10 +747,7 @@ fn triangles_and_polygons_are_triangulated_as_fans() {
     let text = doc(&[
         ("<up_axis>Z_UP</up_axis>", "<up_axis>Y_UP</up_axis>"),
         (POSITIONS, &positions),
-        (
-            POS_ACCESSOR,
-            r##"<accessor source="#tri-positions-array" count="9" stride="3">"##,
-        ),
+        (POS_ACCESSOR, r##"<accessor source="#tri-positions-array" count="9" stride="3">"##),
         (block("<polylist", "</polylist>"), prims),
     ]);
     let s = load_ok("fans", &text);
@@ -917,29 +757,18 @@ fn triangles_and_polygons_are_triangulated_as_fans() {
     // Quad -> 2 triangles, pentagon -> 3, fan order (p0, p_i, p_i+1).
     assert_eq!(
         corners(&s.meshes[1]),
-        [
-            [v(0), v(1), v(2)],
-            [v(0), v(2), v(3)],
-            [v(4), v(5), v(6)],
-            [v(4), v(6), v(7)],
-            [v(4), v(7), v(8)]
-        ]
+        [[v(0), v(1), v(2)], [v(0), v(2), v(3)], [v(4), v(5), v(6)], [v(4), v(6), v(7)], [v(4), v(7), v(8)]]
     );
     assert_eq!(s.triangle_count(), 7);
     assert!(
-        s.meshes
-            .iter()
-            .all(|m| m.material == 0 && m.file_normals.as_ref().is_some_and(|n| n.len() == m.indices.len()))
+        s.meshes.iter().all(|m| m.material == 0 && m.file_normals.as_ref().is_some_and(|n| n.len() == m.indices.len()))
     );
 
     // A polylist with a quad and a pentagon gives the same fans.
     let text = doc(&[
         ("<up_axis>Z_UP</up_axis>", "<up_axis>Y_UP</up_axis>"),
         (POSITIONS, &positions),
-        (
-            POS_ACCESSOR,
-            r##"<accessor source="#tri-positions-array" count="9" stride="3">"##,
-        ),
+        (POS_ACCESSOR, r##"<accessor source="#tri-positions-array" count="9" stride="3">"##),
         (POLYLIST, r#"<polylist material="white-material" count="2">"#),
         ("<vcount>3 </vcount>", "<vcount>4 5</vcount>"),
         ("<p>0 0 1 0 2 0</p>", "<p>0 0 1 0 2 0 3 0 4 0 5 0 6 0 7 0 8 0</p>"),
@@ -947,13 +776,7 @@ fn triangles_and_polygons_are_triangulated_as_fans() {
     let s = load_ok("polylist-fans", &text);
     assert_eq!(
         corners(&s.meshes[0]),
-        [
-            [v(0), v(1), v(2)],
-            [v(0), v(2), v(3)],
-            [v(4), v(5), v(6)],
-            [v(4), v(6), v(7)],
-            [v(4), v(7), v(8)]
-        ]
+        [[v(0), v(1), v(2)], [v(0), v(2), v(3)], [v(4), v(5), v(6)], [v(4), v(6), v(7)], [v(4), v(7), v(8)]]
     );
 }
 

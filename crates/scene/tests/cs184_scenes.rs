@@ -12,21 +12,13 @@ const TABLE: &[(&str, usize, usize, &[&str], &[&str])] = &[
         &["area"],
         &["microfacet", "diffuse", "diffuse", "diffuse", "diffuse", "diffuse"],
     ),
-    (
-        "cs184/sky/CBcoil.dae",
-        7_882,
-        0,
-        &["area"],
-        &["mirror", "diffuse", "diffuse", "diffuse", "diffuse", "diffuse"],
-    ),
+    ("cs184/sky/CBcoil.dae", 7_882, 0, &["area"], &["mirror", "diffuse", "diffuse", "diffuse", "diffuse", "diffuse"]),
     (
         "cs184/sky/CBgems.dae",
         250,
         0,
         &["area"],
-        &[
-            "glass", "glass", "glass", "diffuse", "diffuse", "diffuse", "diffuse", "diffuse",
-        ],
+        &["glass", "glass", "glass", "diffuse", "diffuse", "diffuse", "diffuse", "diffuse"],
     ),
     (
         "cs184/sky/CBspheres.dae",
@@ -41,30 +33,14 @@ const TABLE: &[(&str, usize, usize, &[&str], &[&str])] = &[
         10,
         2,
         &["area"],
-        &[
-            "microfacet",
-            "microfacet",
-            "diffuse",
-            "diffuse",
-            "diffuse",
-            "diffuse",
-            "diffuse",
-        ],
+        &["microfacet", "microfacet", "diffuse", "diffuse", "diffuse", "diffuse", "diffuse"],
     ),
     (
         "cs184/sky/CBspheres_refract.dae",
         10,
         2,
         &["area"],
-        &[
-            "refraction",
-            "mirror",
-            "diffuse",
-            "diffuse",
-            "diffuse",
-            "diffuse",
-            "diffuse",
-        ],
+        &["refraction", "mirror", "diffuse", "diffuse", "diffuse", "diffuse", "diffuse"],
     ),
     (
         "cs184/sky/CBspheres_tex.dae",
@@ -84,45 +60,15 @@ const TABLE: &[(&str, usize, usize, &[&str], &[&str])] = &[
     ("cs184/sky/CBlucy.dae", 99_980, 0, &["area"], &["diffuse"; 6]),
     ("cs184/sky/bunny.dae", 33_696, 0, &["ambient"], &["diffuse"; 2]),
     ("cs184/sky/bunny_unlit.dae", 33_696, 0, &["ambient"], &["diffuse"; 2]),
-    (
-        "cs184/sky/bunny_microfacet_cu.dae",
-        33_696,
-        0,
-        &["ambient"],
-        &["microfacet", "diffuse"],
-    ),
-    (
-        "cs184/sky/bunny_microfacet_cu_unlit.dae",
-        33_696,
-        0,
-        &["ambient"],
-        &["microfacet", "diffuse"],
-    ),
+    ("cs184/sky/bunny_microfacet_cu.dae", 33_696, 0, &["ambient"], &["microfacet", "diffuse"]),
+    ("cs184/sky/bunny_microfacet_cu_unlit.dae", 33_696, 0, &["ambient"], &["microfacet", "diffuse"]),
     ("cs184/meshedit/beetle.dae", 7_558, 0, &["directional"], &["diffuse"]),
     ("cs184/meshedit/cow.dae", 5_856, 0, &["directional"], &["diffuse"]),
-    (
-        "cs184/meshedit/maxplanck.dae",
-        50_801,
-        0,
-        &["directional"],
-        &["diffuse"],
-    ),
+    ("cs184/meshedit/maxplanck.dae", 50_801, 0, &["directional"], &["diffuse"]),
     ("cs184/meshedit/peter.dae", 40_018, 0, &["directional"], &["diffuse"]),
     ("cs184/meshedit/teapot.dae", 2_464, 0, &["directional"], &["diffuse"]),
-    (
-        "cs184/keenan/banana.dae",
-        2_458,
-        0,
-        &["ambient", "directional"],
-        &["diffuse"; 3],
-    ),
-    (
-        "cs184/keenan/building.dae",
-        39_506,
-        0,
-        &["ambient", "directional"],
-        &["diffuse"; 2],
-    ),
+    ("cs184/keenan/banana.dae", 2_458, 0, &["ambient", "directional"], &["diffuse"; 3]),
+    ("cs184/keenan/building.dae", 39_506, 0, &["ambient", "directional"], &["diffuse"; 2]),
     ("cs184/simple/cube.dae", 12, 0, &["point"], &["diffuse"]),
     ("cs184/simple/plane.dae", 2, 0, &["point"], &["diffuse"]),
 ];
@@ -192,25 +138,10 @@ fn cornell_box_is_turned_y_up_as_cs184_does() {
     };
     let b = s.bounds();
     // Walls: x in [-1, 1], floor y = 0, ceiling y = 1.5, z in [-1, 1] (plus spheres inside).
-    assert!(
-        (b.min - pathtracer_math::Vec3::new(-1.0, 0.0, -1.0))
-            .abs()
-            .max_element()
-            < 1e-3,
-        "{b:?}"
-    );
-    assert!(
-        (b.max - pathtracer_math::Vec3::new(1.0, 1.5, 1.0)).abs().max_element() < 5e-3,
-        "{b:?}"
-    );
+    assert!((b.min - pathtracer_math::Vec3::new(-1.0, 0.0, -1.0)).abs().max_element() < 1e-3, "{b:?}");
+    assert!((b.max - pathtracer_math::Vec3::new(1.0, 1.5, 1.0)).abs().max_element() < 5e-3, "{b:?}");
     match s.lights[0] {
-        Light::Area {
-            position,
-            normal,
-            dim_x,
-            dim_y,
-            radiance,
-        } => {
+        Light::Area { position, normal, dim_x, dim_y, radiance } => {
             assert!((position - pathtracer_math::Vec3::new(0.0, 1.49, 0.0)).length() < 1e-5);
             assert!((normal - pathtracer_math::Vec3::NEG_Y).length() < 1e-6);
             assert!((dim_x.length() - 0.6).abs() < 1e-6 && (dim_y.length() - 0.8).abs() < 1e-6);
@@ -225,21 +156,13 @@ fn cornell_box_is_turned_y_up_as_cs184_does() {
         .iter()
         .find(|sp| matches!(s.materials[sp.material as usize].kind, MaterialKind::Glass { .. }))
         .unwrap();
-    assert!(
-        (glass.center - pathtracer_math::Vec3::new(0.4, 0.3, 0.3)).length() < 1e-6,
-        "{:?}",
-        glass.center
-    );
+    assert!((glass.center - pathtracer_math::Vec3::new(0.4, 0.3, 0.3)).length() < 1e-6, "{:?}", glass.center);
     assert!((glass.radius - 0.3).abs() < 1e-6);
-    let MaterialKind::Glass { ior, .. } = s.materials[glass.material as usize].kind else {
-        unreachable!()
-    };
+    let MaterialKind::Glass { ior, .. } = s.materials[glass.material as usize].kind else { unreachable!() };
     assert!((ior - 1.45).abs() < 1e-6);
     // The left wall (red) is at x = -1 ... in CS184's turned frame: (x, y, z) -> (-x, z, y).
     let red = s.meshes.iter().find(|m| m.name == "leftWall").unwrap();
-    let MaterialKind::Diffuse { reflectance } = s.materials[red.material as usize].kind else {
-        panic!()
-    };
+    let MaterialKind::Diffuse { reflectance } = s.materials[red.material as usize].kind else { panic!() };
     assert!((reflectance - pathtracer_math::Vec3::new(0.6, 0.2, 0.2)).length() < 1e-6);
     assert!(red.positions.iter().all(|p| (p.x.abs() - 1.0).abs() < 1e-3));
 }
