@@ -7,7 +7,6 @@ use pathtracer_render::{
     Adaptive, Aperture, BounceFilter, Camera, DirectStrategy, EnvSampling, IntegratorKind, RenderScene, RenderSettings,
     render,
 };
-use pathtracer_scene::MaterialKind;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -237,9 +236,6 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     } else {
         DirectStrategy::from_name(&args.direct).context("unknown direct-lighting strategy")?
     };
-    if integrator != IntegratorKind::Normals {
-        warn_unimplemented_materials(&scene);
-    }
     let (tris, spheres, file_lights) = (scene.triangle_count(), scene.spheres.len(), scene.lights.len());
     let camera_desc = scene.camera;
 
@@ -383,22 +379,4 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     eprintln!("wrote {}", output.display());
     Ok(())
-}
-
-/// Says, once per kind, which materials are not rendered as themselves yet.
-fn warn_unimplemented_materials(scene: &pathtracer_scene::Scene) {
-    let mut seen = [false; 2];
-    for m in &scene.materials {
-        let (i, what) = match m.kind {
-            MaterialKind::Microfacet { .. } => (0, "microfacet conductors are rendered as diffuse 0.5"),
-            MaterialKind::Glass { .. } | MaterialKind::Refraction { .. } => {
-                (1, "glass and refraction are rendered as diffuse (0.8 × transmittance)")
-            }
-            _ => continue,
-        };
-        if !seen[i] {
-            seen[i] = true;
-            eprintln!("warning: material '{}': {what} until the materials land", m.name);
-        }
-    }
 }
