@@ -63,20 +63,13 @@ fn occlusion_rays(n: usize) -> Vec<Ray> {
 fn benches(c: &mut Criterion) {
     let mesh = displaced_sphere(224);
     let sah = BuildOptions::default();
-    let mid = BuildOptions {
-        split: SplitMethod::Midpoint,
-        ..BuildOptions::default()
-    };
+    let mid = BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() };
 
     let mut g = c.benchmark_group("build");
     g.sample_size(10).measurement_time(Duration::from_secs(3));
     g.throughput(Throughput::Elements(mesh.len() as u64));
-    g.bench_function(BenchmarkId::new("sah", mesh.len()), |b| {
-        b.iter(|| Bvh::build(black_box(&mesh), &sah))
-    });
-    g.bench_function(BenchmarkId::new("midpoint", mesh.len()), |b| {
-        b.iter(|| Bvh::build(black_box(&mesh), &mid))
-    });
+    g.bench_function(BenchmarkId::new("sah", mesh.len()), |b| b.iter(|| Bvh::build(black_box(&mesh), &sah)));
+    g.bench_function(BenchmarkId::new("midpoint", mesh.len()), |b| b.iter(|| Bvh::build(black_box(&mesh), &mid)));
     g.finish();
 
     let rays = closest_hit_rays(1 << 16);
@@ -87,10 +80,7 @@ fn benches(c: &mut Criterion) {
     for (name, opts) in [("sah", sah), ("midpoint", mid)] {
         let bvh = Bvh::build(&mesh, &opts);
         let mut counters = TraversalCounters::default();
-        let hits = rays
-            .iter()
-            .filter(|r| bvh.intersect_counted(r, &mut counters).is_some())
-            .count();
+        let hits = rays.iter().filter(|r| bvh.intersect_counted(r, &mut counters).is_some()).count();
         let s = bvh.stats();
         eprintln!(
             "{name}: {} tris, {} nodes, {} leaves, depth {}, SAH cost {:.1}, {} KiB nodes + {} KiB prims; \

@@ -2,10 +2,37 @@
 //! file on one thread, printing the build time, throughput, work per ray and the agreement with
 //! a `.hits` reference.
 //!
-//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N]`
+//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N] [--builds N] [--build-only]`
+//!
+//! Times are the process CPU time where available (Linux: `CLOCK_PROCESS_CPUTIME_ID`; with `RAYON_NUM_THREADS=1` that is one thread), so that
+//! the figures on a loaded, shared machine are not diluted by time slicing; else wall time.
+//! `--build-only` stops after the builds (for `perf stat` on the builder; with
+//! `RAYON_NUM_THREADS=1` for one thread).
 use pathtracer_accel::{BuildOptions, Bvh, Shape, TraversalCounters};
 use pathtracer_math::{Ray, Vec3};
-use std::time::Instant;
+
+/// Seconds of CPU time used by this process (wall time off Linux).
+fn now() -> f64 {
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timespec {
+            sec: i64,
+            nsec: i64,
+        }
+        unsafe extern "C" {
+            fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+        }
+        const CLOCK_PROCESS_CPUTIME_ID: i32 = 2;
+        let mut ts = Timespec { sec: 0, nsec: 0 };
+        // SAFETY: `ts` is a valid `struct timespec` (64-bit Linux layout) to write to.
+        if unsafe { clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.sec as f64 + ts.nsec as f64 * 1e-9;
+        }
+    }
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START.get_or_init(std::time::Instant::now).elapsed().as_secs_f64()
+}
 
 fn records(path: &str, magic: &[u8; 8], size: usize) -> Vec<u8> {
     let data = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
@@ -16,33 +43,25 @@ fn records(path: &str, magic: &[u8; 8], size: usize) -> Vec<u8> {
 }
 
 fn f32s(b: &[u8]) -> Vec<f32> {
-    b.chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-        .collect()
+    b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let occlusion = args.iter().any(|a| a == "--occlusion");
-    let passes = args
-        .iter()
-        .position(|a| a == "--passes")
-        .map_or(3, |i| args[i + 1].parse().unwrap());
+    let passes = args.iter().position(|a| a == "--passes").map_or(3, |i| args[i + 1].parse().unwrap());
+    let nbuilds: usize = args.iter().position(|a| a == "--builds").map_or(5, |i| args[i + 1].parse().unwrap());
     let files: Vec<&String> = args
         .iter()
         .enumerate()
-        .filter(|(i, a)| !a.starts_with("--") && (*i == 0 || args[i - 1] != "--passes"))
+        .filter(|(i, a)| !a.starts_with("--") && (*i == 0 || (args[i - 1] != "--passes" && args[i - 1] != "--builds")))
         .map(|(_, a)| a)
         .collect();
     let tris = f32s(&records(files[0], b"PTTRIS01", 36));
     let shapes: Vec<Shape> = tris
         .chunks_exact(9)
         .map(|c| {
-            Shape::Triangle([
-                Vec3::new(c[0], c[1], c[2]),
-                Vec3::new(c[3], c[4], c[5]),
-                Vec3::new(c[6], c[7], c[8]),
-            ])
+            Shape::Triangle([Vec3::new(c[0], c[1], c[2]), Vec3::new(c[3], c[4], c[5]), Vec3::new(c[6], c[7], c[8])])
         })
         .collect();
     let rays: Vec<Ray> = f32s(&records(files[1], b"PTRAYS01", 32))
@@ -51,23 +70,26 @@ fn main() {
         .collect();
     let mut builds = Vec::new();
     let mut bvh = Bvh::default();
-    for _ in 0..5 {
-        let t = Instant::now();
+    for _ in 0..nbuilds {
+        let t = now();
         bvh = Bvh::build(&shapes, &BuildOptions::default());
-        builds.push(t.elapsed().as_secs_f64() * 1e3);
+        builds.push((now() - t) * 1e3);
     }
     builds.sort_by(f64::total_cmp);
     let s = bvh.stats();
     println!(
-        "{} tris, build {:.1} ms (median of 5), {} nodes, {} leaves, depth {}, SAH {:.2}, {:.1} B/prim",
+        "{} tris, build {:.1} ms (median of {nbuilds}), {} nodes, {} leaves, depth {}, SAH {:.2}, {:.1} B/prim",
         shapes.len(),
-        builds[2],
+        builds[nbuilds / 2],
         s.nodes,
         s.leaves,
         s.max_depth,
         s.sah_cost,
         (s.node_bytes + s.prim_bytes) as f64 / s.prims.max(1) as f64
     );
+    if args.iter().any(|a| a == "--build-only") {
+        return;
+    }
     let mut c = TraversalCounters::default();
     let mut hits = Vec::with_capacity(rays.len());
     for r in &rays {
@@ -81,13 +103,13 @@ fn main() {
     let mut times = Vec::new();
     let mut count = 0usize;
     for _ in 0..passes {
-        let t = Instant::now();
+        let t = now();
         count = if occlusion {
             rays.iter().filter(|r| bvh.occluded(r)).count()
         } else {
             rays.iter().filter(|r| bvh.intersect(r).is_some()).count()
         };
-        times.push(t.elapsed().as_secs_f64());
+        times.push(now() - t);
     }
     times.sort_by(f64::total_cmp);
     println!(
@@ -101,15 +123,9 @@ fn main() {
             .map(|c| u32::from_le_bytes(c[4..8].try_into().unwrap()))
             .collect();
         let agree = if occlusion {
-            rays.iter()
-                .zip(&want)
-                .filter(|(r, w)| bvh.occluded(r) == (**w != u32::MAX))
-                .count()
+            rays.iter().zip(&want).filter(|(r, w)| bvh.occluded(r) == (**w != u32::MAX)).count()
         } else {
-            hits.iter()
-                .zip(&want)
-                .filter(|(g, w)| g.unwrap_or(u32::MAX) == **w)
-                .count()
+            hits.iter().zip(&want).filter(|(g, w)| g.unwrap_or(u32::MAX) == **w).count()
         };
         println!("agreement {:.3} %", 100.0 * agree as f64 / want.len() as f64);
     }

@@ -1,16 +1,22 @@
 //! The BVH builders (midpoint and binned SAH) and the collapse of the binary tree into the
-//! 4-wide one. Large ranges are built in parallel (`rayon::join` on the two halves of a
-//! split); below [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit
-//! work stack.
+//! 4-wide one.
+//!
+//! Primitive references are 32 bytes, two rows of four `f32` (`lo`, `hi`; the input index rides
+//! in the fourth lane of `hi`), so that box unions and the bin index of a centroid are a few
+//! 4-lane operations, which LLVM turns into SSE. Centroids are kept doubled (`lo + hi`), which
+//! changes no split decision. Each range carries its bounds and centroid bounds: the
+//! partition that splits a range accumulates those of its two halves, so every level costs
+//! one binning pass and one partition pass. Large ranges are built in parallel (`rayon::join`
+//! on the two halves of a split, and the root's bins in parallel chunks); below
+//! [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit work stack.
 use crate::bvh::{
     BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node4,
     SplitMethod, WIDTH, pack,
 };
 use crate::shape::Shape;
-use pathtracer_math::{Bounds3, Vec3};
 use rayon::prelude::*;
 
-/// Inputs at least this large get their bounds and centroids computed in parallel.
+/// Inputs at least this large get their references made, bounded and binned in parallel.
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
 
 /// From this depth on, ranges are split at the median primitive, which halves them; so the
@@ -28,12 +34,171 @@ const PARALLEL_SPLIT: usize = 4096;
 const C_TRAV: f32 = 3.0;
 const C_ISECT: f32 = 1.0;
 
-/// A primitive as the builder sees it.
+/// Four `f32` lanes; the operations are written lane by lane so that they vectorise.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(16))]
+struct V4([f32; 4]);
+
+impl V4 {
+    const INF: V4 = V4([f32::INFINITY; 4]);
+    const NEG_INF: V4 = V4([f32::NEG_INFINITY; 4]);
+}
+
+#[cfg(target_arch = "x86_64")]
+macro_rules! v4_op {
+    ($name:ident, $intr:ident, $op:tt) => {
+        #[inline(always)]
+        fn $name(self, o: V4) -> V4 {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE is part of the x86-64 baseline; `V4` is 16-byte aligned.
+            unsafe {
+                let r = $intr(_mm_load_ps(self.0.as_ptr()), _mm_load_ps(o.0.as_ptr()));
+                let mut out = V4([0.0; 4]);
+                _mm_store_ps(out.0.as_mut_ptr(), r);
+                out
+            }
+        }
+    };
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+macro_rules! v4_op {
+    ($name:ident, $intr:ident, $op:tt) => {
+        #[inline(always)]
+        fn $name(self, o: V4) -> V4 {
+            let (a, b) = (self.0, o.0);
+            V4([0, 1, 2, 3].map(|i| v4_op!(@ $op a[i], b[i])))
+        }
+    };
+    (@ min $a:expr, $b:expr) => { if $a < $b { $a } else { $b } };
+    (@ max $a:expr, $b:expr) => { if $a > $b { $a } else { $b } };
+    (@ + $a:expr, $b:expr) => { $a + $b };
+    (@ - $a:expr, $b:expr) => { $a - $b };
+    (@ * $a:expr, $b:expr) => { $a * $b };
+}
+
+/// Lane-wise operations (SSE on x86-64, where `minps`/`maxps` return the second operand when
+/// either is `NaN`, as the portable `if a < b { a } else { b }` does).
+impl V4 {
+    v4_op!(min, _mm_min_ps, min);
+    v4_op!(max, _mm_max_ps, max);
+    v4_op!(add, _mm_add_ps, +);
+    v4_op!(sub, _mm_sub_ps, -);
+    v4_op!(mul, _mm_mul_ps, *);
+
+    /// The first three lanes (the fourth set to 0).
+    #[inline(always)]
+    fn xyz(self) -> V4 {
+        V4([self.0[0], self.0[1], self.0[2], 0.0])
+    }
+}
+
+/// A primitive as the builder sees it: its box, and its input index in the fourth lane of `hi`.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
 struct PrimRef {
-    bounds: Bounds3,
-    centroid: Vec3,
-    index: u32,
+    lo: V4,
+    hi: V4,
+}
+
+impl PrimRef {
+    #[inline(always)]
+    fn index(&self) -> u32 {
+        self.hi.0[3].to_bits()
+    }
+
+    /// Twice the centroid of the box (fourth lane 0).
+    #[inline(always)]
+    fn centroid2(&self) -> V4 {
+        self.lo.add(self.hi).xyz()
+    }
+}
+
+/// An axis-aligned box in two rows (the fourth lanes are ignored).
+#[derive(Clone, Copy, Debug)]
+struct Aabb {
+    lo: V4,
+    hi: V4,
+}
+
+impl Aabb {
+    const EMPTY: Aabb = Aabb { lo: V4::INF, hi: V4::NEG_INF };
+
+    #[inline(always)]
+    fn grow(&mut self, lo: V4, hi: V4) {
+        self.lo = self.lo.min(lo);
+        self.hi = self.hi.max(hi);
+    }
+
+    #[inline(always)]
+    fn union(self, o: &Aabb) -> Aabb {
+        Aabb { lo: self.lo.min(o.lo), hi: self.hi.max(o.hi) }
+    }
+
+    /// Surface area (0 for an empty box).
+    #[inline(always)]
+    fn area(&self) -> f32 {
+        let e = self.hi.sub(self.lo).0;
+        if e[0] < 0.0 {
+            return 0.0;
+        }
+        2.0 * (e[0] * e[1] + e[1] * e[2] + e[2] * e[0])
+    }
+
+    #[inline(always)]
+    fn extent(&self) -> [f32; 3] {
+        let e = self.hi.sub(self.lo).0;
+        [e[0], e[1], e[2]]
+    }
+
+    fn max_axis(&self) -> usize {
+        let e = self.extent();
+        if e[0] > e[1] && e[0] > e[2] {
+            0
+        } else if e[1] > e[2] {
+            1
+        } else {
+            2
+        }
+    }
+}
+
+/// The bounds of a range and of its (doubled) centroids.
+#[derive(Clone, Copy, Debug)]
+struct Info {
+    bounds: Aabb,
+    centroids: Aabb,
+}
+
+impl Info {
+    const EMPTY: Info = Info { bounds: Aabb::EMPTY, centroids: Aabb::EMPTY };
+
+    #[inline(always)]
+    fn add(&mut self, p: &PrimRef) {
+        self.bounds.grow(p.lo, p.hi);
+        let c = p.centroid2();
+        self.centroids.grow(c, c);
+    }
+
+    fn union(self, o: &Info) -> Info {
+        Info { bounds: self.bounds.union(&o.bounds), centroids: self.centroids.union(&o.centroids) }
+    }
+}
+
+fn range_info(range: &[PrimRef]) -> Info {
+    let mut info = Info::EMPTY;
+    for p in range {
+        info.add(p);
+    }
+    info
+}
+
+/// [`range_info`], in parallel for large ranges.
+fn par_range_info(range: &[PrimRef]) -> Info {
+    if range.len() < PARALLEL_THRESHOLD {
+        return range_info(range);
+    }
+    range.par_chunks(PARALLEL_THRESHOLD / 2).map(range_info).reduce(|| Info::EMPTY, |a, b| a.union(&b))
 }
 
 /// A range of `refs` still to be turned into a subtree.
@@ -41,186 +206,262 @@ struct Task {
     start: usize,
     end: usize,
     depth: usize,
+    info: Info,
     /// The node (index in the task's output) whose `offset` (second child) must be set to
     /// this subtree's root.
     parent: Option<usize>,
 }
 
-/// One SAH bin.
+/// Per-range constants of the binning: the bin of a (doubled) centroid on each axis.
 #[derive(Clone, Copy)]
-struct Bin {
-    bounds: Bounds3,
-    count: u32,
+struct Binning {
+    c_min: V4,
+    /// `bins / extent` on axes with a positive extent, 0 on the others (everything in bin 0).
+    scale: V4,
+    /// `bins − 1` in every lane.
+    last: V4,
+    /// Bins per axis.
+    n: usize,
 }
 
-const EMPTY_BIN: Bin = Bin {
-    bounds: Bounds3::EMPTY,
-    count: 0,
-};
+impl Binning {
+    fn new(centroids: &Aabb, bins: usize) -> Binning {
+        let e = centroids.extent();
+        let s = |a: usize| if e[a] > 0.0 { bins as f32 / e[a] } else { 0.0 };
+        Binning { c_min: centroids.lo, scale: V4([s(0), s(1), s(2), 0.0]), last: V4([(bins - 1) as f32; 4]), n: bins }
+    }
 
-/// Maps a centroid coordinate to its bin. Used for binning and for the final partition, so
-/// both agree exactly. Saturating casts send `NaN` to 0 and `∞` to the last bin.
-#[inline]
-fn bin_of(c: f32, c_min: f32, scale: f32, bins: usize) -> usize {
-    (((c - c_min) * scale) as usize).min(bins - 1)
+    /// The bin of `p` on each axis, as floats holding integers `0..bins` (clamped; a `NaN`
+    /// goes to bin 0). Used for binning and for the partition, so both agree exactly.
+    #[inline(always)]
+    fn bins(&self, p: &PrimRef) -> V4 {
+        let f = p.centroid2().sub(self.c_min).mul(self.scale);
+        // `max` with the zero second sends NaN to 0, like a saturating cast.
+        let f = f.max(V4([0.0; 4]));
+        f.min(self.last)
+    }
+
+    #[inline(always)]
+    fn bin(&self, p: &PrimRef, axis: usize) -> usize {
+        self.bins(p).0[axis] as usize
+    }
 }
 
-/// Stable-enough in-place partition: moves the elements satisfying `pred` to the front and
-/// returns how many there are.
-fn partition(range: &mut [PrimRef], mut pred: impl FnMut(&PrimRef) -> bool) -> usize {
-    let mut first = 0;
-    for j in 0..range.len() {
-        if pred(&range[j]) {
-            range.swap(first, j);
-            first += 1;
+/// SAH bins: `3 × bins` boxes and counts (axis-major).
+#[derive(Clone)]
+struct Bins {
+    boxes: Vec<Aabb>,
+    counts: Vec<u32>,
+}
+
+impl Bins {
+    fn new(n: usize) -> Bins {
+        Bins { boxes: vec![Aabb::EMPTY; 3 * n], counts: vec![0; 3 * n] }
+    }
+
+    /// Empties the first `3 × nb` bins (the ones used with `nb` bins per axis).
+    fn clear(&mut self, nb: usize) {
+        self.boxes[..3 * nb].fill(Aabb::EMPTY);
+        self.counts[..3 * nb].fill(0);
+    }
+
+    fn fill(&mut self, range: &[PrimRef], binning: &Binning) {
+        let nb = binning.n;
+        for p in range {
+            let b = binning.bins(p).0;
+            for (axis, &bf) in b.iter().take(3).enumerate() {
+                let k = axis * nb + bf as usize;
+                self.boxes[k].grow(p.lo, p.hi);
+                self.counts[k] += 1;
+            }
         }
     }
-    first
+
+    fn merge(mut self, o: &Bins) -> Bins {
+        for (a, b) in self.boxes.iter_mut().zip(&o.boxes) {
+            *a = a.union(b);
+        }
+        for (a, b) in self.counts.iter_mut().zip(&o.counts) {
+            *a += b;
+        }
+        self
+    }
+}
+
+/// Two-sided in-place partition: moves the elements satisfying `pred` to the front and returns
+/// how many there are, with the bounds of both sides.
+fn partition(range: &mut [PrimRef], mut pred: impl FnMut(&PrimRef) -> bool) -> (usize, Info, Info) {
+    let (mut left, mut right) = (Info::EMPTY, Info::EMPTY);
+    let (mut i, mut j) = (0, range.len());
+    loop {
+        while i < j && pred(&range[i]) {
+            left.add(&range[i]);
+            i += 1;
+        }
+        while i < j && !pred(&range[j - 1]) {
+            right.add(&range[j - 1]);
+            j -= 1;
+        }
+        if i >= j {
+            break;
+        }
+        // `range[i]` goes right and `range[j − 1]` left.
+        range.swap(i, j - 1);
+        left.add(&range[i]);
+        right.add(&range[j - 1]);
+        i += 1;
+        j -= 1;
+    }
+    (i, left, right)
 }
 
 /// Splits at the median element along `axis`; always yields two non-empty halves.
-fn median_split(range: &mut [PrimRef], axis: usize) -> usize {
+fn median_split(range: &mut [PrimRef], axis: usize) -> (usize, Info, Info) {
     let mid = range.len() / 2;
-    range.select_nth_unstable_by(mid, |a, b| a.centroid[axis].total_cmp(&b.centroid[axis]));
-    mid
+    range.select_nth_unstable_by(mid, |a, b| a.centroid2().0[axis].total_cmp(&b.centroid2().0[axis]));
+    (mid, range_info(&range[..mid]), range_info(&range[mid..]))
 }
 
 struct Builder {
     max_leaf: usize,
     split: SplitMethod,
     bins: usize,
-    /// Scratch for the SAH: `3 × bins` bins, and the right-to-left sweep costs.
-    bin_scratch: Vec<Bin>,
-    right_area: Vec<f32>,
+    /// Scratch for the SAH bins, and the right-to-left sweep costs.
+    scratch: Bins,
+    right_cost: Vec<f32>,
 }
 
 /// The decision for one range.
 enum Decision {
     Leaf,
-    /// Split after `mid` elements (the range has been partitioned).
+    /// Split after `mid` elements (the range has been partitioned); the halves' bounds.
     Split {
         mid: usize,
+        left: Info,
+        right: Info,
     },
 }
 
+impl Decision {
+    fn split((mid, left, right): (usize, Info, Info)) -> Decision {
+        Decision::Split { mid, left, right }
+    }
+}
+
 impl Builder {
+    /// Bins per axis for a range of `count` primitives: fewer for small ranges, where the
+    /// constant cost of the sweep over the bins dominates.
+    fn bins_for(&self, count: usize) -> usize {
+        self.bins.min(count.max(4))
+    }
+
     /// A builder with the same settings and its own scratch space.
     fn fresh(&self) -> Builder {
         Builder {
             max_leaf: self.max_leaf,
             split: self.split,
             bins: self.bins,
-            bin_scratch: Vec::with_capacity(3 * self.bins),
-            right_area: Vec::with_capacity(self.bins),
+            scratch: Bins::new(self.bins),
+            right_cost: vec![0.0; self.bins],
         }
     }
 
-    fn decide(&mut self, range: &mut [PrimRef], bounds: &Bounds3, centroids: &Bounds3, depth: usize) -> Decision {
+    /// Decides how to treat `range`; `bins`, when given, are its SAH bins already filled
+    /// (the parallel root level).
+    fn decide(&mut self, range: &mut [PrimRef], info: &Info, depth: usize, bins: Option<&Bins>) -> Decision {
         let count = range.len();
         if count == 1 {
             return Decision::Leaf;
         }
         let fits = count <= self.max_leaf;
+        let centroids = &info.centroids;
         let axis = centroids.max_axis();
         let ext = centroids.extent();
         // All centroids coincide (or the tree is getting deep): no plane separates anything.
-        if ext.max_element() <= 0.0 || depth >= MEDIAN_DEPTH {
-            return if fits {
-                Decision::Leaf
-            } else {
-                Decision::Split {
-                    mid: median_split(range, axis),
-                }
-            };
+        if ext[axis] <= 0.0 || depth >= MEDIAN_DEPTH {
+            return if fits { Decision::Leaf } else { Decision::split(median_split(range, axis)) };
         }
         match self.split {
             SplitMethod::Midpoint => {
                 if fits {
                     return Decision::Leaf;
                 }
-                let plane = centroids.centroid()[axis];
-                let mut mid = partition(range, |p| p.centroid[axis] < plane);
-                if mid == 0 || mid == count {
-                    mid = median_split(range, axis);
+                let plane = 0.5 * (centroids.lo.0[axis] + centroids.hi.0[axis]);
+                let part = partition(range, |p| p.centroid2().0[axis] < plane);
+                if part.0 == 0 || part.0 == count {
+                    return Decision::split(median_split(range, axis));
                 }
-                Decision::Split { mid }
+                Decision::split(part)
             }
             SplitMethod::Sah => {
-                let area = bounds.surface_area();
-                let Some((cost, axis, bin)) = self.best_sah_split(range, centroids, area) else {
-                    return if fits {
-                        Decision::Leaf
-                    } else {
-                        Decision::Split {
-                            mid: median_split(range, axis),
-                        }
-                    };
+                // Cheaper than any split (which costs at least `C_TRAV`): a leaf, no binning.
+                if fits && C_ISECT * count as f32 <= C_TRAV {
+                    return Decision::Leaf;
+                }
+                let binning = Binning::new(centroids, self.bins_for(count));
+                let Some((cost, axis, bin)) = self.best_sah_split(range, info, &binning, bins) else {
+                    return if fits { Decision::Leaf } else { Decision::split(median_split(range, axis)) };
                 };
                 if fits && C_ISECT * count as f32 <= cost {
                     return Decision::Leaf;
                 }
-                let scale = self.bins as f32 / ext[axis];
-                let (c_min, bins) = (centroids.min[axis], self.bins);
-                let mut mid = partition(range, |p| bin_of(p.centroid[axis], c_min, scale, bins) <= bin);
-                if mid == 0 || mid == count {
-                    mid = median_split(range, axis);
+                let part = partition(range, |p| binning.bin(p, axis) <= bin);
+                if part.0 == 0 || part.0 == count {
+                    return Decision::split(median_split(range, axis));
                 }
-                Decision::Split { mid }
+                Decision::split(part)
             }
         }
     }
 
-    /// Bins the centroids on all three axes and returns the cheapest split as
-    /// `(cost, axis, last bin of the left side)`, with
+    /// Bins the centroids on all three axes (or uses `filled`) and returns the cheapest split
+    /// as `(cost, axis, last bin of the left side)`, with
     /// `cost = C_trav + Σ_child SA(child)/SA(parent)·N(child)·C_isect`.
-    fn best_sah_split(&mut self, range: &[PrimRef], centroids: &Bounds3, area: f32) -> Option<(f32, usize, usize)> {
+    fn best_sah_split(
+        &mut self,
+        range: &[PrimRef],
+        info: &Info,
+        binning: &Binning,
+        filled: Option<&Bins>,
+    ) -> Option<(f32, usize, usize)> {
+        let area = info.bounds.area();
         if !(area > 0.0 && area.is_finite()) {
             return None;
         }
-        let nb = self.bins;
-        let ext = centroids.extent();
-        let scale = Vec3::splat(nb as f32) / ext;
-        self.bin_scratch.clear();
-        self.bin_scratch.resize(3 * nb, EMPTY_BIN);
-        for p in range {
-            for axis in 0..3 {
-                if ext[axis] > 0.0 {
-                    let b = &mut self.bin_scratch
-                        [axis * nb + bin_of(p.centroid[axis], centroids.min[axis], scale[axis], nb)];
-                    b.count += 1;
-                    b.bounds = b.bounds.union(&p.bounds);
-                }
+        let nb = binning.n;
+        let bins = match filled {
+            Some(b) => b,
+            None => {
+                self.scratch.clear(nb);
+                self.scratch.fill(range, binning);
+                &self.scratch
             }
-        }
+        };
+        let ext = info.centroids.extent();
         let inv_area = 1.0 / area;
         let mut best: Option<(f32, usize, usize)> = None;
-        for axis in 0..3 {
-            if ext[axis] <= 0.0 {
+        for (axis, &e) in ext.iter().enumerate() {
+            if e <= 0.0 {
                 continue;
             }
-            let bins = &self.bin_scratch[axis * nb..(axis + 1) * nb];
-            // right_area[i] = SA(bins i+1..) · N(bins i+1..), for splits after bin i.
-            self.right_area.clear();
-            self.right_area.resize(nb, 0.0);
-            let (mut rb, mut rn) = (Bounds3::EMPTY, 0u32);
+            let boxes = &bins.boxes[axis * nb..(axis + 1) * nb];
+            let counts = &bins.counts[axis * nb..(axis + 1) * nb];
+            // right_cost[i] = SA(bins i+1..) · N(bins i+1..), for splits after bin i.
+            let (mut rb, mut rn) = (Aabb::EMPTY, 0u32);
             for i in (1..nb).rev() {
-                rb = rb.union(&bins[i].bounds);
-                rn += bins[i].count;
-                self.right_area[i - 1] = if rn > 0 {
-                    rb.surface_area() * rn as f32
-                } else {
-                    f32::NAN
-                };
+                rb = rb.union(&boxes[i]);
+                rn += counts[i];
+                self.right_cost[i - 1] = if rn > 0 { rb.area() * rn as f32 } else { f32::NAN };
             }
-            let (mut lb, mut ln) = (Bounds3::EMPTY, 0u32);
-            for (i, bin) in bins.iter().enumerate().take(nb - 1) {
-                lb = lb.union(&bin.bounds);
-                ln += bin.count;
-                let right = self.right_area[i];
+            let (mut lb, mut ln) = (Aabb::EMPTY, 0u32);
+            for i in 0..nb - 1 {
+                lb = lb.union(&boxes[i]);
+                ln += counts[i];
+                let right = self.right_cost[i];
                 if ln == 0 || right.is_nan() {
                     continue;
                 }
-                let cost = C_TRAV + C_ISECT * (lb.surface_area() * ln as f32 + right) * inv_area;
+                let cost = C_TRAV + C_ISECT * (lb.area() * ln as f32 + right) * inv_area;
                 if best.is_none_or(|(c, _, _)| cost < c) {
                     best = Some((cost, axis, i));
                 }
@@ -230,53 +471,54 @@ impl Builder {
     }
 }
 
-/// Bounds of the primitives and of their centroids.
-fn range_bounds(range: &[PrimRef]) -> (Bounds3, Bounds3) {
-    range
-        .iter()
-        .fold((Bounds3::EMPTY, Bounds3::EMPTY), |(mut b, mut c), p| {
-            b = b.union(&p.bounds);
-            c.grow(p.centroid);
-            (b, c)
-        })
-}
-
-fn node(bounds: &Bounds3, offset: u32, count: u16) -> BinaryNode {
+fn node(bounds: &Aabb, offset: u32, count: u16) -> BinaryNode {
     BinaryNode {
-        min: bounds.min.to_array(),
+        min: [bounds.lo.0[0], bounds.lo.0[1], bounds.lo.0[2]],
         offset,
-        max: bounds.max.to_array(),
+        max: [bounds.hi.0[0], bounds.hi.0[1], bounds.hi.0[2]],
         count,
         _pad: 0,
     }
 }
 
+/// The SAH bins of a large range, filled in parallel chunks.
+fn par_bins(cfg: &Builder, range: &[PrimRef], info: &Info) -> Option<Bins> {
+    if cfg.split != SplitMethod::Sah || range.len() < PARALLEL_THRESHOLD || range.len() <= cfg.max_leaf {
+        return None;
+    }
+    let nb = cfg.bins_for(range.len());
+    let binning = Binning::new(&info.centroids, nb);
+    Some(
+        range
+            .par_chunks(PARALLEL_THRESHOLD / 2)
+            .map(|c| {
+                let mut b = Bins::new(nb);
+                b.fill(c, &binning);
+                b
+            })
+            .reduce(|| Bins::new(nb), |a, b| a.merge(&b)),
+    )
+}
+
 /// Builds the binary subtree over `refs` (which start at `base` in the leaf order) and returns
 /// its nodes, depth-first with relative second-child offsets. Splits the range here and builds
 /// both halves in parallel while it is large; then builds with an explicit stack.
-fn build_range(
-    cfg: &Builder,
-    refs: &mut [PrimRef],
-    base: usize,
-    depth: usize,
-    bounds: Bounds3,
-    centroids: Bounds3,
-) -> Vec<BinaryNode> {
+fn build_range(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, info: Info) -> Vec<BinaryNode> {
     if refs.len() < PARALLEL_SPLIT {
-        return build_serial(cfg, refs, base, depth);
+        return build_serial(cfg, refs, base, depth, info);
     }
     let mut builder = cfg.fresh();
-    match builder.decide(refs, &bounds, &centroids, depth) {
-        Decision::Leaf => vec![node(&bounds, base as u32, refs.len() as u16)],
-        Decision::Split { mid } => {
-            let (left, right) = refs.split_at_mut(mid);
-            let ((lb, lc), (rb, rc)) = rayon::join(|| par_range_bounds(left), || par_range_bounds(right));
+    let bins = par_bins(cfg, refs, &info);
+    match builder.decide(refs, &info, depth, bins.as_ref()) {
+        Decision::Leaf => vec![node(&info.bounds, base as u32, refs.len() as u16)],
+        Decision::Split { mid, left, right } => {
+            let (l_refs, r_refs) = refs.split_at_mut(mid);
             let (l, r) = rayon::join(
-                || build_range(cfg, left, base, depth + 1, lb, lc),
-                || build_range(cfg, right, base + mid, depth + 1, rb, rc),
+                || build_range(cfg, l_refs, base, depth + 1, left),
+                || build_range(cfg, r_refs, base + mid, depth + 1, right),
             );
             let mut out = Vec::with_capacity(1 + l.len() + r.len());
-            out.push(node(&bounds, 1 + l.len() as u32, 0));
+            out.push(node(&info.bounds, 1 + l.len() as u32, 0));
             out.extend_from_slice(&l);
             out.extend_from_slice(&r);
             out
@@ -284,57 +526,30 @@ fn build_range(
     }
 }
 
-/// [`range_bounds`], in parallel for large ranges.
-fn par_range_bounds(range: &[PrimRef]) -> (Bounds3, Bounds3) {
-    if range.len() < PARALLEL_THRESHOLD {
-        return range_bounds(range);
-    }
-    range.par_chunks(PARALLEL_THRESHOLD / 2).map(range_bounds).reduce(
-        || (Bounds3::EMPTY, Bounds3::EMPTY),
-        |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
-    )
-}
-
 /// The single-threaded builder: an explicit stack of ranges.
-fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize) -> Vec<BinaryNode> {
+fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, info: Info) -> Vec<BinaryNode> {
     let mut builder = cfg.fresh();
     let mut nodes: Vec<BinaryNode> = Vec::with_capacity(2 * refs.len().div_ceil(cfg.max_leaf));
-    let mut work = vec![Task {
-        start: 0,
-        end: refs.len(),
-        depth,
-        parent: None,
-    }];
+    let mut work = vec![Task { start: 0, end: refs.len(), depth, info, parent: None }];
     while let Some(task) = work.pop() {
         let index = nodes.len();
         if let Some(parent) = task.parent {
             nodes[parent].offset = (index - parent) as u32;
         }
         let range = &mut refs[task.start..task.end];
-        let (bounds, centroids) = range_bounds(range);
-        match builder.decide(range, &bounds, &centroids, task.depth) {
+        match builder.decide(range, &task.info, task.depth, None) {
             Decision::Leaf => {
                 debug_assert!(range.len() <= MAX_LEAF_SIZE);
-                nodes.push(node(&bounds, (base + task.start) as u32, range.len() as u16));
+                nodes.push(node(&task.info.bounds, (base + task.start) as u32, range.len() as u16));
             }
-            Decision::Split { mid } => {
-                nodes.push(node(&bounds, 0, 0));
+            Decision::Split { mid, left, right } => {
+                nodes.push(node(&task.info.bounds, 0, 0));
                 let split = task.start + mid;
                 let depth = task.depth + 1;
                 // The second child is built later and patches `offset`; the first child is
                 // popped next, so it lands at `index + 1`.
-                work.push(Task {
-                    start: split,
-                    end: task.end,
-                    depth,
-                    parent: Some(index),
-                });
-                work.push(Task {
-                    start: task.start,
-                    end: split,
-                    depth,
-                    parent: None,
-                });
+                work.push(Task { start: split, end: task.end, depth, info: right, parent: Some(index) });
+                work.push(Task { start: task.start, end: split, depth, info: left, parent: None });
             }
         }
     }
@@ -405,23 +620,20 @@ fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (V
             }
         }
     }
-    debug_assert!(
-        nodes
-            .iter()
-            .all(|n| n.meta.iter().filter(|&&m| m != META_EMPTY).count() >= 2)
-    );
+    debug_assert!(nodes.iter().all(|n| n.meta.iter().filter(|&&m| m != META_EMPTY).count() >= 2));
     (nodes, (0, META_INTERIOR))
 }
 
 pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     assert!(u32::try_from(shapes.len()).is_ok(), "at most u32::MAX primitives");
     let make = |(i, s): (usize, &Shape)| {
-        let bounds = s.bounds();
-        let ok = s.is_valid() && bounds.min.is_finite() && bounds.max.is_finite();
-        ok.then(|| PrimRef {
-            bounds,
-            centroid: s.centroid(),
-            index: i as u32,
+        if !s.is_valid() {
+            return None;
+        }
+        let b = s.bounds();
+        (b.min.is_finite() && b.max.is_finite()).then(|| PrimRef {
+            lo: V4([b.min.x, b.min.y, b.min.z, 0.0]),
+            hi: V4([b.max.x, b.max.y, b.max.z, f32::from_bits(i as u32)]),
         })
     };
     let mut refs: Vec<PrimRef> = if shapes.len() >= PARALLEL_THRESHOLD {
@@ -434,32 +646,28 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     }
 
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
-    let cfg = Builder {
-        max_leaf,
-        split: opts.split,
-        bins: opts.buckets.clamp(2, 256),
-        bin_scratch: Vec::new(),
-        right_area: Vec::new(),
-    };
-    let (bounds, centroids) = par_range_bounds(&refs);
-    let bin = build_range(&cfg, &mut refs, 0, 0, bounds, centroids);
-    let is_sphere = |r: &PrimRef| matches!(shapes[r.index as usize], Shape::Sphere { .. });
+    let bins = opts.buckets.clamp(2, 256);
+    let cfg = Builder { max_leaf, split: opts.split, bins, scratch: Bins::new(0), right_cost: Vec::new() };
+    let info = par_range_info(&refs);
+    let bin = build_range(&cfg, &mut refs, 0, 0, info);
+    let is_sphere = |r: &PrimRef| matches!(shapes[r.index() as usize], Shape::Sphere { .. });
     let (nodes, root) = collapse(&bin, |start, count| refs[start..start + count].iter().any(is_sphere));
     let (prims, prim_ids) = if refs.len() >= PARALLEL_THRESHOLD {
         (
-            refs.par_iter().map(|r| pack(&shapes[r.index as usize])).collect(),
-            refs.par_iter().map(|r| r.index).collect(),
+            refs.par_iter().map(|r| pack(&shapes[r.index() as usize])).collect(),
+            refs.par_iter().map(PrimRef::index).collect(),
         )
     } else {
-        (
-            refs.iter().map(|r| pack(&shapes[r.index as usize])).collect(),
-            refs.iter().map(|r| r.index).collect(),
-        )
+        (refs.iter().map(|r| pack(&shapes[r.index() as usize])).collect(), refs.iter().map(PrimRef::index).collect())
     };
+    let b = &info.bounds;
     Bvh {
         nodes,
         root,
-        bounds,
+        bounds: pathtracer_math::Bounds3 {
+            min: pathtracer_math::Vec3::new(b.lo.0[0], b.lo.0[1], b.lo.0[2]),
+            max: pathtracer_math::Vec3::new(b.hi.0[0], b.hi.0[1], b.hi.0[2]),
+        },
         prims,
         prim_ids,
     }

@@ -1,5 +1,9 @@
 //! The bounding volume hierarchy: node layout, traversal and statistics.
 use crate::build;
+#[cfg(target_arch = "x86_64")]
+use crate::leaf::Woop4;
+#[cfg(not(target_arch = "x86_64"))]
+use crate::leaf::leaf_scalar;
 use crate::shape::Shape;
 use crate::simd::SlabRay;
 use crate::sphere::intersect_sphere;
@@ -24,7 +28,9 @@ pub enum SplitMethod {
 pub struct BuildOptions {
     /// The split heuristic.
     pub split: SplitMethod,
-    /// SAH bins per axis (default 16; clamped to `2..=256`). Ignored by [`SplitMethod::Midpoint`].
+    /// SAH bins per axis (default 16; clamped to `2..=256`). A range of fewer primitives than
+    /// this is binned with `max(count, 4)` bins (never more than `buckets`). Ignored by
+    /// [`SplitMethod::Midpoint`].
     pub buckets: usize,
     /// Most primitives in one leaf (default 4; clamped to `1..=`[`MAX_LEAF_SIZE`]). A range of
     /// more primitives is always split. A range of at most this many becomes a leaf with
@@ -38,11 +44,7 @@ pub const MAX_LEAF_SIZE: usize = 16;
 
 impl Default for BuildOptions {
     fn default() -> Self {
-        Self {
-            split: SplitMethod::Sah,
-            buckets: 16,
-            max_leaf_size: 4,
-        }
+        Self { split: SplitMethod::Sah, buckets: 16, max_leaf_size: 4 }
     }
 }
 
@@ -122,10 +124,7 @@ impl BinaryNode {
 
     #[inline]
     pub(crate) fn bounds(&self) -> Bounds3 {
-        Bounds3 {
-            min: Vec3::from_array(self.min),
-            max: Vec3::from_array(self.max),
-        }
+        Bounds3 { min: Vec3::from_array(self.min), max: Vec3::from_array(self.max) }
     }
 }
 
@@ -177,10 +176,7 @@ impl Node4 {
     #[inline]
     pub(crate) fn child_bounds(&self, i: usize) -> Bounds3 {
         let b = &self.bounds;
-        Bounds3 {
-            min: Vec3::new(b[0][i], b[1][i], b[2][i]),
-            max: Vec3::new(b[3][i], b[4][i], b[5][i]),
-        }
+        Bounds3 { min: Vec3::new(b[0][i], b[1][i], b[2][i]), max: Vec3::new(b[3][i], b[4][i], b[5][i]) }
     }
 
     /// Sets the box of child slot `i`.
@@ -230,10 +226,7 @@ pub(crate) fn verts(p: &Prim) -> (&[f32; 3], &[f32; 3], &[f32; 3]) {
 #[cfg(test)]
 pub(crate) fn unpack(p: &Prim) -> Shape {
     if is_sphere(p) {
-        Shape::Sphere {
-            center: Vec3::new(p[0], p[1], p[2]),
-            radius: p[3],
-        }
+        Shape::Sphere { center: Vec3::new(p[0], p[1], p[2]), radius: p[3] }
     } else {
         let (a, b, c) = verts(p);
         Shape::Triangle([Vec3::from_array(*a), Vec3::from_array(*b), Vec3::from_array(*c)])
@@ -242,7 +235,7 @@ pub(crate) fn unpack(p: &Prim) -> Shape {
 
 /// A bounding volume hierarchy over triangles and spheres.
 ///
-/// A 4-wide tree of 128-byte [`Node4`]s in one flat array (see the crate docs for the
+/// A 4-wide tree of 128-byte `Node4`s in one flat array (see the crate docs for the
 /// layout); the primitives are packed in leaf order (36 bytes each) so every leaf is one
 /// contiguous range, next to a map back to the caller's indices. Invalid shapes (see
 /// [`Shape::is_valid`]) are left out: they can never be hit.
@@ -297,18 +290,13 @@ impl Bvh {
     /// Whether anything is hit with `t` in `(ray.t_min, ray.t_max)`; stops at the first hit found.
     #[must_use]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        self.traverse::<true, false>(ray, &mut TraversalCounters::default())
-            .is_some()
+        self.traverse::<true, false>(ray, &mut TraversalCounters::default()).is_some()
     }
 
     /// Bounds of everything stored ([`Bounds3::EMPTY`] for an empty tree).
     #[must_use]
     pub fn bounds(&self) -> Bounds3 {
-        if self.prims.is_empty() {
-            Bounds3::EMPTY
-        } else {
-            self.bounds
-        }
+        if self.prims.is_empty() { Bounds3::EMPTY } else { self.bounds }
     }
 
     /// Number of valid primitives stored.
@@ -339,11 +327,7 @@ impl Bvh {
         }
         let root_area = f64::from(self.bounds.surface_area());
         let rel = |b: &Bounds3| {
-            if root_area > 0.0 {
-                f64::from(b.surface_area()) / root_area
-            } else {
-                1.0
-            }
+            if root_area > 0.0 { f64::from(b.surface_area()) / root_area } else { 1.0 }
         };
         let mut cost = 0.0f64;
         // (child, meta, bounds, depth)
@@ -378,6 +362,8 @@ impl Bvh {
             return None;
         }
         let wt = WatertightRay::new(ray)?;
+        #[cfg(target_arch = "x86_64")]
+        let w4 = Woop4::new(&wt);
         let slab = SlabRay::new(ray);
         let t_min = ray.t_min;
         let mut t_max = ray.t_max;
@@ -403,6 +389,21 @@ impl Bvh {
                     let rest = mask & (mask - 1);
                     if rest == 0 {
                         // One child hit: descend.
+                        child = n.child[first];
+                        meta = n.meta[first];
+                        continue;
+                    }
+                    if ANY {
+                        // Any hit will do: no sorting (descending into the nearest child
+                        // instead measured no faster). Descend into the first child entered,
+                        // push the others; popped entries need no distance check.
+                        let mut m = rest;
+                        while m != 0 {
+                            let i = m.trailing_zeros() as usize;
+                            m &= m - 1;
+                            stack[sp].write((n.child[i], n.meta[i], 0.0));
+                            sp += 1;
+                        }
                         child = n.child[first];
                         meta = n.meta[first];
                         continue;
@@ -442,14 +443,15 @@ impl Bvh {
                 }
                 let prims = &self.prims[start..start + count];
                 if meta & META_SPHERES == 0 {
-                    for (i, p) in prims.iter().enumerate() {
-                        let (a, b, c) = verts(p);
-                        if let Some((t, u, v)) = wt.intersect_verts(a, b, c, t_min, t_max) {
-                            t_max = t;
-                            best = Some((t, (start + i) as u32, u, v));
-                            if ANY {
-                                break 'walk;
-                            }
+                    #[cfg(target_arch = "x86_64")]
+                    let hit = w4.leaf::<ANY>(&wt, prims, t_min, t_max);
+                    #[cfg(not(target_arch = "x86_64"))]
+                    let hit = leaf_scalar::<ANY>(&wt, prims, t_min, t_max);
+                    if let Some((t, i, u, v)) = hit {
+                        t_max = t;
+                        best = Some((t, (start + i) as u32, u, v));
+                        if ANY {
+                            break 'walk;
                         }
                     }
                 } else {
@@ -479,18 +481,13 @@ impl Bvh {
                 sp -= 1;
                 // SAFETY: entries `..sp` have been written (see above).
                 let (c, m, t_entry) = unsafe { stack[sp].assume_init() };
-                if t_entry <= t_max {
+                if ANY || t_entry <= t_max {
                     child = c;
                     meta = m;
                     break;
                 }
             }
         }
-        best.map(|(t, i, u, v)| Hit {
-            t,
-            prim: self.prim_ids[i as usize],
-            u,
-            v,
-        })
+        best.map(|(t, i, u, v)| Hit { t, prim: self.prim_ids[i as usize], u, v })
     }
 }

@@ -5,7 +5,8 @@
 //! - [`intersect_sphere`]: the cancellation-free quadratic of pbrt-v4 / *Ray Tracing Gems* ch. 7.
 //! - [`Bvh`]: a 4-wide BVH over [`Shape`]s (triangles and spheres mixed), built as a binary
 //!   tree with a binned SAH or midpoint splits and collapsed to four children per node,
-//!   traversed iteratively with a 4-wide SIMD box test. [`BruteForce`] is the reference.
+//!   traversed iteratively with a 4-wide SIMD box test and a 4-wide SIMD watertight test over
+//!   the triangles of a leaf. [`BruteForce`] is the reference.
 //!
 //! # Conventions
 //! - A [`Ray`](pathtracer_math::Ray) covers `t_min < t < t_max` (both exclusive); every query
@@ -37,19 +38,36 @@
 //! A fixed stack of `(child, meta, entry distance)` (three entries per level). At an interior
 //! node the ray is tested against the four child boxes at once (SSE on x86-64, where SSE2 is
 //! always available; an equivalent scalar loop elsewhere, checked bit for bit against it in the
-//! tests); the children entered are visited nearest entry distance first, the others pushed
-//! farthest first. Leaves test their primitives one by one (the scalar watertight test);
-//! `t_max` shrinks as hits are found and popped nodes entered beyond it are skipped. Occlusion
-//! queries stop at the first hit.
+//! tests). Closest-hit queries visit the children entered nearest entry distance first and
+//! push the others farthest first; `t_max` shrinks as hits are found and popped nodes entered
+//! beyond it are skipped. Occlusion queries do no sorting at all (descend into the first child
+//! entered, push the others, no distance check on pop) and stop at the first hit.
+//!
+//! A leaf of triangles is tested four triangles at a time (SSE on x86-64): the packed
+//! triangles are loaded and transposed into structure-of-arrays registers and the watertight
+//! test runs on four lanes with the scalar test's operations in the same order, so `t`, `u`,
+//! `v` are bit-identical to [`intersect_triangle`]'s. A group in which some edge function is
+//! exactly zero (a ray through an edge or a vertex) is redone with the scalar test and its
+//! `f64` re-evaluation, keeping the test watertight. Leaves holding spheres, and every leaf off
+//! x86-64, use the scalar tests one primitive at a time. The SIMD and scalar leaf tests are
+//! checked against each other bit for bit in the tests.
 //!
 //! # Build
-//! The binary tree is built first: bounds and centroids of the primitives in parallel (rayon),
-//! then binned SAH (or midpoint) splits. A range of at least 4096 primitives is split on the
-//! calling thread and its two halves built in parallel with `rayon::join`, bounded by the
-//! tree depth; smaller ranges are built on one thread with an explicit work stack. Subtree
-//! node arrays use relative child offsets, so the halves are simply concatenated. The binary
-//! tree is then collapsed into 4-wide nodes (each node repeatedly opens its largest-area
-//! interior child) with another explicit stack.
+//! The binary tree is built first, with binned SAH (or midpoint) splits. Primitive references
+//! are 32 bytes, two rows of four `f32` (box min and max; the input index rides in the fourth
+//! lane), so box unions and the bin of a centroid are a few 4-lane (SSE) operations. Each range
+//! carries its bounds and centroid bounds, and the two-sided partition that splits a range
+//! accumulates those of its halves, so a level costs one binning pass and one partition pass.
+//! Ranges of fewer than [`BuildOptions::buckets`] primitives are binned with
+//! `max(count, 4)` bins (the sweep over the bins dominated the cost of the many small ranges
+//! near the leaves; the SAH cost of the trees is unchanged to 0.1 %), and ranges of at most
+//! three primitives that may be a leaf are one without binning (a split always costs more).
+//! A range of at least 4096 primitives is split on the calling thread (its bins filled in
+//! parallel chunks when it holds at least 16k) and its two halves built in parallel with
+//! `rayon::join`, bounded by the tree depth; smaller ranges are built on one thread with an
+//! explicit work stack. Subtree node arrays use relative child offsets, so the halves are simply
+//! concatenated. The binary tree is then collapsed into 4-wide nodes (each node repeatedly
+//! opens its largest-area interior child) with another explicit stack.
 //!
 //! # Example
 //! ```
@@ -74,6 +92,7 @@
 mod brute;
 mod build;
 mod bvh;
+mod leaf;
 mod shape;
 mod simd;
 mod sphere;

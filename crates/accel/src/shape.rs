@@ -36,10 +36,7 @@ impl Shape {
             Shape::Sphere { center, radius } => {
                 let pad = 8.0 * f32::EPSILON * (radius.abs() + center.abs().max_element());
                 let r = Vec3::splat(radius.abs() + pad);
-                Bounds3 {
-                    min: center - r,
-                    max: center + r,
-                }
+                Bounds3 { min: center - r, max: center + r }
             }
         }
     }

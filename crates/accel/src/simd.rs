@@ -50,11 +50,7 @@ impl SlabRay {
         let mut t0 = t_min;
         let mut t1 = t_max;
         for a in 0..3 {
-            let (lo, hi) = if self.near[a] == a {
-                (b.min[a], b.max[a])
-            } else {
-                (b.max[a], b.min[a])
-            };
+            let (lo, hi) = if self.near[a] == a { (b.min[a], b.max[a]) } else { (b.max[a], b.min[a]) };
             let tn = (lo - self.o[a]) * self.inv_d[a];
             let tf = (hi - self.o[a]) * self.inv_far[a];
             if tn > t0 {

@@ -13,26 +13,16 @@ fn soup(seed: u64, n: usize) -> Vec<Shape> {
     let mut rng = Pcg32::new(seed, 3);
     (0..n)
         .map(|i| match i % 17 {
-            5 => Shape::Sphere {
-                center: rand_vec(&mut rng),
-                radius: 0.05 * rng.next_f32() + 1e-3,
-            },
+            5 => Shape::Sphere { center: rand_vec(&mut rng), radius: 0.05 * rng.next_f32() + 1e-3 },
             11 => {
                 let p = rand_vec(&mut rng);
                 Shape::Triangle([p, p, rand_vec(&mut rng)]) // degenerate
             }
-            13 => Shape::Sphere {
-                center: rand_vec(&mut rng),
-                radius: 0.0,
-            }, // invalid
+            13 => Shape::Sphere { center: rand_vec(&mut rng), radius: 0.0 }, // invalid
             _ => {
                 let p = rand_vec(&mut rng);
                 let s = 0.1 * rng.next_f32();
-                Shape::Triangle([
-                    p,
-                    p + s * (rand_vec(&mut rng) - 0.5),
-                    p + s * (rand_vec(&mut rng) - 0.5),
-                ])
+                Shape::Triangle([p, p + s * (rand_vec(&mut rng) - 0.5), p + s * (rand_vec(&mut rng) - 0.5)])
             }
         })
         .collect()
@@ -131,17 +121,9 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
 fn all_options() -> Vec<BuildOptions> {
     let mut v = Vec::new();
     for max_leaf_size in [1, 2, 4, 8] {
-        v.push(BuildOptions {
-            split: SplitMethod::Midpoint,
-            buckets: 16,
-            max_leaf_size,
-        });
+        v.push(BuildOptions { split: SplitMethod::Midpoint, buckets: 16, max_leaf_size });
         for buckets in [2, 8, 16, 32] {
-            v.push(BuildOptions {
-                split: SplitMethod::Sah,
-                buckets,
-                max_leaf_size,
-            });
+            v.push(BuildOptions { split: SplitMethod::Sah, buckets, max_leaf_size });
         }
     }
     v
@@ -163,14 +145,7 @@ fn leaf_size_is_clamped() {
     let shapes = soup(9, 500);
     for (asked, limit) in [(0, 1), (1, 1), (100, crate::MAX_LEAF_SIZE)] {
         for split in [SplitMethod::Sah, SplitMethod::Midpoint] {
-            let bvh = Bvh::build(
-                &shapes,
-                &BuildOptions {
-                    split,
-                    buckets: 0,
-                    max_leaf_size: asked,
-                },
-            );
+            let bvh = Bvh::build(&shapes, &BuildOptions { split, buckets: 0, max_leaf_size: asked });
             check(&shapes, &bvh, limit);
         }
     }
@@ -229,15 +204,8 @@ fn sah_beats_midpoint_on_clustered_input() {
         }
     }
     let sah = Bvh::build(&shapes, &BuildOptions::default()).stats().sah_cost;
-    let mid = Bvh::build(
-        &shapes,
-        &BuildOptions {
-            split: SplitMethod::Midpoint,
-            ..BuildOptions::default()
-        },
-    )
-    .stats()
-    .sah_cost;
+    let mid =
+        Bvh::build(&shapes, &BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() }).stats().sah_cost;
     assert!(sah < mid, "SAH cost {sah} vs midpoint {mid}");
 }
 
@@ -274,4 +242,50 @@ fn simd_box_test_matches_scalar() {
         }
         assert_eq!(m >> used, 0, "unused slots are never entered");
     }
+}
+
+/// The four-lane leaf test and the scalar loop agree bit for bit (hit, index, `t`, `u`, `v`),
+/// for closest and any hits, on leaves of 1 to 16 triangles; lattice coordinates make edge
+/// functions exactly zero (the scalar fallback) and rays hit shared edges and vertices.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn simd_leaf_test_matches_scalar() {
+    use crate::bvh::{Prim, pack};
+    use crate::leaf::{Woop4, leaf_scalar};
+    use crate::triangle::WatertightRay;
+    let mut rng = Pcg32::new(11, 7);
+    let lattice = |rng: &mut Pcg32| (rng.next_f32() * 8.0).floor() * 0.25 - 1.0;
+    let (mut hits, mut zero_paths) = (0, 0);
+    for round in 0..40_000 {
+        let fine = round % 2 == 0;
+        let coord = |rng: &mut Pcg32| if fine { rng.next_f32() * 2.0 - 1.0 } else { lattice(rng) };
+        let count = 1 + (rng.next_u32() % 16) as usize;
+        let prims: Vec<Prim> = (0..count)
+            .map(|_| {
+                loop {
+                    let v = [(); 3].map(|_| Vec3::new(coord(&mut rng), coord(&mut rng), coord(&mut rng)));
+                    let s = Shape::Triangle(v);
+                    if s.is_valid() {
+                        break pack(&s);
+                    }
+                }
+            })
+            .collect();
+        let o = Vec3::new(coord(&mut rng), coord(&mut rng), coord(&mut rng) - 2.0);
+        let d = Vec3::new(coord(&mut rng), coord(&mut rng), coord(&mut rng) + 0.5);
+        let ray = pathtracer_math::Ray::new(o, d);
+        let Some(wt) = WatertightRay::new(&ray) else { continue };
+        let w4 = Woop4::new(&wt);
+        let t_max = if round % 3 == 0 { 1.5 } else { f32::INFINITY };
+        let bits = |h: Option<(f32, usize, f32, f32)>| h.map(|(t, i, u, v)| (t.to_bits(), i, u.to_bits(), v.to_bits()));
+        let want = leaf_scalar::<false>(&wt, &prims, 0.0, t_max);
+        assert_eq!(bits(w4.leaf::<false>(&wt, &prims, 0.0, t_max)), bits(want), "{ray:?} {prims:?}");
+        assert_eq!(
+            w4.leaf::<true>(&wt, &prims, 0.0, t_max).is_some(),
+            leaf_scalar::<true>(&wt, &prims, 0.0, t_max).is_some()
+        );
+        hits += usize::from(want.is_some());
+        zero_paths += usize::from(!fine && want.is_some());
+    }
+    assert!(hits > 2_000 && zero_paths > 800, "{hits} hits, {zero_paths} on the lattice");
 }

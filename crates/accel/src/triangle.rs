@@ -13,13 +13,13 @@ use pathtracer_math::{Ray, Vec3};
 /// Per-ray constants of the watertight test (the permutation and the shear).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct WatertightRay {
-    o: [f32; 3],
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    sx: f32,
-    sy: f32,
-    sz: f32,
+    pub(crate) o: [f32; 3],
+    pub(crate) kx: usize,
+    pub(crate) ky: usize,
+    pub(crate) kz: usize,
+    pub(crate) sx: f32,
+    pub(crate) sy: f32,
+    pub(crate) sz: f32,
 }
 
 impl WatertightRay {
@@ -46,15 +46,7 @@ impl WatertightRay {
             std::mem::swap(&mut kx, &mut ky);
         }
         let sz = 1.0 / d[kz];
-        Some(Self {
-            o: ray.o.to_array(),
-            kx,
-            ky,
-            kz,
-            sx: d[kx] * sz,
-            sy: d[ky] * sz,
-            sz,
-        })
+        Some(Self { o: ray.o.to_array(), kx, ky, kz, sx: d[kx] * sz, sy: d[ky] * sz, sz })
     }
 
     /// The test itself: `(t, u, v)` with `t_min < t < t_max`, `u`/`v` the barycentrics of
@@ -91,14 +83,8 @@ impl WatertightRay {
         let mut ev = ax * cy - ay * cx;
         let mut ew = bx * ay - by * ax;
         if (eu == 0.0) | (ev == 0.0) | (ew == 0.0) {
-            let (ax, ay, bx, by, cx, cy) = (
-                f64::from(ax),
-                f64::from(ay),
-                f64::from(bx),
-                f64::from(by),
-                f64::from(cx),
-                f64::from(cy),
-            );
+            let (ax, ay, bx, by, cx, cy) =
+                (f64::from(ax), f64::from(ay), f64::from(bx), f64::from(by), f64::from(cx), f64::from(cy));
             eu = (cx * by - cy * bx) as f32;
             ev = (ax * cy - ay * cx) as f32;
             ew = (bx * ay - by * ax) as f32;
@@ -118,11 +104,7 @@ impl WatertightRay {
         let inv_det = 1.0 / det;
         let t = t_scaled * inv_det;
         // Written so that a NaN `t` is rejected.
-        if t > t_min && t < t_max {
-            Some((t, ev * inv_det, ew * inv_det))
-        } else {
-            None
-        }
+        if t > t_min && t < t_max { Some((t, ev * inv_det, ew * inv_det)) } else { None }
     }
 }
 

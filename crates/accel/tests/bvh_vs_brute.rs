@@ -9,17 +9,9 @@ use proptest::prelude::*;
 fn configs() -> Vec<BuildOptions> {
     let mut v = Vec::new();
     for max_leaf_size in [1, 4, 8] {
-        v.push(BuildOptions {
-            split: SplitMethod::Midpoint,
-            buckets: 16,
-            max_leaf_size,
-        });
+        v.push(BuildOptions { split: SplitMethod::Midpoint, buckets: 16, max_leaf_size });
         for buckets in [4, 12, 16, 32] {
-            v.push(BuildOptions {
-                split: SplitMethod::Sah,
-                buckets,
-                max_leaf_size,
-            });
+            v.push(BuildOptions { split: SplitMethod::Sah, buckets, max_leaf_size });
         }
     }
     v
@@ -36,18 +28,8 @@ fn same_hit(got: Option<Hit>, want: Option<Hit>) -> bool {
 }
 
 fn scene_bounds(shapes: &[Shape]) -> Bounds3 {
-    let b = shapes
-        .iter()
-        .filter(|s| s.is_valid())
-        .fold(Bounds3::EMPTY, |b, s| b.union(&s.bounds()));
-    if b.is_empty() {
-        Bounds3 {
-            min: Vec3::ZERO,
-            max: Vec3::ONE,
-        }
-    } else {
-        b
-    }
+    let b = shapes.iter().filter(|s| s.is_valid()).fold(Bounds3::EMPTY, |b, s| b.union(&s.bounds()));
+    if b.is_empty() { Bounds3 { min: Vec3::ZERO, max: Vec3::ONE } } else { b }
 }
 
 fn compare(name: &str, shapes: &[Shape], rays: &[Ray]) {
@@ -60,26 +42,16 @@ fn compare(name: &str, shapes: &[Shape], rays: &[Ray]) {
         let mut counters = TraversalCounters::default();
         for (ray, &(hit, occ)) in rays.iter().zip(&want) {
             let got = bvh.intersect(ray);
-            assert!(
-                same_hit(got, hit),
-                "{name} {opts:?} {ray:?}: BVH {got:?} vs brute {hit:?}"
-            );
+            assert!(same_hit(got, hit), "{name} {opts:?} {ray:?}: BVH {got:?} vs brute {hit:?}");
             assert_eq!(bvh.occluded(ray), occ, "{name} {opts:?} {ray:?}: occluded");
-            assert_eq!(
-                bvh.intersect_counted(ray, &mut counters),
-                got,
-                "{name}: counted == plain"
-            );
+            assert_eq!(bvh.intersect_counted(ray, &mut counters), got, "{name}: counted == plain");
         }
         if !shapes.is_empty() {
             assert!(counters.nodes > 0 && counters.prims > 0);
             // The BVH must actually cull: far fewer tests than brute force.
             if shapes.len() >= 1000 {
                 let per_ray = counters.prims as f64 / rays.len() as f64;
-                assert!(
-                    per_ray < 0.2 * shapes.len() as f64,
-                    "{name} {opts:?}: {per_ray} tests per ray"
-                );
+                assert!(per_ray < 0.2 * shapes.len() as f64, "{name} {opts:?}: {per_ray} tests per ray");
             }
         }
     }
@@ -101,15 +73,9 @@ fn empty_scene() {
     // Only invalid shapes: also empty.
     let junk = [
         Shape::Triangle([Vec3::ZERO, Vec3::ZERO, Vec3::X]),
-        Shape::Sphere {
-            center: Vec3::ZERO,
-            radius: -1.0,
-        },
+        Shape::Sphere { center: Vec3::ZERO, radius: -1.0 },
         Shape::Triangle([Vec3::splat(f32::NAN), Vec3::X, Vec3::Y]),
-        Shape::Sphere {
-            center: Vec3::splat(f32::INFINITY),
-            radius: 1.0,
-        },
+        Shape::Sphere { center: Vec3::splat(f32::INFINITY), radius: 1.0 },
     ];
     let bvh = Bvh::build(&junk, &BuildOptions::default());
     assert!(bvh.is_empty());
@@ -120,10 +86,7 @@ fn empty_scene() {
 fn single_primitive() {
     let tri = [Shape::Triangle([Vec3::ZERO, Vec3::X, Vec3::Y])];
     compare("one triangle", &tri, &rays_for(2, 2000, &tri));
-    let sph = [Shape::Sphere {
-        center: Vec3::splat(0.5),
-        radius: 0.25,
-    }];
+    let sph = [Shape::Sphere { center: Vec3::splat(0.5), radius: 0.25 }];
     compare("one sphere", &sph, &rays_for(3, 2000, &sph));
     let bvh = Bvh::build(&tri, &BuildOptions::default());
     assert_eq!(bvh.stats().nodes, 1);

@@ -9,15 +9,9 @@ use proptest::prelude::*;
 #[test]
 fn from_outside_the_near_root() {
     let c = Vec3::ZERO;
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z), c, 1.0),
-        Some(4.0)
-    );
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z), c, 1.0), Some(4.0));
     // Non-unit direction: t is in units of |d|.
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), 2.0 * Vec3::Z), c, 1.0),
-        Some(2.0)
-    );
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), 2.0 * Vec3::Z), c, 1.0), Some(2.0));
     // Off-centre: enters at z = −√(1 − 0.6²) = −0.8.
     let t = intersect_sphere(&Ray::new(Vec3::new(0.6, 0.0, -5.0), Vec3::Z), c, 1.0).unwrap();
     assert!((t - 4.2).abs() < 1e-6, "{t}");
@@ -31,68 +25,29 @@ fn from_outside_the_near_root() {
 fn the_far_root_when_the_near_one_is_excluded() {
     let o = Vec3::new(0.0, 0.0, -5.0);
     // Starting inside: the far side.
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::ZERO, Vec3::Z), Vec3::ZERO, 1.0),
-        Some(1.0)
-    );
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, 0.5), Vec3::NEG_Z), Vec3::ZERO, 1.0),
-        Some(1.5)
-    );
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::ZERO, Vec3::Z), Vec3::ZERO, 1.0), Some(1.0));
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, 0.5), Vec3::NEG_Z), Vec3::ZERO, 1.0), Some(1.5));
     // t_min between the roots.
-    assert_eq!(
-        intersect_sphere(&Ray::with_interval(o, Vec3::Z, 4.0, 10.0), Vec3::ZERO, 1.0),
-        Some(6.0)
-    );
-    assert_eq!(
-        intersect_sphere(&Ray::with_interval(o, Vec3::Z, 5.0, 10.0), Vec3::ZERO, 1.0),
-        Some(6.0)
-    );
+    assert_eq!(intersect_sphere(&Ray::with_interval(o, Vec3::Z, 4.0, 10.0), Vec3::ZERO, 1.0), Some(6.0));
+    assert_eq!(intersect_sphere(&Ray::with_interval(o, Vec3::Z, 5.0, 10.0), Vec3::ZERO, 1.0), Some(6.0));
     // Interval bounds are exclusive.
-    assert_eq!(
-        intersect_sphere(&Ray::with_interval(o, Vec3::Z, 0.0, 4.0), Vec3::ZERO, 1.0),
-        None
-    );
-    assert_eq!(
-        intersect_sphere(&Ray::with_interval(o, Vec3::Z, 4.0, 6.0), Vec3::ZERO, 1.0),
-        None
-    );
-    assert_eq!(
-        intersect_sphere(&Ray::with_interval(o, Vec3::Z, 6.0, 10.0), Vec3::ZERO, 1.0),
-        None
-    );
+    assert_eq!(intersect_sphere(&Ray::with_interval(o, Vec3::Z, 0.0, 4.0), Vec3::ZERO, 1.0), None);
+    assert_eq!(intersect_sphere(&Ray::with_interval(o, Vec3::Z, 4.0, 6.0), Vec3::ZERO, 1.0), None);
+    assert_eq!(intersect_sphere(&Ray::with_interval(o, Vec3::Z, 6.0, 10.0), Vec3::ZERO, 1.0), None);
 }
 
 #[test]
 fn misses_behind_beside_and_invalid() {
     let c = Vec3::ZERO;
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, 5.0), Vec3::Z), c, 1.0),
-        None,
-        "behind"
-    );
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, 1.0), Vec3::Z), c, 1.0),
-        None,
-        "on it, leaving"
-    );
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(1.5, 0.0, -5.0), Vec3::Z), c, 1.0),
-        None,
-        "beside"
-    );
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, 5.0), Vec3::Z), c, 1.0), None, "behind");
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, 1.0), Vec3::Z), c, 1.0), None, "on it, leaving");
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(1.5, 0.0, -5.0), Vec3::Z), c, 1.0), None, "beside");
     let ray = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z);
     for r in [0.0, -1.0, f32::NAN, f32::INFINITY] {
         assert_eq!(intersect_sphere(&ray, c, r), None, "radius {r}");
     }
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::ZERO), c, 1.0),
-        None
-    );
-    assert_eq!(
-        intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::splat(f32::NAN)), c, 1.0),
-        None
-    );
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::ZERO), c, 1.0), None);
+    assert_eq!(intersect_sphere(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::splat(f32::NAN)), c, 1.0), None);
 }
 
 #[test]
@@ -103,10 +58,7 @@ fn tangent_ish_rays() {
         let t = inside.expect("just inside the silhouette hits");
         let expect = 5.0 - (1.0 - (1.0 - eps) * (1.0 - eps)).sqrt();
         assert!((t - expect).abs() < 2e-3, "{t} vs {expect}");
-        assert_eq!(
-            intersect_sphere(&Ray::new(Vec3::new(1.0 + eps, 0.0, -5.0), Vec3::Z), c, 1.0),
-            None
-        );
+        assert_eq!(intersect_sphere(&Ray::new(Vec3::new(1.0 + eps, 0.0, -5.0), Vec3::Z), c, 1.0), None);
     }
 }
 

@@ -24,16 +24,9 @@ fn hand_computed_hits() {
     assert_eq!(intersect_triangle(&ray, V0, V1, V2), Some((1.5, 0.25, 0.5)));
     // The plane x + y/2 + z/3 = 1 hit from the origin along (1, 1, 1): t = 6/11, and the hit
     // point (6/11)(1, 1, 1) = (6/11)·v0 + (3/11)·v1 + (2/11)·v2.
-    let (a, b, c) = (
-        Vec3::new(1.0, 0.0, 0.0),
-        Vec3::new(0.0, 2.0, 0.0),
-        Vec3::new(0.0, 0.0, 3.0),
-    );
+    let (a, b, c) = (Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), Vec3::new(0.0, 0.0, 3.0));
     let (t, u, v) = intersect_triangle(&Ray::new(Vec3::ZERO, Vec3::ONE), a, b, c).unwrap();
-    assert!(
-        close(t, 6.0 / 11.0, 1e-6) && close(u, 3.0 / 11.0, 1e-6) && close(v, 2.0 / 11.0, 1e-6),
-        "{t} {u} {v}"
-    );
+    assert!(close(t, 6.0 / 11.0, 1e-6) && close(u, 3.0 / 11.0, 1e-6) && close(v, 2.0 / 11.0, 1e-6), "{t} {u} {v}");
     // Vertex order changes which barycentric is which.
     let (t2, u2, v2) = intersect_triangle(&Ray::new(Vec3::ZERO, Vec3::ONE), b, c, a).unwrap();
     assert!(close(t2, t, 1e-6) && close(u2, 2.0 / 11.0, 1e-6) && close(v2, 6.0 / 11.0, 1e-6));
@@ -59,25 +52,12 @@ fn edges_and_vertices_count_as_inside() {
 #[test]
 fn parallel_rays_miss() {
     // In the plane, through the interior.
-    assert_eq!(
-        intersect_triangle(&Ray::new(Vec3::new(-1.0, 0.25, 0.0), Vec3::X), V0, V1, V2),
-        None
-    );
+    assert_eq!(intersect_triangle(&Ray::new(Vec3::new(-1.0, 0.25, 0.0), Vec3::X), V0, V1, V2), None);
     // Above the plane.
-    assert_eq!(
-        intersect_triangle(&Ray::new(Vec3::new(-1.0, 0.25, 0.5), Vec3::X), V0, V1, V2),
-        None
-    );
+    assert_eq!(intersect_triangle(&Ray::new(Vec3::new(-1.0, 0.25, 0.5), Vec3::X), V0, V1, V2), None);
     // A tilted triangle and a ray parallel to it.
-    let (a, b, c) = (
-        Vec3::new(0.0, 0.0, 0.0),
-        Vec3::new(1.0, 0.0, 1.0),
-        Vec3::new(0.0, 1.0, 0.0),
-    );
-    assert_eq!(
-        intersect_triangle(&Ray::new(Vec3::new(-1.0, 0.3, -0.5), Vec3::new(1.0, 0.0, 1.0)), a, b, c),
-        None
-    );
+    let (a, b, c) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.0, 1.0, 0.0));
+    assert_eq!(intersect_triangle(&Ray::new(Vec3::new(-1.0, 0.3, -0.5), Vec3::new(1.0, 0.0, 1.0)), a, b, c), None);
 }
 
 #[test]
@@ -105,10 +85,7 @@ fn degenerate_triangles_never_hit() {
 fn zero_or_nan_direction_misses() {
     let o = Vec3::new(0.25, 0.25, -1.0);
     assert_eq!(intersect_triangle(&Ray::new(o, Vec3::ZERO), V0, V1, V2), None);
-    assert_eq!(
-        intersect_triangle(&Ray::new(o, Vec3::new(0.0, 0.0, f32::NAN)), V0, V1, V2),
-        None
-    );
+    assert_eq!(intersect_triangle(&Ray::new(o, Vec3::new(0.0, 0.0, f32::NAN)), V0, V1, V2), None);
 }
 
 #[test]
@@ -129,11 +106,7 @@ fn interval_is_open_on_both_ends() {
 fn rays_leaving_the_surface_do_not_hit_it_beyond_rounding() {
     // Documented behaviour: no epsilon, so a hit at a tiny t may happen, never a real one.
     let mut rng = Pcg32::new(9, 9);
-    let (a, b, c) = (
-        Vec3::new(0.1, -2.0, 0.7),
-        Vec3::new(3.0, 0.5, -1.0),
-        Vec3::new(-1.0, 2.0, 2.5),
-    );
+    let (a, b, c) = (Vec3::new(0.1, -2.0, 0.7), Vec3::new(3.0, 0.5, -1.0), Vec3::new(-1.0, 2.0, 2.5));
     let n = (b - a).cross(c - a).normalize();
     for _ in 0..10_000 {
         let (mut s, mut t) = (rng.next_f32(), rng.next_f32());
@@ -179,12 +152,8 @@ fn watertight_on_shared_edges_of_a_grid() {
         // A random interior edge: shared by the two triangles of a quad (the diagonal), or by
         // two neighbouring quads.
         let q = 2 * ((rng.next_u32() as usize) % (n * n));
-        let Shape::Triangle([a, _, c]) = mesh[q] else {
-            unreachable!()
-        };
-        let Shape::Triangle([_, b, _]) = mesh[q] else {
-            unreachable!()
-        };
+        let Shape::Triangle([a, _, c]) = mesh[q] else { unreachable!() };
+        let Shape::Triangle([_, b, _]) = mesh[q] else { unreachable!() };
         let (p0, p1) = if k % 2 == 0 || b.x >= 9.99 { (a, c) } else { (b, c) }; // diagonal or right edge
         let target = p0.lerp(p1, rng.next_f32());
         let mut d = rand_dir(&mut rng);
@@ -215,9 +184,7 @@ fn closed_mesh_has_no_holes() {
         for _ in 0..20 {
             rays.push(Ray::new(o, rand_dir(&mut rng)));
         }
-        let Shape::Triangle([v, _, _]) = mesh[(rng.next_u32() as usize) % mesh.len()] else {
-            unreachable!()
-        };
+        let Shape::Triangle([v, _, _]) = mesh[(rng.next_u32() as usize) % mesh.len()] else { unreachable!() };
         rays.push(Ray::new(o, v - o));
         for d in [Vec3::X, Vec3::Y, Vec3::Z, Vec3::NEG_X, Vec3::NEG_Y, Vec3::NEG_Z] {
             rays.push(Ray::new(o, d));

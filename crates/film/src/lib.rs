@@ -18,11 +18,22 @@
 //! ```
 #![warn(missing_docs)]
 
+mod blur;
+pub mod denoise;
 mod output;
+pub mod post;
+pub mod tonemap;
 
+pub use blur::gaussian_blur;
+pub use denoise::{Aovs, DenoiseParams, denoise};
 pub use output::{
     FilmError, OutputFormat, check_writable, encode_srgb8, rate_colour, write_exr_layers, write_image, write_rate_map,
 };
+pub use post::{
+    Bloom, MAX_BLOOM_RADIUS, MAX_RADIAL_BLUR, PostSettings, Vignette, apply, luminance, parse_bloom, parse_radial_blur,
+    parse_vignette,
+};
+pub use tonemap::{Tonemap, aces_narkowicz, parse_tonemap, reinhard};
 
 use glam::Vec3;
 

@@ -27,12 +27,7 @@ pub fn triangle_soup(rng: &mut Pcg32, n: usize, size: f32) -> Vec<Shape> {
 
 /// Random spheres with radius up to `r_max` in `[0, 10]³`.
 pub fn sphere_set(rng: &mut Pcg32, n: usize, r_max: f32) -> Vec<Shape> {
-    (0..n)
-        .map(|_| Shape::Sphere {
-            center: 10.0 * rand_vec(rng),
-            radius: r_max * rng.next_f32() + 1e-3,
-        })
-        .collect()
+    (0..n).map(|_| Shape::Sphere { center: 10.0 * rand_vec(rng), radius: r_max * rng.next_f32() + 1e-3 }).collect()
 }
 
 /// A `n × n` quad grid over `[0, 10]²` at height `h(x, y)`, two triangles per quad, vertices

@@ -1,0 +1,213 @@
+//! The watertight triangle test over a whole leaf, four triangles at a time (SSE on x86-64).
+//!
+//! The leaf's triangles stay in the packed 36-byte array-of-structures form; each group of four
+//! is loaded with twelve unaligned loads and transposed into structure-of-arrays registers
+//! (three 4×4 transposes), then [`WatertightRay::intersect_verts`] runs on the four lanes at
+//! once with the same operations in the same order, so every lane yields bit-identical
+//! `t`, `u`, `v` (no FMA contraction, a true division for `1/det`). When an edge function of
+//! any lane comes out exactly zero (an edge or vertex hit, which the scalar test re-evaluates
+//! in `f64`), the group is redone with the scalar test, in order. The closest lane wins, ties
+//! going to the lower index: exactly what the sequential scalar loop returns.
+use crate::bvh::{Prim, verts};
+use crate::triangle::WatertightRay;
+
+/// A leaf hit: `(t, index in the leaf, u, v)`.
+pub(crate) type LeafHit = (f32, usize, f32, f32);
+
+/// The scalar loop over a leaf's triangles (the reference, and the path off x86-64).
+/// `ANY`: return the first hit found instead of the closest.
+#[inline(always)]
+pub(crate) fn leaf_scalar<const ANY: bool>(
+    wt: &WatertightRay,
+    prims: &[Prim],
+    t_min: f32,
+    mut t_max: f32,
+) -> Option<LeafHit> {
+    let mut best = None;
+    for (i, p) in prims.iter().enumerate() {
+        let (a, b, c) = verts(p);
+        if let Some((t, u, v)) = wt.intersect_verts(a, b, c, t_min, t_max) {
+            t_max = t;
+            best = Some((t, i, u, v));
+            if ANY {
+                break;
+            }
+        }
+    }
+    best
+}
+
+/// Per-ray constants of the four-lane test, broadcast once per ray.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub(crate) struct Woop4 {
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    o: [std::arch::x86_64::__m128; 3],
+    sx: std::arch::x86_64::__m128,
+    sy: std::arch::x86_64::__m128,
+    sz: std::arch::x86_64::__m128,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Woop4 {
+    #[inline(always)]
+    pub(crate) fn new(wt: &WatertightRay) -> Self {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE is part of the x86-64 baseline.
+        unsafe {
+            Self {
+                kx: wt.kx,
+                ky: wt.ky,
+                kz: wt.kz,
+                o: [_mm_set1_ps(wt.o[0]), _mm_set1_ps(wt.o[1]), _mm_set1_ps(wt.o[2])],
+                sx: _mm_set1_ps(wt.sx),
+                sy: _mm_set1_ps(wt.sy),
+                sz: _mm_set1_ps(wt.sz),
+            }
+        }
+    }
+
+    /// The closest hit among `prims` (all triangles) with `t` in `(t_min, t_max)`, or with
+    /// `ANY` some hit; bit-identical to [`leaf_scalar`].
+    #[inline(always)]
+    pub(crate) fn leaf<const ANY: bool>(
+        &self,
+        wt: &WatertightRay,
+        prims: &[Prim],
+        t_min: f32,
+        mut t_max: f32,
+    ) -> Option<LeafHit> {
+        use std::arch::x86_64::*;
+        let n = prims.len();
+        let mut best: Option<LeafHit> = None;
+        let mut start = 0;
+        while start < n {
+            let lanes = (n - start).min(4);
+            // SAFETY: every pointer read stays inside `prims[start + l]` for `l < lanes`
+            // (lanes past the end repeat the last triangle): the loads at float offsets
+            // 0, 3 and 5 of a 9-float primitive read floats 0..4, 3..7 and 5..9. SSE/SSE2 are
+            // baseline on x86-64.
+            let (mask, t, u, v) = unsafe {
+                let p = prims.as_ptr().add(start).cast::<f32>();
+                let at = |l: usize| p.add(9 * l.min(lanes - 1));
+                let (q0, q1, q2, q3) = (at(0), at(1), at(2), at(3));
+                // v0: [x0 y0 z0 ·], v1: [x1 y1 z1 ·], v2 (loaded from offset 5): [· x2 y2 z2].
+                let v0 = transpose(_mm_loadu_ps(q0), _mm_loadu_ps(q1), _mm_loadu_ps(q2), _mm_loadu_ps(q3));
+                let v1 = transpose(
+                    _mm_loadu_ps(q0.add(3)),
+                    _mm_loadu_ps(q1.add(3)),
+                    _mm_loadu_ps(q2.add(3)),
+                    _mm_loadu_ps(q3.add(3)),
+                );
+                let v2 = transpose(
+                    _mm_loadu_ps(q0.add(5)),
+                    _mm_loadu_ps(q1.add(5)),
+                    _mm_loadu_ps(q2.add(5)),
+                    _mm_loadu_ps(q3.add(5)),
+                );
+                let (kx, ky, kz) = (self.kx, self.ky, self.kz);
+                let (ox, oy, oz) = (self.o[kx], self.o[ky], self.o[kz]);
+                let az = _mm_sub_ps(v0[kz], oz);
+                let bz = _mm_sub_ps(v1[kz], oz);
+                let cz = _mm_sub_ps(v2[kz + 1], oz);
+                let ax = _mm_sub_ps(_mm_sub_ps(v0[kx], ox), _mm_mul_ps(self.sx, az));
+                let ay = _mm_sub_ps(_mm_sub_ps(v0[ky], oy), _mm_mul_ps(self.sy, az));
+                let bx = _mm_sub_ps(_mm_sub_ps(v1[kx], ox), _mm_mul_ps(self.sx, bz));
+                let by = _mm_sub_ps(_mm_sub_ps(v1[ky], oy), _mm_mul_ps(self.sy, bz));
+                let cx = _mm_sub_ps(_mm_sub_ps(v2[kx + 1], ox), _mm_mul_ps(self.sx, cz));
+                let cy = _mm_sub_ps(_mm_sub_ps(v2[ky + 1], oy), _mm_mul_ps(self.sy, cz));
+                let eu = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
+                let ev = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
+                let ew = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
+                let zero = _mm_setzero_ps();
+                let any_zero =
+                    _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(eu, zero), _mm_cmpeq_ps(ev, zero)), _mm_cmpeq_ps(ew, zero));
+                if _mm_movemask_ps(any_zero) != 0 {
+                    // An exact zero somewhere: the scalar test (with its f64 re-evaluation),
+                    // lane by lane in order.
+                    (u32::MAX, _mm_setzero_ps(), zero, zero)
+                } else {
+                    let any_neg =
+                        _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(eu, zero), _mm_cmplt_ps(ev, zero)), _mm_cmplt_ps(ew, zero));
+                    let any_pos =
+                        _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(eu, zero), _mm_cmpgt_ps(ev, zero)), _mm_cmpgt_ps(ew, zero));
+                    let det = _mm_add_ps(_mm_add_ps(eu, ev), ew);
+                    let t_scaled = _mm_add_ps(
+                        _mm_add_ps(_mm_mul_ps(eu, _mm_mul_ps(self.sz, az)), _mm_mul_ps(ev, _mm_mul_ps(self.sz, bz))),
+                        _mm_mul_ps(ew, _mm_mul_ps(self.sz, cz)),
+                    );
+                    let inv_det = _mm_div_ps(_mm_set1_ps(1.0), det);
+                    let t = _mm_mul_ps(t_scaled, inv_det);
+                    let ok = _mm_andnot_ps(
+                        _mm_and_ps(any_neg, any_pos),
+                        _mm_and_ps(
+                            _mm_cmpneq_ps(det, zero),
+                            _mm_and_ps(_mm_cmpgt_ps(t, _mm_set1_ps(t_min)), _mm_cmplt_ps(t, _mm_set1_ps(t_max))),
+                        ),
+                    );
+                    let mask = _mm_movemask_ps(ok) as u32 & ((1u32 << lanes) - 1);
+                    (mask, t, _mm_mul_ps(ev, inv_det), _mm_mul_ps(ew, inv_det))
+                }
+            };
+            if mask == u32::MAX {
+                if let Some((t, i, u, v)) = leaf_scalar::<ANY>(wt, &prims[start..start + lanes], t_min, t_max) {
+                    t_max = t;
+                    best = Some((t, start + i, u, v));
+                    if ANY {
+                        return best;
+                    }
+                }
+            } else if mask != 0 {
+                let (t, u, v) = (to_array(t), to_array(u), to_array(v));
+                let mut m = mask;
+                let mut pick = m.trailing_zeros() as usize;
+                m &= m - 1;
+                while m != 0 {
+                    let l = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    if t[l] < t[pick] {
+                        pick = l;
+                    }
+                }
+                t_max = t[pick];
+                best = Some((t[pick], start + pick, u[pick], v[pick]));
+                if ANY {
+                    return best;
+                }
+            }
+            start += 4;
+        }
+        best
+    }
+}
+
+/// Columns 0..4 of the 4×4 matrix with rows `a, b, c, d`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn transpose(
+    a: std::arch::x86_64::__m128,
+    b: std::arch::x86_64::__m128,
+    c: std::arch::x86_64::__m128,
+    d: std::arch::x86_64::__m128,
+) -> [std::arch::x86_64::__m128; 4] {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE is baseline on x86-64.
+    unsafe {
+        let t0 = _mm_unpacklo_ps(a, b);
+        let t1 = _mm_unpacklo_ps(c, d);
+        let t2 = _mm_unpackhi_ps(a, b);
+        let t3 = _mm_unpackhi_ps(c, d);
+        [_mm_movelh_ps(t0, t1), _mm_movehl_ps(t1, t0), _mm_movelh_ps(t2, t3), _mm_movehl_ps(t3, t2)]
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn to_array(x: std::arch::x86_64::__m128) -> [f32; 4] {
+    let mut out = [0f32; 4];
+    // SAFETY: unaligned store of four floats into a local array; SSE is baseline.
+    unsafe { std::arch::x86_64::_mm_storeu_ps(out.as_mut_ptr(), x) };
+    out
+}
