@@ -4,6 +4,7 @@
 //! Run `pathtracer --help` for the options.
 mod bench;
 mod bvh_args;
+mod compare;
 mod info;
 mod mesh_input;
 mod rayfile;
@@ -43,6 +44,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Write the primary, diffuse and shadow ray sets of a mesh (shared/formats/rays.md).
     Rays(rays_cmd::RaysArgs),
+    /// Compare an EXR image with a reference: relMSE, relMSE of 8×8 block means, mean luminance.
+    Compare(compare::CompareArgs),
 }
 
 fn main() -> ExitCode {
@@ -52,6 +55,7 @@ fn main() -> ExitCode {
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Rays(a)) => rays_cmd::run(a),
+        Some(Command::Compare(a)) => compare::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -146,6 +146,45 @@ pub struct RenderArgs {
     /// With -p, write only the cell (a DX × DY image, as CS184 does) instead of the full frame.
     #[arg(long = "crop-output", requires = "cell")]
     pub crop_output: bool,
+
+    /// Exposure in stops (×2^EV), the first post-processing step.
+    #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+
+    /// The write-up's radial blur: a blur growing from nothing at the centre to STRENGTH
+    /// pixels (standard deviation) at the corners, hiding speckle toward the edges.
+    #[arg(long = "radial-blur", value_name = "STRENGTH")]
+    pub radial_blur: Option<String>,
+
+    /// Bloom: the light above luminance THRESHOLD, blurred by a Gaussian of RADIUS pixels
+    /// (standard deviation), added back × STRENGTH.
+    #[arg(long, value_name = "THRESHOLD,STRENGTH,RADIUS")]
+    pub bloom: Option<String>,
+
+    /// Vignette: darkening toward the corners, STRENGTH 0..1 (1: black corners), ROUNDNESS 1 =
+    /// circular (default), 0 = following the frame's aspect.
+    #[arg(long, value_name = "STRENGTH[,ROUNDNESS]")]
+    pub vignette: Option<String>,
+
+    /// Tone mapping: clamp (none: values above 1 clip), reinhard (x/(1+x)) or aces (Narkowicz's
+    /// fit). Post-processing applies in this order: exposure, radial blur, bloom, vignette, tone
+    /// mapping, then the sRGB encoding of PNG output.
+    #[arg(long, value_name = "CURVE", default_value = "clamp")]
+    pub tonemap: String,
+
+    /// Apply the post-processing to EXR output too (by default EXR stays linear and unprocessed).
+    #[arg(long = "post-exr")]
+    pub post_exr: bool,
+
+    /// Denoise the image with an edge-avoiding à-trous wavelet filter (Dammertz et al. 2010)
+    /// guided by the first hit's albedo, normal and depth.
+    #[arg(long)]
+    pub denoise: bool,
+
+    /// Write auxiliary buffers as extra layers of the EXR output: any of albedo, normal, depth
+    /// (depth in all three channels; infinite where nothing was hit).
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = ["albedo", "normal", "depth"])]
+    pub aovs: Vec<String>,
 }
 
 pub const AFTER_HELP: &str = "Examples:
@@ -215,9 +254,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     {
         bail!("bounce {k} is deeper than the maximum depth -m {}: raise -m", args.max_depth);
     }
-    if args.bounce_layers && pathtracer_film::OutputFormat::from_path(&output)? != pathtracer_film::OutputFormat::Exr {
+    let exr_output = pathtracer_film::OutputFormat::from_path(&output)? == pathtracer_film::OutputFormat::Exr;
+    if args.bounce_layers && !exr_output {
         bail!("--bounce-layers needs an .exr output (-f NAME.exr)");
     }
+    if !args.aovs.is_empty() && !exr_output {
+        bail!("--aovs needs an .exr output (-f NAME.exr)");
+    }
+    let post = post_settings(args)?;
     let adaptive = match args.adaptive.as_deref() {
         Some([batch, tol]) => {
             if !(*batch >= 1.0 && batch.fract() == 0.0) || !(*tol >= 0.0) {
@@ -295,6 +339,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         integrator,
         direct,
         count_traversal: args.stats,
+        aovs: args.denoise || !args.aovs.is_empty(),
         region,
     };
 
@@ -322,15 +367,47 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (Some([x, y, dx, dy]), true) => img.crop(x, y, dx, dy),
         _ => img,
     };
-    let image = crop(out.film.to_image());
+    let mut image = out.film.to_image();
+    let aov_images = out.aovs.as_ref().map(|b| {
+        let depth = pathtracer_film::Image {
+            width,
+            height,
+            pixels: b.depth.iter().map(|&d| pathtracer_math::Vec3::splat(d)).collect(),
+        };
+        (b.albedo.to_image(), b.normal.to_image(), depth)
+    });
+    if args.denoise
+        && let Some((albedo, normal, depth)) = &aov_images
+    {
+        let aovs = pathtracer_film::Aovs {
+            albedo: albedo.pixels.clone(),
+            normal: normal.pixels.clone(),
+            depth: depth.pixels.iter().map(|d| d.x).collect(),
+        };
+        image = pathtracer_film::denoise(&image, &aovs, &pathtracer_film::DenoiseParams::default());
+    }
+    let is_exr = pathtracer_film::OutputFormat::from_path(&output)? == pathtracer_film::OutputFormat::Exr;
+    if !post.is_identity() && (!is_exr || args.post_exr) {
+        image = pathtracer_film::apply(&image, &post);
+    }
+    let image = crop(image);
+    let mut extra: Vec<(String, pathtracer_film::Image)> = Vec::new();
     if settings.bounce_layers {
-        let layers: Vec<pathtracer_film::Image> = out.bounce_layers.iter().map(|f| crop(f.to_image())).collect();
-        let names: Vec<String> = (0..layers.len()).map(|k| format!("bounce{k}")).collect();
-        let mut all = vec![("", &image)];
-        all.extend(names.iter().map(String::as_str).zip(layers.iter()));
-        pathtracer_film::write_exr_layers(&output, &all)?;
-    } else {
+        extra.extend(out.bounce_layers.iter().enumerate().map(|(k, f)| (format!("bounce{k}"), crop(f.to_image()))));
+    }
+    if let Some((albedo, normal, depth)) = aov_images {
+        for (name, img) in [("albedo", albedo), ("normal", normal), ("depth", depth)] {
+            if args.aovs.iter().any(|a| a == name) {
+                extra.push((name.to_string(), crop(img)));
+            }
+        }
+    }
+    if extra.is_empty() {
         pathtracer_film::write_image(&image, &output)?;
+    } else {
+        let mut all = vec![("", &image)];
+        all.extend(extra.iter().map(|(n, i)| (n.as_str(), i)));
+        pathtracer_film::write_exr_layers(&output, &all)?;
     }
     if let Some(p) = &rate_path {
         pathtracer_film::write_rate_map(p, width, height, &out.sample_counts, settings.spp)?;
@@ -379,4 +456,19 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     eprintln!("wrote {}", output.display());
     Ok(())
+}
+
+/// The post-processing chain the flags ask for.
+fn post_settings(args: &RenderArgs) -> Result<pathtracer_film::PostSettings> {
+    let err = |e: String| anyhow::anyhow!(e);
+    if !args.exposure.is_finite() {
+        bail!("--exposure {}: must be a finite number of stops", args.exposure);
+    }
+    Ok(pathtracer_film::PostSettings {
+        exposure_ev: args.exposure,
+        radial_blur: args.radial_blur.as_deref().map(pathtracer_film::parse_radial_blur).transpose().map_err(err)?,
+        bloom: args.bloom.as_deref().map(pathtracer_film::parse_bloom).transpose().map_err(err)?,
+        vignette: args.vignette.as_deref().map(pathtracer_film::parse_vignette).transpose().map_err(err)?,
+        tonemap: pathtracer_film::parse_tonemap(&args.tonemap).map_err(err)?,
+    })
 }

@@ -380,3 +380,43 @@ fn adaptive_sampling_writes_the_rate_map_beside_the_image() {
     let bad = pathtracer(&dir, &[&scene, "-a", "0", "0.05", "-f", "x.png"]);
     assert_fails(&bad, &["-a 0 0.05"]);
 }
+
+#[test]
+fn post_processing_aovs_and_denoising_from_the_command_line() {
+    let (dir, scene) = valid_scene("post");
+    let run = |args: &[&str]| {
+        let mut all = vec![scene.as_str(), "-r", "24", "18", "-s", "4"];
+        all.extend_from_slice(args);
+        pathtracer(&dir, &all)
+    };
+    let ok = |o: &Output| assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(&run(&["--aovs", "albedo,normal,depth", "-f", "aov.exr"]));
+    let header = std::fs::read(dir.join("aov.exr")).unwrap();
+    for name in ["albedo.R", "normal.G", "depth.B"] {
+        assert!(header.windows(name.len()).any(|w| w == name.as_bytes()), "{name} channel missing");
+    }
+    ok(&run(&["--denoise", "-f", "d.png"]));
+    ok(&run(&[
+        "--exposure",
+        "-1",
+        "--bloom",
+        "1,0.5,2",
+        "--vignette",
+        "0.5",
+        "--radial-blur",
+        "2",
+        "--tonemap",
+        "aces",
+        "-f",
+        "p.png",
+    ]));
+    // EXR stays linear unless --post-exr: exposure changes the PNG but not the EXR.
+    ok(&run(&["-f", "plain.exr"]));
+    ok(&run(&["--exposure", "1", "-f", "bright.exr"]));
+    assert_eq!(std::fs::read(dir.join("plain.exr")).unwrap(), std::fs::read(dir.join("bright.exr")).unwrap());
+    ok(&run(&["--exposure", "1", "--post-exr", "-f", "bright2.exr"]));
+    assert_ne!(std::fs::read(dir.join("plain.exr")).unwrap(), std::fs::read(dir.join("bright2.exr")).unwrap());
+    assert_fails(&run(&["--bloom", "1,2", "-f", "x.png"]), &["--bloom"]);
+    assert_fails(&run(&["--tonemap", "filmic", "-f", "x.png"]), &["filmic"]);
+    assert_fails(&run(&["--aovs", "albedo", "-f", "x.png"]), &["--aovs needs an .exr"]);
+}

@@ -20,6 +20,7 @@
 
 mod blur;
 pub mod denoise;
+pub mod metrics;
 mod output;
 pub mod post;
 pub mod tonemap;

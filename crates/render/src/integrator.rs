@@ -152,6 +152,29 @@ impl Integrator<'_> {
         Bsdf::new(Bxdf::from_material(kind), si.ns, si.n)
     }
 
+    /// The albedo of the surface at `si` for auxiliary buffers: the diffuse or specular
+    /// reflectance, the transmittance of dielectrics, a conductor's reflectance at normal
+    /// incidence, 1 for emitters.
+    #[must_use]
+    pub fn albedo(&self, si: &SurfaceInteraction) -> Vec3 {
+        use pathtracer_scene::MaterialKind as K;
+        match self.scene.scene.materials[si.material as usize].kind {
+            K::Diffuse { reflectance } | K::Mirror { reflectance } => reflectance,
+            K::Glass { transmittance, .. } | K::Refraction { transmittance, .. } => transmittance,
+            K::Microfacet { eta, k, .. } => {
+                let f0 = |n: f32, k: f32| ((n - 1.0) * (n - 1.0) + k * k) / ((n + 1.0) * (n + 1.0) + k * k);
+                Vec3::new(f0(eta.x, k.x), f0(eta.y, k.y), f0(eta.z, k.z))
+            }
+            K::Emission { .. } => Vec3::ONE,
+        }
+    }
+
+    /// Albedo, shading normal and distance of the first hit of `ray`, if it hits.
+    pub fn first_hit(&self, ray: &Ray, counters: &mut RayCounters) -> Option<(Vec3, Vec3, f32)> {
+        let si = self.scene.geometry.intersect(&self.scene.scene, ray, counters)?;
+        Some((self.albedo(&si), si.ns, si.t))
+    }
+
     /// Radiance emitted by the surface at `si` toward `wo`.
     #[must_use]
     pub fn emitted(&self, si: &SurfaceInteraction, wo: Vec3) -> Vec3 {

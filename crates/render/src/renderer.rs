@@ -52,6 +52,9 @@ pub struct RenderSettings {
     pub adaptive: Option<Adaptive>,
     /// Count BVH nodes visited and primitives tested (see [`RenderStats::counters`]).
     pub count_traversal: bool,
+    /// Also compute the first-hit albedo, normal and depth (for `--aovs` and `--denoise`; one
+    /// more ray per sample).
+    pub aovs: bool,
     /// Render only the pixels x ∈ [x0, x0 + w), y ∈ [y0, y0 + h) (`-p`, y from the top); the
     /// others get no samples. Each pixel keeps the random streams it has in a full render, so
     /// a region is bit-identical to the same pixels of the whole image.
@@ -72,6 +75,7 @@ impl Default for RenderSettings {
             bounce_layers: false,
             adaptive: None,
             count_traversal: false,
+            aovs: false,
             region: None,
         }
     }
@@ -101,8 +105,23 @@ pub struct RenderOutput {
     pub bounce_layers: Vec<Film>,
     /// Samples each pixel took, row-major (0 for pixels not rendered).
     pub sample_counts: Vec<u32>,
+    /// First-hit auxiliary buffers, when asked for ([`RenderSettings::aovs`]).
+    pub aovs: Option<AovBuffers>,
     /// Counters and timings.
     pub stats: RenderStats,
+}
+
+/// Auxiliary buffers of the first hit of the camera rays, averaged over a pixel's samples: the
+/// albedo ([`Integrator::albedo`]), the shading normal (zero where nothing was hit) and the
+/// distance along the ray (infinite where every sample escaped; else the mean over hits).
+#[derive(Clone, Debug)]
+pub struct AovBuffers {
+    /// Albedo.
+    pub albedo: Film,
+    /// Shading normal.
+    pub normal: Film,
+    /// Distance to the first hit, row-major.
+    pub depth: Vec<f32>,
 }
 
 /// The results of one tile.
@@ -115,6 +134,8 @@ struct Tile {
     sums: Vec<(Vec3, u32)>,
     /// Per pixel and bounce (row-major pixels, then bounces).
     layers: Vec<Vec3>,
+    /// Per pixel, when AOVs are asked for: albedo sum, normal sum, depth sum and hit count.
+    aovs: Vec<(Vec3, Vec3, f32, u32)>,
     counters: RayCounters,
 }
 
@@ -167,12 +188,14 @@ pub fn render(
             let n_pixels = ((x1 - x0) * (y1 - y0)) as usize;
             let mut sums = Vec::with_capacity(n_pixels);
             let mut layers = vec![Vec3::ZERO; n_pixels * n_layers];
+            let mut aovs = Vec::with_capacity(if settings.aovs { n_pixels } else { 0 });
             let mut k = 0usize;
             for y in y0..y1 {
                 for x in x0..x1 {
                     let pixel = u64::from(y) * u64::from(w) + u64::from(x);
                     let mut sum = Vec3::ZERO;
                     let (mut s1, mut s2) = (0.0f64, 0.0f64);
+                    let mut aov = (Vec3::ZERO, Vec3::ZERO, 0.0f32, 0u32);
                     let mut taken = 0u32;
                     let pixel_layers = &mut layers[k * n_layers..(k + 1) * n_layers];
                     for s in 0..spp {
@@ -184,6 +207,14 @@ pub fn render(
                         } else {
                             camera.generate_ray(film)
                         };
+                        if settings.aovs
+                            && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, &mut counters)
+                        {
+                            aov.0 += albedo;
+                            aov.1 += normal;
+                            aov.2 += depth;
+                            aov.3 += 1;
+                        }
                         let l = integrator.li(&ray, &mut sampler, &mut counters, Some(&mut *pixel_layers));
                         sum += l;
                         taken = s + 1;
@@ -202,17 +233,25 @@ pub fn render(
                         }
                     }
                     sums.push((sum, taken));
+                    if settings.aovs {
+                        aovs.push(aov);
+                    }
                     k += 1;
                 }
             }
             let n = done.fetch_add(n_pixels as u64, Ordering::Relaxed) + n_pixels as u64;
             progress(n);
-            Some(Tile { x0, y0, x1, y1, sums, layers, counters })
+            Some(Tile { x0, y0, x1, y1, sums, layers, aovs, counters })
         })
         .collect();
     let mut film = Film::new(w, h);
     let mut bounce_layers = vec![Film::new(w, h); n_layers];
     let mut sample_counts = vec![0u32; w as usize * h as usize];
+    let mut aov_buffers = settings.aovs.then(|| AovBuffers {
+        albedo: Film::new(w, h),
+        normal: Film::new(w, h),
+        depth: vec![f32::INFINITY; w as usize * h as usize],
+    });
     let mut stats = RenderStats::default();
     for t in results.into_iter().flatten() {
         let mut k = 0usize;
@@ -224,6 +263,14 @@ pub fn render(
                     layer.set_pixel(x, y, t.layers[k * n_layers + b], n as f32);
                 }
                 sample_counts[y as usize * w as usize + x as usize] = n;
+                if let Some(b) = aov_buffers.as_mut() {
+                    let (albedo, normal, depth, hits) = t.aovs[k];
+                    b.albedo.set_pixel(x, y, albedo, n as f32);
+                    b.normal.set_pixel(x, y, normal.normalize_or_zero(), 1.0);
+                    if hits > 0 {
+                        b.depth[y as usize * w as usize + x as usize] = depth / hits as f32;
+                    }
+                }
                 stats.samples += u64::from(n);
                 k += 1;
             }
@@ -233,5 +280,5 @@ pub fn render(
     }
     stats.cancelled = stats.pixels_done < region_pixels;
     stats.time = start.elapsed();
-    RenderOutput { film, bounce_layers, sample_counts, stats }
+    RenderOutput { film, bounce_layers, sample_counts, aovs: aov_buffers, stats }
 }
