@@ -2,13 +2,13 @@
 //! file on one thread, printing the build time, throughput, work per ray and the agreement with
 //! a `.hits` reference.
 //!
-//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N] [--builds N] [--build-only]`
+//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N] [--builds N] [--build-only] [--midpoint]`
 //!
 //! Times are the process CPU time where available (Linux: `CLOCK_PROCESS_CPUTIME_ID`; with `RAYON_NUM_THREADS=1` that is one thread), so that
 //! the figures on a loaded, shared machine are not diluted by time slicing; else wall time.
 //! `--build-only` stops after the builds (for `perf stat` on the builder; with
 //! `RAYON_NUM_THREADS=1` for one thread).
-use pathtracer_accel::{BuildOptions, Bvh, Shape, TraversalCounters};
+use pathtracer_accel::{BuildOptions, Bvh, Shape, SplitMethod, TraversalCounters};
 use pathtracer_math::{Ray, Vec3};
 
 /// Seconds of CPU time used by this process (wall time off Linux).
@@ -49,6 +49,11 @@ fn f32s(b: &[u8]) -> Vec<f32> {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let occlusion = args.iter().any(|a| a == "--occlusion");
+    let opts = if args.iter().any(|a| a == "--midpoint") {
+        BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() }
+    } else {
+        BuildOptions::default()
+    };
     let passes = args.iter().position(|a| a == "--passes").map_or(3, |i| args[i + 1].parse().unwrap());
     let nbuilds: usize = args.iter().position(|a| a == "--builds").map_or(5, |i| args[i + 1].parse().unwrap());
     let files: Vec<&String> = args
@@ -72,7 +77,7 @@ fn main() {
     let mut bvh = Bvh::default();
     for _ in 0..nbuilds {
         let t = now();
-        bvh = Bvh::build(&shapes, &BuildOptions::default());
+        bvh = Bvh::build(&shapes, &opts);
         builds.push((now() - t) * 1e3);
     }
     builds.sort_by(f64::total_cmp);

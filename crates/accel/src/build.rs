@@ -28,10 +28,22 @@ const _: () = assert!(MEDIAN_DEPTH + 32 <= MAX_DEPTH);
 const PARALLEL_SPLIT: usize = 4096;
 
 /// Cost of one traversal step and of one primitive test in the binary SAH (relative units).
-/// A traversal step costs three primitive tests: that favours leaves of 2–4 primitives,
-/// which the 4-wide tree needs to stay within 64 bytes per triangle (fewer 128-byte nodes),
-/// and measured as fast as `C_TRAV = 1` on the ray sets.
-const C_TRAV: f32 = 3.0;
+///
+/// `C_TRAV` only decides when a range that fits in a leaf (at most `max_leaf_size`
+/// primitives) becomes one; the plane chosen does not depend on it. It must stay below about
+/// 2.6, or the split of a range whose children are much smaller than itself loses to a leaf:
+/// with `C_TRAV = 3`, the right wall and the ceiling of a Cornell box (two triangles each; the
+/// range's box is the whole scene, its children's are two faces) cost
+/// `3 + (0.3·2 + 0.4·2) = 4.4 > 4` split, so they became one leaf that every ray tested, and
+/// the SAH tree was worse than the midpoint one on the CS184 scenes (bunny: 5.7 primitive
+/// tests per diffuse ray against 2.4). At 2, a typical four-triangle range of a fine mesh
+/// (children of about 0.6 of its area: `2 + 2.4 > 4`) still stays one leaf, so leaves keep
+/// 2–4 primitives and the tree about 62 bytes per triangle (`C_TRAV = 1`: 75–77 bytes, for no
+/// measured speed-up on the ray sets).
+///
+/// These are costs per node of the binary tree; [`BvhStats::sah_cost`](crate::BvhStats) is
+/// the cost of the collapsed 4-wide tree with unit weights, a different figure.
+const C_TRAV: f32 = 2.0;
 const C_ISECT: f32 = 1.0;
 
 /// Four `f32` lanes; the operations are written lane by lane so that they vectorise.

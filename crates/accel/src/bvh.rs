@@ -88,6 +88,11 @@ pub struct BvhStats {
     pub leaf_size_histogram: Vec<usize>,
     /// SAH cost of the 4-wide tree with `C_trav = 1` (one 4-box test) and `C_isect = 1`:
     /// `Σ_interior SA(n)/SA(root) + Σ_leaf SA(n)/SA(root)·count(n)` (0 for an empty tree).
+    /// That is the expected number of 4-wide nodes visited plus primitives tested by a random
+    /// line through the root's box (no early exit), the figures
+    /// [`TraversalCounters`] counts. It is not the cost the SAH builder minimises, which
+    /// weighs the nodes of the binary tree before the collapse with its own constants
+    /// (`C_trav = 2`, `C_isect = 1`, in `build.rs`).
     pub sah_cost: f32,
     /// Bytes of the node array (128 per interior node).
     pub node_bytes: usize,

@@ -209,6 +209,78 @@ fn sah_beats_midpoint_on_clustered_input() {
     assert!(sah < mid, "SAH cost {sah} vs midpoint {mid}");
 }
 
+/// A Cornell-box-like scene: a bumpy sphere of small triangles (a displaced UV sphere) inside
+/// a room of six walls, two large triangles each.
+fn sphere_in_room(rings: usize, segments: usize) -> Vec<Shape> {
+    let point = |i: usize, j: usize| {
+        let (theta, phi) =
+            (std::f32::consts::PI * i as f32 / rings as f32, std::f32::consts::TAU * j as f32 / segments as f32);
+        let r = 0.4 * (1.0 + 0.15 * (5.0 * theta).sin() * (7.0 * phi).cos());
+        Vec3::new(r * theta.sin() * phi.cos(), 0.5 + r * theta.cos(), r * theta.sin() * phi.sin())
+    };
+    let mut shapes = Vec::new();
+    for i in 0..rings {
+        for j in 0..segments {
+            let (a, b, c, d) = (point(i, j), point(i + 1, j), point(i + 1, j + 1), point(i, j + 1));
+            shapes.push(Shape::Triangle([a, b, c]));
+            shapes.push(Shape::Triangle([a, c, d]));
+        }
+    }
+    let (lo, hi) = (Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0));
+    let corner = |m: usize| Vec3::new([lo.x, hi.x][m & 1], [lo.y, hi.y][(m >> 1) & 1], [lo.z, hi.z][m >> 2]);
+    // The faces of the box, by corner indices (bit 0: x, bit 1: y, bit 2: z).
+    for [a, b, c, d] in [[0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5], [0, 1, 3, 2], [4, 5, 7, 6]] {
+        shapes.push(Shape::Triangle([corner(a), corner(b), corner(c)]));
+        shapes.push(Shape::Triangle([corner(a), corner(c), corner(d)]));
+    }
+    shapes
+}
+
+/// Primitives tested per ray, for rays from random points in the room in random directions.
+fn prims_per_ray(bvh: &Bvh, n: usize) -> f64 {
+    let mut rng = Pcg32::new(9, 4);
+    let mut counters = crate::TraversalCounters::default();
+    for _ in 0..n {
+        let o = Vec3::new(-0.99, 0.01, -0.99) + rand_vec(&mut rng) * Vec3::new(1.98, 1.48, 1.98);
+        let d = rand_vec(&mut rng) - 0.5;
+        let _ = bvh.intersect_counted(&pathtracer_math::Ray::new(o, d), &mut counters);
+    }
+    counters.prims as f64 / n as f64
+}
+
+/// Regression: with a binary-SAH traversal cost of 3, the four triangles of a wall and the
+/// ceiling made one leaf as large as the scene (the split into two faces cost 4.4 against 4),
+/// which every ray tested: the SAH tree was worse than the midpoint tree in SAH cost and in
+/// primitives tested per ray.
+#[test]
+fn sah_beats_midpoint_on_a_mesh_in_a_room() {
+    let shapes = sphere_in_room(60, 120);
+    let sah = Bvh::build(&shapes, &BuildOptions::default());
+    let mid = Bvh::build(&shapes, &BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() });
+    let (s_cost, m_cost) = (sah.stats().sah_cost, mid.stats().sah_cost);
+    let (s_prims, m_prims) = (prims_per_ray(&sah, 20_000), prims_per_ray(&mid, 20_000));
+    eprintln!("SAH cost {s_cost} vs midpoint {m_cost}; prims per ray {s_prims} vs {m_prims}");
+    assert!(s_cost < 0.97 * m_cost, "SAH cost {s_cost} vs midpoint {m_cost}");
+    assert!(s_prims < 0.95 * m_prims, "primitives per ray {s_prims} vs midpoint {m_prims}");
+    // No leaf of the SAH tree holds more than one face of the room.
+    let root = sah.bounds.surface_area();
+    let mut stack = vec![(sah.root.0, sah.root.1, sah.bounds)];
+    while let Some((child, meta, b)) = stack.pop() {
+        if meta == META_INTERIOR {
+            let n = &sah.nodes[child as usize];
+            stack.extend(
+                (0..WIDTH).filter(|&i| n.meta[i] != META_EMPTY).map(|i| (n.child[i], n.meta[i], n.child_bounds(i))),
+            );
+        } else {
+            assert!(
+                b.surface_area() < 0.5 * root || meta & META_COUNT <= 2,
+                "leaf of {} over {b:?}",
+                meta & META_COUNT
+            );
+        }
+    }
+}
+
 /// The SSE box test and the portable one agree bit for bit, including on slab planes, with
 /// zero direction components and on unused (inverted) slots.
 #[test]
