@@ -30,7 +30,7 @@ pub enum LoadError {
         source: std::io::Error,
     },
     /// No loader reads files with this extension.
-    #[error("{}: unsupported scene format '.{ext}' (supported: .dae, .ply)", path.display())]
+    #[error("{}: unsupported scene format '.{ext}' (supported: .dae, .ply, .obj, .gltf, .glb, .toml)", path.display())]
     UnsupportedFormat {
         /// The file.
         path: PathBuf,
@@ -53,6 +53,15 @@ pub enum LoadError {
         /// Where the parser stopped.
         loc: Location,
         /// The parser's message.
+        message: String,
+    },
+    /// The file is malformed or invalid where no line applies (a binary glTF, a glTF
+    /// validation error naming a JSON path, a referenced file that cannot be used).
+    #[error("{}: {message}", path.display())]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong (for glTF validation errors, the JSON path of the offending value).
         message: String,
     },
     /// The document is well-formed XML but its content is invalid.

@@ -1,4 +1,5 @@
-//! The scene model of the pathtracer and the loaders that fill it.
+//! The scene model of the pathtracer and the loaders that fill it: CS184 COLLADA (`.dae`), PLY,
+//! Wavefront OBJ/MTL, glTF 2.0 (`.gltf`, `.glb`) and the native TOML format (`.toml`).
 //!
 //! A [`Scene`] is what every later stage reads: triangle [`Mesh`]es and [`Sphere`]s in world
 //! space, their [`Material`]s, the [`Light`]s and the file's [`CameraDesc`]. Loaders do all
@@ -25,24 +26,59 @@
 pub mod collada;
 pub mod envmap;
 mod error;
+pub mod gltf;
 mod model;
+pub mod native;
+pub mod obj;
 pub mod ply;
+pub mod texture;
 
 pub use error::{LoadError, Location};
 pub use model::*;
+pub use texture::{Texture, Wrap};
 
 use std::path::Path;
 
-/// Loads a scene file, choosing the loader by the file's extension (`.dae`: CS184 COLLADA, `.ply`: PLY).
+/// Loads a scene file, choosing the loader by the file's extension: `.dae` (CS184 COLLADA,
+/// [`collada`]), `.ply` ([`ply`]), `.obj` (Wavefront OBJ/MTL, [`obj`]), `.gltf`/`.glb`
+/// (glTF 2.0, [`gltf`]) or `.toml` (the native scene format, [`native`]).
+///
+/// Defaults: a scene from any format but COLLADA that has no light, no emitting material and no
+/// environment map gets [`Light::Ambient`] of radiance 1 and a warning
+/// ([`Scene::add_default_light_if_unlit`]); COLLADA scenes are left as CS184 reads them. A scene
+/// without a camera has `camera: None` and a warning; the renderer then uses
+/// [`CameraDesc::framing`] of [`Scene::bounds`].
 ///
 /// # Errors
 /// Any [`LoadError`]: the file cannot be read, its format is unknown, or its content is
 /// malformed. The error names the file and, where there is one, the line and element.
 pub fn load(path: &Path) -> Result<Scene, LoadError> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let ext = extension(path);
+    let mut scene = match ext.as_deref() {
+        Some("dae") => return collada::load(path),
+        Some("toml") => native::load(path)?,
+        _ => load_geometry(path)?,
+    };
+    scene.add_default_light_if_unlit(path);
+    Ok(scene)
+}
+
+fn extension(path: &Path) -> Option<String> {
+    path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase)
+}
+
+/// Loads a file of one of the geometry formats (`.dae`, `.ply`, `.obj`, `.gltf`, `.glb`) as it
+/// is, without [`load`]'s default light: what a native scene's `[[mesh]] file` includes.
+///
+/// # Errors
+/// As [`load`]; a `.toml` file is refused (native scenes do not nest).
+pub fn load_geometry(path: &Path) -> Result<Scene, LoadError> {
+    let ext = extension(path);
     match ext.as_deref() {
         Some("dae") => collada::load(path),
         Some("ply") => ply::load(path),
+        Some("obj") => obj::load(path),
+        Some("gltf" | "glb") => gltf::load(path),
         _ => {
             // Check readability first so that a missing file is reported as such.
             std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;

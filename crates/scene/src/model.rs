@@ -1,5 +1,5 @@
 //! The scene model.
-use pathtracer_math::{Bounds3, DMat4, Vec2, Vec3};
+use pathtracer_math::{Bounds3, DMat4, DVec3, Vec2, Vec3};
 
 /// Index of a material in [`Scene::materials`].
 pub type MaterialId = u32;
@@ -21,6 +21,24 @@ pub struct Scene {
     pub environment: Option<crate::envmap::EnvironmentMap>,
     /// Non-fatal problems met while loading (unsupported elements, ignored data), each once.
     pub warnings: Vec<String>,
+    /// Render settings the file suggests (the native `.toml` format's `[render]` table). The
+    /// CLI's flags override each of them; `None` (and each `None` field) means "no opinion".
+    pub render_settings: Option<RenderHints>,
+}
+
+/// Render settings a scene file may suggest. Every field is optional; command-line flags win.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RenderHints {
+    /// Samples per pixel.
+    pub spp: Option<u32>,
+    /// Maximum path depth (bounces).
+    pub max_depth: Option<u32>,
+    /// Light samples per area light at each hit.
+    pub light_samples: Option<u32>,
+    /// Image size in pixels, `[width, height]`.
+    pub resolution: Option<[u32; 2]>,
+    /// Seed of the random number generator.
+    pub seed: Option<u64>,
 }
 
 impl Scene {
@@ -47,6 +65,32 @@ impl Scene {
         }
         b
     }
+
+    /// Whether anything lights the scene: a light, an emissive material that is used, or an
+    /// environment map.
+    #[must_use]
+    pub fn is_lit(&self) -> bool {
+        let used = |id: MaterialId| self.materials.get(id as usize).is_some_and(|m| m.emission().is_some());
+        !self.lights.is_empty()
+            || self.environment.is_some()
+            || self.meshes.iter().any(|m| used(m.material))
+            || self.spheres.iter().any(|s| used(s.material))
+    }
+
+    /// If nothing lights the scene ([`Scene::is_lit`]), adds [`Light::Ambient`] of radiance 1
+    /// (a white furnace "sky") and says so in [`Scene::warnings`]. `file` names the file in
+    /// the warning. Returns whether a light was added.
+    pub fn add_default_light_if_unlit(&mut self, file: &std::path::Path) -> bool {
+        if self.is_lit() {
+            return false;
+        }
+        self.lights.push(Light::Ambient { radiance: Vec3::ONE });
+        self.warnings.push(format!(
+            "{}: the scene has no light, emitter or environment: a uniform ambient light of radiance 1 is added",
+            file.display()
+        ));
+        true
+    }
 }
 
 /// A triangle mesh in world space with one material.
@@ -65,7 +109,9 @@ pub struct Mesh {
     pub normals: Vec<Vec3>,
     /// The normals stored in the file, per triangle corner, in world space (if the file had any).
     pub file_normals: Option<Vec<[Vec3; 3]>>,
-    /// Texture coordinates per triangle corner (if the file had any).
+    /// Texture coordinates per triangle corner (if the file had any), in the OpenGL/OBJ
+    /// convention: v = 0 is the *bottom* row of a texture image, v = 1 the top
+    /// ([`crate::Texture::sample`]). Loaders of formats whose v points down (glTF) store 1 − v.
     pub uvs: Option<Vec<[Vec2; 3]>>,
     /// The material.
     pub material: MaterialId,
@@ -112,6 +158,10 @@ pub struct Material {
     /// CGL `emission` materials are pure emitters, [`MaterialKind::Emission`]). Formats such as
     /// OBJ (`Ke`) and glTF (`emissiveFactor`) give surfaces that both reflect and emit.
     pub emission: Vec3,
+    /// A base-colour texture (glTF `baseColorTexture`, OBJ `map_Kd`, native `texture`): the
+    /// renderer multiplies the diffuse reflectance of `kind` by [`Texture::sample`] at the hit's
+    /// uv ([`Mesh::uvs`]); surfaces without uvs sample uv (0, 0). Shared, as textures are big.
+    pub base_color_texture: Option<std::sync::Arc<crate::texture::Texture>>,
 }
 
 /// The kinds of material CS184's scenes describe.
@@ -173,7 +223,7 @@ impl Material {
     /// A material that does not emit (unless `kind` is [`MaterialKind::Emission`]).
     #[must_use]
     pub fn new(name: impl Into<String>, kind: MaterialKind) -> Self {
-        Self { name: name.into(), kind, emission: Vec3::ZERO }
+        Self { name: name.into(), kind, emission: Vec3::ZERO, base_color_texture: None }
     }
 
     /// The radiance the material emits, if it is an emitter.
@@ -285,4 +335,43 @@ pub struct CameraDesc {
     pub zfar: f64,
     /// The camera node's world transform (Y up, camera looks down its local −z).
     pub camera_to_world: DMat4,
+}
+
+impl CameraDesc {
+    /// A camera at `eye` looking at `target`, `up` giving the image's up direction; `vfov` in
+    /// degrees and `aspect` = width / height give `hfov`. `None` when `eye == target` or `up` is
+    /// parallel to the view direction.
+    #[must_use]
+    pub fn look_at(eye: DVec3, target: DVec3, up: DVec3, vfov: f64, aspect: f64) -> Option<Self> {
+        let back = (eye - target).normalize_or_zero(); // the camera looks down its local −z
+        let right = up.cross(back).normalize_or_zero();
+        if back == DVec3::ZERO || right == DVec3::ZERO || !(vfov > 0.0 && vfov < 180.0) || !(aspect > 0.0) {
+            return None;
+        }
+        let true_up = back.cross(right);
+        let camera_to_world =
+            DMat4::from_cols(right.extend(0.0), true_up.extend(0.0), back.extend(0.0), eye.extend(1.0));
+        let hfov = 2.0 * ((vfov.to_radians() / 2.0).tan() * aspect).atan().to_degrees();
+        Some(Self { hfov, vfov, znear: 0.01, zfar: 1e6, camera_to_world })
+    }
+
+    /// CS184's placement of its canonical camera: looking at the centre of `bounds` from the
+    /// direction `dir_to_camera` (from the target towards the eye; +Z if zero), at a distance of
+    /// 1.5 × the box's diagonal, Y up. This is the default camera for a file without one. An
+    /// empty box frames the unit cube around the origin.
+    #[must_use]
+    pub fn framing(bounds: &Bounds3, dir_to_camera: DVec3, vfov: f64, aspect: f64) -> Self {
+        let (centre, diag) = if bounds.is_empty() {
+            (DVec3::ZERO, 3f64.sqrt())
+        } else {
+            (bounds.centroid().as_dvec3(), f64::from(bounds.extent().length()).max(1e-6))
+        };
+        let dir = dir_to_camera.normalize_or(DVec3::Z);
+        let eye = centre + dir * (1.5 * diag);
+        let up = if dir.cross(DVec3::Y).length_squared() < 1e-12 { DVec3::NEG_Z } else { DVec3::Y };
+        Self::look_at(eye, centre, up, vfov, aspect)
+            .or_else(|| Self::look_at(centre + DVec3::Z * 1.5 * diag, centre, DVec3::Y, 40.0, 4.0 / 3.0))
+            .or_else(|| Self::look_at(DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO, DVec3::Y, 40.0, 4.0 / 3.0))
+            .expect("constant arguments")
+    }
 }

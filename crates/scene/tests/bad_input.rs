@@ -268,11 +268,12 @@ fn an_unreadable_file_is_an_io_error_naming_the_path() {
 
 #[test]
 fn an_unknown_extension_is_refused() {
-    let path = tmp_dir("ext").join("scene.obj");
+    // (.obj is read since the OBJ loader landed; .fbx is not.)
+    let path = tmp_dir("ext").join("scene.fbx");
     std::fs::write(&path, "v 0 0 0\n").unwrap();
     let e = pathtracer_scene::load(&path).unwrap_err();
-    assert!(matches!(&e, LoadError::UnsupportedFormat { ext, .. } if ext == "obj"), "{e:?}");
-    assert_contains(&e.to_string(), &[&path.display().to_string(), "unsupported scene format '.obj'"]);
+    assert!(matches!(&e, LoadError::UnsupportedFormat { ext, .. } if ext == "fbx"), "{e:?}");
+    assert_contains(&e.to_string(), &[&path.display().to_string(), "unsupported scene format '.fbx'"]);
 }
 
 #[test]
