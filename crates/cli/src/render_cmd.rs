@@ -89,8 +89,9 @@ pub struct RenderArgs {
     pub integrator: String,
 
     /// How direct light is estimated: `mis` (light and BSDF samples by multiple importance
-    /// sampling, power heuristic), `lights` (light importance sampling) or `hemisphere`
-    /// (uniform hemisphere sampling, as `-H`).
+    /// sampling, power heuristic), `lights` (light importance sampling), `bsdf` (BSDF samples
+    /// only: with `path`, path tracing without next-event estimation) or `hemisphere` (uniform
+    /// hemisphere sampling, as `-H`).
     #[arg(long, value_name = "STRATEGY", default_value = "mis", value_parser = direct_names())]
     pub direct: String,
 

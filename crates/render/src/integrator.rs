@@ -49,6 +49,9 @@ pub enum DirectStrategy {
     Hemisphere,
     /// Light importance sampling: a point on a light, a shadow ray.
     Lights,
+    /// BSDF sampling only: no shadow rays; light counts when a BSDF-sampled ray hits an
+    /// emitter (for the path integrator: path tracing without next-event estimation).
+    Bsdf,
     /// Light and BSDF samples combined by multiple importance sampling with the power heuristic
     /// (Veach 1997, β = 2).
     #[default]
@@ -58,7 +61,12 @@ pub enum DirectStrategy {
 impl DirectStrategy {
     /// All strategies with their command-line names.
     pub const ALL: &'static [(&'static str, DirectStrategy)] =
-        &[("hemisphere", DirectStrategy::Hemisphere), ("lights", DirectStrategy::Lights), ("mis", DirectStrategy::Mis)];
+        &[
+            ("mis", DirectStrategy::Mis),
+            ("lights", DirectStrategy::Lights),
+            ("bsdf", DirectStrategy::Bsdf),
+            ("hemisphere", DirectStrategy::Hemisphere),
+        ];
 
     /// The strategy called `name`.
     #[must_use]
@@ -224,7 +232,9 @@ impl Integrator<'_> {
     /// ray form a multi-sample MIS estimator (power heuristic with sample counts). With
     /// [`DirectStrategy::Lights`] or [`DirectStrategy::Hemisphere`], direct light at each vertex
     /// comes from that estimator alone and the continuation ray's emission is counted only after
-    /// specular bounces (as CS184's `at_least_one_bounce_radiance`).
+    /// specular bounces (as CS184's `at_least_one_bounce_radiance`). With
+    /// [`DirectStrategy::Bsdf`] there is no next-event estimation: emission counts in full
+    /// wherever a continuation ray finds it.
     fn li_path(
         &self,
         ray: &Ray,
@@ -234,6 +244,7 @@ impl Integrator<'_> {
     ) {
         let n_light = self.light_samples.max(1);
         let mis = self.direct == DirectStrategy::Mis;
+        let nee = self.direct != DirectStrategy::Bsdf;
         let dist = &self.scene.light_distribution;
         let mut ray = *ray;
         let mut beta = Vec3::ONE;
@@ -248,6 +259,7 @@ impl Integrator<'_> {
             let weight_of = |p_light: f32| match prev {
                 None | Some((_, _, true)) => 1.0,
                 Some((_, pdf, false)) if mis => power_heuristic(1.0, pdf, n_light as f32, p_light),
+                Some(_) if !nee => 1.0,
                 Some(_) => 0.0,
             };
             let Some(si) = hit else {
@@ -278,7 +290,7 @@ impl Integrator<'_> {
                 return;
             }
             let bsdf = self.bsdf(&si);
-            if !bsdf.is_delta() {
+            if nee && !bsdf.is_delta() {
                 let direct = if mis {
                     let mut sum = Vec3::ZERO;
                     for _ in 0..n_light {
@@ -336,9 +348,10 @@ impl Integrator<'_> {
             sum += match self.direct {
                 DirectStrategy::Hemisphere => self.sample_hemisphere(si, bsdf, wo, sampler, counters),
                 DirectStrategy::Lights => self.sample_light(si, bsdf, wo, sampler, counters, false),
+                DirectStrategy::Bsdf => self.sample_bsdf(si, bsdf, wo, sampler, counters, false),
                 DirectStrategy::Mis => {
                     self.sample_light(si, bsdf, wo, sampler, counters, true)
-                        + self.sample_bsdf(si, bsdf, wo, sampler, counters)
+                        + self.sample_bsdf(si, bsdf, wo, sampler, counters, true)
                 }
             };
         }
@@ -463,7 +476,8 @@ impl Integrator<'_> {
         f * ls.li * weight / p_light
     }
 
-    /// One BSDF sample that reaches an emitter, MIS-weighted against light sampling.
+    /// One BSDF sample that reaches an emitter, MIS-weighted against light sampling when
+    /// `mis` is set.
     fn sample_bsdf(
         &self,
         si: &SurfaceInteraction,
@@ -471,6 +485,7 @@ impl Integrator<'_> {
         wo: Vec3,
         sampler: &mut IndependentSampler,
         counters: &mut RayCounters,
+        mis: bool,
     ) -> Vec3 {
         let uc = sampler.get_1d();
         let u = sampler.get_2d();
@@ -485,7 +500,7 @@ impl Integrator<'_> {
         if le == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        let weight = if bs.is_delta { 1.0 } else { power_heuristic(1.0, bs.pdf, 1.0, p_light) };
+        let weight = if bs.is_delta || !mis { 1.0 } else { power_heuristic(1.0, bs.pdf, 1.0, p_light) };
         f * le * weight / bs.pdf
     }
 }

@@ -233,3 +233,27 @@ fn converged_references_are_matched() {
         assert!(ours_block < 1.3 * scale * yard_block, "{name}: block relMSE {ours_block} vs {}", scale * yard_block);
     }
 }
+
+#[test]
+fn path_tracing_without_next_event_estimation_converges_to_the_same_image() {
+    // The white furnace with pure BSDF sampling (no shadow rays) and with light sampling only.
+    let (rho, le) = (0.5f32, 0.8f32);
+    let scene = furnace(rho, le);
+    let camera = camera_at(Vec3::new(0.1, 0.2, -0.3), 24, 16);
+    let exact = f64::from(le / (1.0 - rho));
+    for (direct, seed) in [(DirectStrategy::Bsdf, 7), (DirectStrategy::Lights, 8)] {
+        let settings = RenderSettings { spp: 32, max_depth: 40, direct, seed, ..Default::default() };
+        let (m, se) = pixel_mean(&run(&scene, &camera, &settings).film.to_image());
+        assert!((m - exact).abs() < 4.5 * se && se < 0.01 * exact, "{direct:?}: {m} ± {se} vs {exact}");
+    }
+    // And on the Cornell box, NEE (MIS) and pure BSDF sampling agree on the mean.
+    let (scene, camera) = cornell();
+    let base = RenderSettings { spp: 64, max_depth: 3, ..Default::default() };
+    let a = run(&scene, &camera, &RenderSettings { direct: DirectStrategy::Mis, seed: 1, ..base.clone() }).film.to_image();
+    let b = run(&scene, &camera, &RenderSettings { direct: DirectStrategy::Bsdf, seed: 2, ..base }).film.to_image();
+    let d: Vec<f64> = a.pixels.iter().zip(&b.pixels).map(|(x, y)| f64::from(luminance(*x) - luminance(*y))).collect();
+    let n = d.len() as f64;
+    let m = d.iter().sum::<f64>() / n;
+    let se = (d.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    assert!(m.abs() < 4.5 * se, "MIS vs BSDF-only mean difference {m} ± {se}");
+}
