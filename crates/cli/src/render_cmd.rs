@@ -3,6 +3,7 @@ use crate::bvh_args::BvhArgs;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use pathtracer_render::bsdf::{BxdfOptions, FresnelModel, MicrofacetDistribution};
 use pathtracer_render::{
     Adaptive, Aperture, BounceFilter, Camera, DirectStrategy, EnvSampling, IntegratorKind, RenderScene, RenderSettings,
     render,
@@ -104,6 +105,15 @@ pub struct RenderArgs {
     /// Uniform hemisphere sampling for direct light (the same as `--direct hemisphere`).
     #[arg(short = 'H')]
     pub hemisphere: bool,
+
+    /// Fresnel term of glass: `exact` (unpolarised dielectric Fresnel) or `schlick` (Schlick's
+    /// approximation, as the CS184 write-up describes).
+    #[arg(long, value_name = "MODEL", default_value = "exact", value_parser = ["exact", "schlick"])]
+    pub fresnel: String,
+
+    /// Microfacet distribution of the CGL `microfacet` conductors: `beckmann` (CS184's) or `ggx`.
+    #[arg(long, value_name = "D", default_value = "beckmann", value_parser = ["beckmann", "ggx"])]
+    pub microfacet: String,
 
     /// How the environment map is sampled: `importance` (luminance × sin θ) or `uniform`.
     #[arg(long = "env-sampling", value_name = "HOW", default_value = "importance", value_parser = ["importance", "uniform"])]
@@ -334,6 +344,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         max_depth: args.max_depth,
         rr_depth: (!args.no_rr).then_some(args.rr_depth),
         bounces,
+        bxdf_options: BxdfOptions {
+            fresnel: if args.fresnel == "schlick" { FresnelModel::Schlick } else { FresnelModel::Exact },
+            conductor_distribution: if args.microfacet == "ggx" {
+                MicrofacetDistribution::Ggx
+            } else {
+                MicrofacetDistribution::Beckmann
+            },
+            ..BxdfOptions::default()
+        },
         bounce_layers: args.bounce_layers,
         adaptive,
         seed: args.seed,

@@ -7,7 +7,7 @@
 //! - Direct light at a point is estimated with `light_samples` samples (CS184's `-l`); each
 //!   light sample picks one light in proportion to its power ([`LightDistribution`]), so in a
 //!   scene with a single area light this is exactly CS184's "samples per area light".
-use crate::bsdf::{Bsdf, Bxdf};
+use crate::bsdf::{Bsdf, Bxdf, BxdfOptions};
 use crate::geometry::{RayCounters, SurfaceInteraction};
 use crate::light::LightDistribution;
 use crate::render_scene::RenderScene;
@@ -60,13 +60,12 @@ pub enum DirectStrategy {
 
 impl DirectStrategy {
     /// All strategies with their command-line names.
-    pub const ALL: &'static [(&'static str, DirectStrategy)] =
-        &[
-            ("mis", DirectStrategy::Mis),
-            ("lights", DirectStrategy::Lights),
-            ("bsdf", DirectStrategy::Bsdf),
-            ("hemisphere", DirectStrategy::Hemisphere),
-        ];
+    pub const ALL: &'static [(&'static str, DirectStrategy)] = &[
+        ("mis", DirectStrategy::Mis),
+        ("lights", DirectStrategy::Lights),
+        ("bsdf", DirectStrategy::Bsdf),
+        ("hemisphere", DirectStrategy::Hemisphere),
+    ];
 
     /// The strategy called `name`.
     #[must_use]
@@ -103,6 +102,8 @@ pub struct Integrator<'a> {
     pub rr_depth: Option<u32>,
     /// Which bounces the returned radiance includes.
     pub bounces: BounceFilter,
+    /// Choices of Fresnel model and microfacet distributions.
+    pub bxdf_options: BxdfOptions,
 }
 
 /// Which light a render keeps, by the number of bounces it took (0 = emission seen directly,
@@ -157,7 +158,7 @@ impl Integrator<'_> {
     #[must_use]
     pub fn bsdf(&self, si: &SurfaceInteraction) -> Bsdf {
         let kind = &self.scene.scene.materials[si.material as usize].kind;
-        Bsdf::new(Bxdf::from_material(kind), si.ns, si.n)
+        Bsdf::new(Bxdf::from_material_with(kind, &self.bxdf_options), si.ns, si.n)
     }
 
     /// The albedo of the surface at `si` for auxiliary buffers: the diffuse or specular

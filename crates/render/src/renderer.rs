@@ -1,4 +1,5 @@
 //! The render loop: tiles over threads, samples per pixel, into a [`Film`].
+use crate::bsdf::BxdfOptions;
 use crate::camera::Camera;
 use crate::geometry::RayCounters;
 use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
@@ -46,6 +47,8 @@ pub struct RenderSettings {
     pub rr_depth: Option<u32>,
     /// Which bounces the image keeps.
     pub bounces: BounceFilter,
+    /// Fresnel model and microfacet distributions of the materials.
+    pub bxdf_options: BxdfOptions,
     /// Also accumulate one image per bounce count, 0..=`max_depth`.
     pub bounce_layers: bool,
     /// Adaptive sampling (`-a`), off when `None`.
@@ -72,6 +75,7 @@ impl Default for RenderSettings {
             direct: DirectStrategy::default(),
             rr_depth: Some(5),
             bounces: BounceFilter::All,
+            bxdf_options: BxdfOptions::default(),
             bounce_layers: false,
             adaptive: None,
             count_traversal: false,
@@ -163,6 +167,7 @@ pub fn render(
         max_depth: settings.max_depth,
         rr_depth: settings.rr_depth,
         bounces: settings.bounces,
+        bxdf_options: settings.bxdf_options,
     };
     let n_layers = if settings.bounce_layers { settings.max_depth as usize + 1 } else { 0 };
     let (w, h) = (camera.width, camera.height);

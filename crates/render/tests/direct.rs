@@ -37,6 +37,7 @@ fn integrator(scene: &RenderScene, direct: DirectStrategy, light_samples: u32) -
         max_depth: 1,
         rr_depth: None,
         bounces: BounceFilter::All,
+        bxdf_options: Default::default(),
     }
 }
 

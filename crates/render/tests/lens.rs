@@ -121,3 +121,84 @@ fn a_cell_is_the_same_as_those_pixels_of_the_whole_image() {
         }
     }
 }
+
+#[test]
+fn a_zero_radius_lens_is_the_pinhole_exactly() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell.dae");
+    let loaded = pathtracer_scene::load(&path).unwrap();
+    let desc = loaded.camera;
+    let rs = RenderScene::new(loaded, &Default::default());
+    let pin = Camera::cs184(desc.as_ref(), rs.camera_bounds(), 60, 45);
+    let mut lens0 = pin.clone();
+    lens0.lens = ThinLens { radius: 0.0, focal_distance: 3.0, aperture: Aperture::Polygon { sides: 5, rotation: 0.2 } };
+    let s = RenderSettings { spp: 4, max_depth: 3, seed: 3, ..Default::default() };
+    let a = render(&rs, &pin, &s, &|_| {}, &AtomicBool::new(false)).film.to_image();
+    let b = render(&rs, &lens0, &s, &|_| {}, &AtomicBool::new(false)).film.to_image();
+    assert_eq!(a, b);
+}
+
+/// Whether `p` lies in the unit-size aperture.
+fn inside(shape: &Aperture, p: Vec2) -> bool {
+    match *shape {
+        Aperture::Circle => p.length() <= 1.0,
+        Aperture::Square => p.abs().max_element() <= 1.0,
+        Aperture::Polygon { sides, rotation } => (0..sides).all(|i| {
+            let a0 = rotation + std::f32::consts::TAU * i as f32 / sides as f32;
+            let a1 = rotation + std::f32::consts::TAU * (i + 1) as f32 / sides as f32;
+            let (v0, v1) = (Vec2::new(a0.cos(), a0.sin()), Vec2::new(a1.cos(), a1.sin()));
+            (v1 - v0).perp_dot(p - v0) >= 0.0
+        }),
+    }
+}
+
+#[test]
+fn aperture_samples_are_uniform_over_the_shape_chi_square() {
+    let grid = 10usize;
+    for shape in [
+        Aperture::Circle,
+        Aperture::Square,
+        Aperture::Polygon { sides: 6, rotation: 0.0 },
+        Aperture::Polygon { sides: 5, rotation: 0.4 },
+    ] {
+        // Expected share of each cell of [-1,1]²: the fraction of the shape's area in it
+        // (by 40×40 sub-samples per cell).
+        let sub = 40;
+        let mut area = vec![0.0f64; grid * grid];
+        for (c, a) in area.iter_mut().enumerate() {
+            let (cx, cy) = (c % grid, c / grid);
+            let mut k = 0;
+            for j in 0..sub * sub {
+                let p = Vec2::new(
+                    -1.0 + 2.0 * (cx as f32 + ((j % sub) as f32 + 0.5) / sub as f32) / grid as f32,
+                    -1.0 + 2.0 * (cy as f32 + ((j / sub) as f32 + 0.5) / sub as f32) / grid as f32,
+                );
+                k += usize::from(inside(&shape, p));
+            }
+            *a = k as f64 / (sub * sub) as f64;
+        }
+        let total: f64 = area.iter().sum();
+        let n = 100_000u32;
+        let mut observed = vec![0.0f64; grid * grid];
+        let mut s = IndependentSampler::new(17);
+        for i in 0..n {
+            s.start_pixel_sample(u64::from(i), 0);
+            let p = shape.sample(s.get_2d());
+            assert!(inside(&shape, p * (1.0 - 1e-5)), "{shape:?}: {p} outside");
+            let cx = (((p.x + 1.0) / 2.0 * grid as f32) as usize).min(grid - 1);
+            let cy = (((p.y + 1.0) / 2.0 * grid as f32) as usize).min(grid - 1);
+            observed[cy * grid + cx] += 1.0;
+        }
+        let (mut stat, mut bins) = (0.0, 0usize);
+        for (o, a) in observed.iter().zip(&area) {
+            let e = a / total * f64::from(n);
+            if e >= 5.0 {
+                stat += (o - e) * (o - e) / e;
+                bins += 1;
+            }
+        }
+        let df = (bins - 1) as f64;
+        let crit = df * (1.0 - 2.0 / (9.0 * df) + 2.326 * (2.0 / (9.0 * df)).sqrt()).powi(3);
+        // The sub-sampled cell areas are accurate to ~1e-3, far below the statistical error.
+        assert!(stat < crit, "{shape:?}: χ² {stat} ≥ {crit}");
+    }
+}

@@ -249,11 +249,59 @@ fn path_tracing_without_next_event_estimation_converges_to_the_same_image() {
     // And on the Cornell box, NEE (MIS) and pure BSDF sampling agree on the mean.
     let (scene, camera) = cornell();
     let base = RenderSettings { spp: 64, max_depth: 3, ..Default::default() };
-    let a = run(&scene, &camera, &RenderSettings { direct: DirectStrategy::Mis, seed: 1, ..base.clone() }).film.to_image();
+    let a =
+        run(&scene, &camera, &RenderSettings { direct: DirectStrategy::Mis, seed: 1, ..base.clone() }).film.to_image();
     let b = run(&scene, &camera, &RenderSettings { direct: DirectStrategy::Bsdf, seed: 2, ..base }).film.to_image();
     let d: Vec<f64> = a.pixels.iter().zip(&b.pixels).map(|(x, y)| f64::from(luminance(*x) - luminance(*y))).collect();
     let n = d.len() as f64;
     let m = d.iter().sum::<f64>() / n;
     let se = (d.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) / n).sqrt();
     assert!(m.abs() < 4.5 * se, "MIS vs BSDF-only mean difference {m} ± {se}");
+}
+
+#[test]
+fn white_furnace_with_every_material() {
+    // A unit sphere under a uniform sky of radiance 1, filling the view: a lossless material is
+    // invisible (radiance 1 everywhere); a lossy one is never brighter than the sky.
+    let materials = [
+        ("diffuse 1", MaterialKind::Diffuse { reflectance: Vec3::ONE }, true),
+        ("mirror 1", MaterialKind::Mirror { reflectance: Vec3::ONE }, true),
+        (
+            "glass",
+            MaterialKind::Glass { reflectance: Vec3::ONE, transmittance: Vec3::ONE, roughness: 0.0, ior: 1.5 },
+            true,
+        ),
+        ("refraction", MaterialKind::Refraction { transmittance: Vec3::ONE, roughness: 0.0, ior: 1.33 }, true),
+        (
+            "rough glass",
+            MaterialKind::Glass { reflectance: Vec3::ONE, transmittance: Vec3::ONE, roughness: 0.3, ior: 1.5 },
+            false,
+        ),
+        (
+            "copper",
+            MaterialKind::Microfacet { alpha: 0.2, eta: Vec3::new(0.2, 0.92, 1.1), k: Vec3::new(3.9, 2.45, 2.14) },
+            false,
+        ),
+        (
+            "near-perfect conductor",
+            MaterialKind::Microfacet { alpha: 0.05, eta: Vec3::ONE, k: Vec3::splat(1e3) },
+            false,
+        ),
+    ];
+    for (i, (name, kind, lossless)) in materials.into_iter().enumerate() {
+        let mut scene = Scene::default();
+        scene.materials.push(Material::new(name, kind));
+        scene.spheres.push(Sphere { center: Vec3::ZERO, radius: 1.0, material: 0 });
+        scene.lights.push(pathtracer_scene::Light::Ambient { radiance: Vec3::ONE });
+        let rs = RenderScene::new(scene, &Default::default());
+        // From 2.2 units away the 60° view sees the sphere over its middle.
+        let camera = camera_at(Vec3::new(0.0, 0.0, 2.2), 20, 20);
+        let settings = RenderSettings { spp: 64, max_depth: 50, seed: i as u64, ..Default::default() };
+        let (m, se) = pixel_mean(&run(&rs, &camera, &settings).film.to_image());
+        if lossless {
+            assert!((m - 1.0).abs() < 4.5 * se + 1e-4 && se < 0.01, "{name}: {m} ± {se}");
+        } else {
+            assert!(m < 1.0 + 4.5 * se + 1e-4 && m > 0.3, "{name}: {m} ± {se}");
+        }
+    }
 }
