@@ -420,3 +420,23 @@ fn post_processing_aovs_and_denoising_from_the_command_line() {
     assert_fails(&run(&["--tonemap", "filmic", "-f", "x.png"]), &["filmic"]);
     assert_fails(&run(&["--aovs", "albedo", "-f", "x.png"]), &["--aovs needs an .exr"]);
 }
+
+#[test]
+fn ctrl_c_stops_the_render_and_still_writes_what_is_finished() {
+    let (dir, scene) = valid_scene("sigint");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pathtracer"))
+        .current_dir(&dir)
+        .args([&scene, "-r", "512", "32", "-s", "4000", "-t", "1", "-f", "partial.png"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("interrupted") && stderr.contains("partial.png"), "{stderr}");
+    let img = image::open(dir.join("partial.png")).unwrap().to_rgb8();
+    assert_eq!((img.width(), img.height()), (512, 32));
+}
