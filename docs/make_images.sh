@@ -51,9 +51,12 @@ done
 
 # Part 6: depth of field and aperture shapes.
 for b in 0.05 0.15 0.25; do
-  pt -s 128 -m 5 -b $b -d 4.2 -r 480 360 -f "$out/dof_b$b.png" "$S/cs184/sky/CBdragon.dae"
+  pt -s 64 -m 5 -b $b -d 4.2 -r 480 360 -f "$out/dof_b$b.png" "$S/cs184/sky/CBdragon.dae"
 done
 for a in circle square polygon:6; do
-  pt -s 128 -m 5 -b 0.2 -d 3.2 --aperture $a -r 480 360 -f "$out/aperture_${a%%:*}.png" "$S/cs184/sky/CBspheres.dae"
+  pt -s 64 -m 5 -b 0.2 -d 3.2 --aperture $a -r 480 360 -f "$out/aperture_${a%%:*}.png" "$S/cs184/sky/CBspheres.dae"
 done
+
+# Part 7: the "art" scene (scenes/art.dae), with bloom, vignette and denoising.
+pt -s 128 -m 8 --bloom 1,0.3,6 --vignette 0.4 --denoise -r 480 360 -f "$out/art.png" scenes/art.dae
 echo "done: $out"

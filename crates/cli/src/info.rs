@@ -27,34 +27,46 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     let geometry = SceneGeometry::new(&scene, &args.bvh.options(), Vec::new(), Vec::new());
     let build = t1.elapsed();
     let s = geometry.bvh().stats();
+    let mut out = String::new();
+    macro_rules! outln {
+        ($o:expr, $($arg:tt)*) => {{
+            use std::fmt::Write as _;
+            let _ = writeln!($o, $($arg)*);
+        }};
+    }
     let tris = scene.triangle_count();
     let prims = tris + scene.spheres.len();
-    println!("scene       {}", args.scene.display());
-    println!("triangles   {tris}");
-    println!("spheres     {}", scene.spheres.len());
+    outln!(out, "scene       {}", args.scene.display());
+    outln!(out, "triangles   {tris}");
+    outln!(out, "spheres     {}", scene.spheres.len());
     let mut kinds: Vec<&str> = scene.lights.iter().map(|l| l.kind_name()).collect();
     kinds.sort_unstable();
-    println!("lights      {} ({})", scene.lights.len(), kinds.join(", "));
-    println!("materials   {}", scene.materials.len());
-    println!("camera      {}", if scene.camera.is_some() { "yes" } else { "no" });
+    outln!(out, "lights      {} ({})", scene.lights.len(), kinds.join(", "));
+    outln!(out, "materials   {}", scene.materials.len());
+    outln!(out, "camera      {}", if scene.camera.is_some() { "yes" } else { "no" });
     let b = scene.bounds();
-    println!("bounds      {:?} .. {:?}", b.min.to_array(), b.max.to_array());
-    println!("load        {:.2} ms", load.as_secs_f64() * 1e3);
-    println!("bvh         {:?}, {} buckets, leaf size ≤ {}", args.bvh.bvh, args.bvh.buckets, args.bvh.leaf_size);
-    println!("build       {:.2} ms", build.as_secs_f64() * 1e3);
-    println!("nodes       {} ({} leaves)", s.nodes, s.leaves);
-    println!("depth       {}", s.max_depth);
+    outln!(out, "bounds      {:?} .. {:?}", b.min.to_array(), b.max.to_array());
+    outln!(out, "load        {:.2} ms", load.as_secs_f64() * 1e3);
+    outln!(out, "bvh         {:?}, {} buckets, leaf size ≤ {}", args.bvh.bvh, args.bvh.buckets, args.bvh.leaf_size);
+    outln!(out, "build       {:.2} ms", build.as_secs_f64() * 1e3);
+    outln!(out, "nodes       {} ({} leaves)", s.nodes, s.leaves);
+    outln!(out, "depth       {}", s.max_depth);
     let hist: Vec<String> =
         s.leaf_size_histogram.iter().enumerate().filter(|(_, n)| **n > 0).map(|(k, n)| format!("{k}:{n}")).collect();
-    println!("leaf sizes  {}", hist.join(" "));
-    println!("SAH cost    {:.3} (C_trav = 1, C_isect = 1, relative to the root's area)", s.sah_cost);
+    outln!(out, "leaf sizes  {}", hist.join(" "));
+    outln!(out, "SAH cost    {:.3} (C_trav = 1, C_isect = 1, relative to the root's area)", s.sah_cost);
     let per = |b: usize| b as f64 / prims.max(1) as f64;
-    println!(
+    outln!(out, 
         "memory      {:.1} bytes/primitive: BVH nodes {:.1} + primitive data {:.1} ({} primitives)",
         per(s.node_bytes + s.prim_bytes),
         per(s.node_bytes),
         per(s.prim_bytes),
         prims
     );
-    Ok(())
+    // A closed pipe (`| head`) is not an error worth a panic.
+    use std::io::Write as _;
+    match std::io::stdout().lock().write_all(out.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
 }

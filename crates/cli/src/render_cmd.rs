@@ -244,7 +244,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut scene = pathtracer_scene::load(scene_path)?;
     if let Some(e) = &args.envmap {
-        scene.environment = Some(pathtracer_scene::envmap::load(e)?);
+        let map = pathtracer_scene::envmap::load(e)?;
+        if map.fixed_texels > 0 {
+            eprintln!(
+                "warning: {}: {} texels were negative, infinite or NaN and are read as 0",
+                e.display(),
+                map.fixed_texels
+            );
+        }
+        scene.environment = Some(map);
     }
     let load_time = t0.elapsed();
     for w in &scene.warnings {

@@ -25,6 +25,8 @@ pub struct EnvironmentMap {
     pub height: u32,
     /// Row-major radiance, row 0 at the top (+Y).
     pub texels: Vec<Vec3>,
+    /// How many texels of the file were negative, infinite or NaN and were set to 0 on load.
+    pub fixed_texels: usize,
 }
 
 impl EnvironmentMap {
@@ -35,7 +37,7 @@ impl EnvironmentMap {
     #[must_use]
     pub fn new(width: u32, height: u32, texels: Vec<Vec3>) -> Self {
         assert!(width > 0 && height > 0 && texels.len() == width as usize * height as usize);
-        Self { width, height, texels }
+        Self { width, height, texels, fixed_texels: 0 }
     }
 
     /// Texel (x, y), clamped to the map vertically and wrapped horizontally.
@@ -141,9 +143,18 @@ pub fn load(path: &Path) -> Result<EnvironmentMap, LoadError> {
             return Err(LoadError::UnsupportedFormat { path: path.to_path_buf(), ext: ext.unwrap_or_default() });
         }
     };
-    if map.texels.iter().any(|t| !t.is_finite() || t.min_element() < 0.0) {
-        return Err(invalid("the image has negative, infinite or NaN texels".into()));
+    // Real maps carry a few slightly negative texels (lossy or half-float encodings): radiance
+    // cannot be negative, so such channels (and infinite or NaN ones) become 0, counted.
+    let mut map = map;
+    let mut fixed = 0;
+    for t in &mut map.texels {
+        let clean = Vec3::from_array(t.to_array().map(|c| if c.is_finite() && c > 0.0 { c } else { 0.0 }));
+        if clean != *t {
+            fixed += 1;
+        }
+        *t = clean;
     }
+    map.fixed_texels = fixed;
     Ok(map)
 }
 
