@@ -56,7 +56,8 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     outln!(out, "leaf sizes  {}", hist.join(" "));
     outln!(out, "SAH cost    {:.3} (C_trav = 1, C_isect = 1, relative to the root's area)", s.sah_cost);
     let per = |b: usize| b as f64 / prims.max(1) as f64;
-    outln!(out, 
+    outln!(
+        out,
         "memory      {:.1} bytes/primitive: BVH nodes {:.1} + primitive data {:.1} ({} primitives)",
         per(s.node_bytes + s.prim_bytes),
         per(s.node_bytes),

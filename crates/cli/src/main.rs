@@ -2,6 +2,9 @@
 //! the `info`, `bench` and `rays` subcommands.
 //!
 //! Run `pathtracer --help` for the options.
+// `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values: keep it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod bench;
 mod bvh_args;
 mod compare;

@@ -283,7 +283,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let post = post_settings(args)?;
     let adaptive = match args.adaptive.as_deref() {
         Some([batch, tol]) => {
-            if !(*batch >= 1.0 && batch.fract() == 0.0) || !(*tol >= 0.0) {
+            let whole = *batch >= 1.0 && batch.fract() == 0.0;
+            if !whole || tol.is_nan() || *tol < 0.0 {
                 bail!("-a {batch} {tol}: the batch must be a whole number ≥ 1 and the tolerance ≥ 0");
             }
             Some(Adaptive { batch: *batch as u32, tolerance: *tol })

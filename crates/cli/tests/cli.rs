@@ -424,7 +424,7 @@ fn post_processing_aovs_and_denoising_from_the_command_line() {
 #[test]
 fn ctrl_c_stops_the_render_and_still_writes_what_is_finished() {
     let (dir, scene) = valid_scene("sigint");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pathtracer"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_pathtracer"))
         .current_dir(&dir)
         .args([&scene, "-r", "512", "32", "-s", "4000", "-t", "1", "-f", "partial.png"])
         .stderr(std::process::Stdio::piped())

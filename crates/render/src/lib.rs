@@ -18,6 +18,8 @@
 //! println!("{} rays", out.stats.counters.rays);
 //! ```
 #![warn(missing_docs)]
+// `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values: keep it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod bsdf;
 pub mod camera;

@@ -540,7 +540,7 @@ impl<'a, 'input> Parser<'a, 'input> {
             return Err(self.err(effect, "<instance_effect> does not point to an <effect>"));
         }
         if let Some(cgl) = cgl_technique(effect)
-            && let Some(last) = cgl.children().filter(Node::is_element).last()
+            && let Some(last) = cgl.children().rfind(Node::is_element)
         {
             let kind = match last.tag_name().name() {
                 "emission" => MaterialKind::Emission { radiance: self.color_of(last, "radiance", Vec3::ONE)? },

@@ -21,6 +21,8 @@
 //! println!("{} triangles, {} spheres", scene.triangle_count(), scene.spheres.len());
 //! ```
 #![warn(missing_docs)]
+// `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values: keep it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod collada;
 pub mod envmap;

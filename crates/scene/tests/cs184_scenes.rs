@@ -2,7 +2,8 @@
 use pathtracer_scene::{Light, MaterialKind, Scene, shared_scenes_dir};
 
 /// (file, triangles, spheres, light kinds, material kinds)
-const TABLE: &[(&str, usize, usize, &[&str], &[&str])] = &[
+type Row = (&'static str, usize, usize, &'static [&'static str], &'static [&'static str]);
+const TABLE: &[Row] = &[
     ("cs184/sky/CBempty.dae", 10, 0, &["point"], &["diffuse"; 5]),
     ("cs184/sky/CBbunny.dae", 28_586, 0, &["area"], &["diffuse"; 6]),
     (
