@@ -3,6 +3,7 @@ use crate::bvh_args::BvhArgs;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use pathtracer_render::bsdf::{BxdfOptions, FresnelModel, MicrofacetDistribution};
 use pathtracer_render::{
     Adaptive, Aperture, BounceFilter, Camera, DirectStrategy, EnvSampling, IntegratorKind, RenderScene, RenderSettings,
     render,
@@ -89,8 +90,9 @@ pub struct RenderArgs {
     pub integrator: String,
 
     /// How direct light is estimated: `mis` (light and BSDF samples by multiple importance
-    /// sampling, power heuristic), `lights` (light importance sampling) or `hemisphere`
-    /// (uniform hemisphere sampling, as `-H`).
+    /// sampling, power heuristic), `lights` (light importance sampling), `bsdf` (BSDF samples
+    /// only: with `path`, path tracing without next-event estimation) or `hemisphere` (uniform
+    /// hemisphere sampling, as `-H`).
     #[arg(long, value_name = "STRATEGY", default_value = "mis", value_parser = direct_names())]
     pub direct: String,
 
@@ -103,6 +105,15 @@ pub struct RenderArgs {
     /// Uniform hemisphere sampling for direct light (the same as `--direct hemisphere`).
     #[arg(short = 'H')]
     pub hemisphere: bool,
+
+    /// Fresnel term of glass: `exact` (unpolarised dielectric Fresnel) or `schlick` (Schlick's
+    /// approximation, as the CS184 write-up describes).
+    #[arg(long, value_name = "MODEL", default_value = "exact", value_parser = ["exact", "schlick"])]
+    pub fresnel: String,
+
+    /// Microfacet distribution of the CGL `microfacet` conductors: `beckmann` (CS184's) or `ggx`.
+    #[arg(long, value_name = "D", default_value = "beckmann", value_parser = ["beckmann", "ggx"])]
+    pub microfacet: String,
 
     /// How the environment map is sampled: `importance` (luminance × sin θ) or `uniform`.
     #[arg(long = "env-sampling", value_name = "HOW", default_value = "importance", value_parser = ["importance", "uniform"])]
@@ -233,7 +244,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut scene = pathtracer_scene::load(scene_path)?;
     if let Some(e) = &args.envmap {
-        scene.environment = Some(pathtracer_scene::envmap::load(e)?);
+        let map = pathtracer_scene::envmap::load(e)?;
+        if map.fixed_texels > 0 {
+            eprintln!(
+                "warning: {}: {} texels were negative, infinite or NaN and are read as 0",
+                e.display(),
+                map.fixed_texels
+            );
+        }
+        scene.environment = Some(map);
     }
     let load_time = t0.elapsed();
     for w in &scene.warnings {
@@ -264,7 +283,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let post = post_settings(args)?;
     let adaptive = match args.adaptive.as_deref() {
         Some([batch, tol]) => {
-            if !(*batch >= 1.0 && batch.fract() == 0.0) || !(*tol >= 0.0) {
+            let whole = *batch >= 1.0 && batch.fract() == 0.0;
+            if !whole || tol.is_nan() || *tol < 0.0 {
                 bail!("-a {batch} {tol}: the batch must be a whole number ≥ 1 and the tolerance ≥ 0");
             }
             Some(Adaptive { batch: *batch as u32, tolerance: *tol })
@@ -333,6 +353,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         max_depth: args.max_depth,
         rr_depth: (!args.no_rr).then_some(args.rr_depth),
         bounces,
+        bxdf_options: BxdfOptions {
+            fresnel: if args.fresnel == "schlick" { FresnelModel::Schlick } else { FresnelModel::Exact },
+            conductor_distribution: if args.microfacet == "ggx" {
+                MicrofacetDistribution::Ggx
+            } else {
+                MicrofacetDistribution::Beckmann
+            },
+            ..BxdfOptions::default()
+        },
         bounce_layers: args.bounce_layers,
         adaptive,
         seed: args.seed,
