@@ -51,7 +51,7 @@ done
 
 # Part 6: depth of field and aperture shapes.
 for b in 0.05 0.15 0.25; do
-  pt -s 64 -m 5 -b $b -d 4.2 -r 480 360 -f "$out/dof_b$b.png" "$S/cs184/sky/CBdragon.dae"
+  pt -s 64 -m 5 -b $b -r 480 360 -f "$out/dof_b$b.png" "$S/cs184/sky/CBdragon.dae"
 done
 for a in circle square polygon:6; do
   pt -s 64 -m 5 -b 0.2 -d 3.2 --aperture $a -r 480 360 -f "$out/aperture_${a%%:*}.png" "$S/cs184/sky/CBspheres.dae"

@@ -52,9 +52,14 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = <Cli as clap::CommandFactory>::command().get_matches();
+    let cli = match <Cli as clap::FromArgMatches>::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    let given = |id: &str| matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine);
     let result = match &cli.command {
-        None => render_cmd::run(&cli.render),
+        None => render_cmd::run(&cli.render, &given),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Rays(a)) => rays_cmd::run(a),

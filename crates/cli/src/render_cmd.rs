@@ -221,8 +221,10 @@ fn default_output(scene: &Path) -> PathBuf {
     PathBuf::from(format!("{stem}.png"))
 }
 
-/// Renders a scene as the arguments ask.
-pub fn run(args: &RenderArgs) -> Result<()> {
+/// Renders a scene as the arguments ask. `given(id)` says whether the flag of argument `id` was
+/// on the command line: those win over a scene file's `[render]` hints, which win over the
+/// defaults.
+pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
     let scene_path = args.scene.as_deref().context("a scene file is required")?;
     let (width, height) = (args.resolution[0], args.resolution[1]);
     if width == 0 || height == 0 || u64::from(width) * u64::from(height) > MAX_PIXELS {
@@ -255,6 +257,19 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         scene.environment = Some(map);
     }
     let load_time = t0.elapsed();
+    let hints = scene.render_settings.unwrap_or_default();
+    let pick = |id: &str, flag: u32, hint: Option<u32>| if given(id) { flag } else { hint.unwrap_or(flag) };
+    let spp = pick("spp", args.spp, hints.spp);
+    let max_depth = pick("max_depth", args.max_depth, hints.max_depth);
+    let light_samples = pick("light_samples", args.light_samples, hints.light_samples);
+    let seed = if given("seed") { args.seed } else { hints.seed.unwrap_or(args.seed) };
+    let (width, height) = match hints.resolution {
+        Some([w, h]) if !given("resolution") => (w, h),
+        _ => (width, height),
+    };
+    if width == 0 || height == 0 || u64::from(width) * u64::from(height) > MAX_PIXELS || spp == 0 {
+        bail!("{}: the scene's [render] settings ask for an empty or too large image", scene_path.display());
+    }
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
@@ -269,9 +284,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         _ => BounceFilter::All,
     };
     if let Some(k) = args.only_bounce.or(args.max_bounce)
-        && k > args.max_depth
+        && k > max_depth
     {
-        bail!("bounce {k} is deeper than the maximum depth -m {}: raise -m", args.max_depth);
+        bail!("bounce {k} is deeper than the maximum depth -m {max_depth}: raise -m");
     }
     let exr_output = pathtracer_film::OutputFormat::from_path(&output)? == pathtracer_film::OutputFormat::Exr;
     if args.bounce_layers && !exr_output {
@@ -315,7 +330,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             Camera::from_cs184_settings(&text, width, height).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?
         }
         None => {
-            let mut c = Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), width, height);
+            // CS184's COLLADA files are framed as CS184 does (the camera's position ignored);
+            // every other format places its camera itself.
+            let collada = scene_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("dae"));
+            let mut c = match (&camera_desc, collada) {
+                (Some(d), false) => Camera::from_desc(d, scene.camera_bounds(), width, height),
+                _ => Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), width, height),
+            };
             c.lens.focal_distance = c.target_distance();
             c
         }
@@ -348,9 +369,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         _ => None,
     };
     let settings = RenderSettings {
-        spp: args.spp,
-        light_samples: args.light_samples,
-        max_depth: args.max_depth,
+        spp,
+        light_samples,
+        max_depth,
         rr_depth: (!args.no_rr).then_some(args.rr_depth),
         bounces,
         bxdf_options: BxdfOptions {
@@ -364,7 +385,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         },
         bounce_layers: args.bounce_layers,
         adaptive,
-        seed: args.seed,
+        seed,
         integrator,
         direct,
         count_traversal: args.stats,

@@ -194,6 +194,33 @@ impl Camera {
         }
     }
 
+    /// The camera a scene file places itself (glTF, the native format; not CS184's COLLADA,
+    /// see [`Camera::cs184`]): the eye at T·(0,0,0), looking down T's −z, T's y up, with the
+    /// vertical field of view kept at the output's height. `target` is put at the distance of
+    /// the bounds' centre (the default focal distance).
+    #[must_use]
+    pub fn from_desc(desc: &CameraDesc, bounds: Bounds3, width: u32, height: u32) -> Self {
+        let t = desc.camera_to_world;
+        let eye = t.transform_point3(DVec3::ZERO);
+        let back = t.transform_vector3(DVec3::Z).normalize_or(DVec3::Z);
+        let right = t.transform_vector3(DVec3::X).normalize_or(DVec3::X);
+        let up = back.cross(right).normalize_or(DVec3::Y);
+        let right = up.cross(back);
+        let screen_dist = f64::from(height) / (2.0 * (desc.vfov.to_radians() / 2.0).tan());
+        let dist = if bounds.is_empty() { 1.0 } else { (bounds.centroid().as_dvec3() - eye).length().max(1e-3) };
+        Self {
+            eye: eye.as_vec3(),
+            target: (eye - dist * back).as_vec3(),
+            basis: [right.as_vec3(), up.as_vec3(), back.as_vec3()],
+            hfov: 2.0 * (f64::from(width) / (2.0 * screen_dist)).atan().to_degrees(),
+            vfov: 2.0 * (f64::from(height) / (2.0 * screen_dist)).atan().to_degrees(),
+            screen_dist,
+            width,
+            height,
+            lens: ThinLens::PINHOLE,
+        }
+    }
+
     /// The ray through film position `p` (pixels; (0, 0) is the top-left corner of the image,
     /// x to the right, y down). The direction is unit length.
     #[inline]
@@ -333,6 +360,18 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_placed_camera_looks_where_its_transform_says() {
+        let desc =
+            CameraDesc::look_at(DVec3::new(1.0, 2.0, 3.0), DVec3::new(1.0, 2.0, -1.0), DVec3::Y, 40.0, 1.5).unwrap();
+        let c = Camera::from_desc(&desc, Bounds3::from_points(Vec3::splat(-1.0), Vec3::ONE), 300, 200);
+        assert!((c.eye - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-5);
+        assert!((c.generate_ray(Vec2::new(150.0, 100.0)).d - Vec3::NEG_Z).length() < 1e-5);
+        assert!((c.vfov - 40.0).abs() < 1e-4, "{}", c.vfov);
+        // The top edge is up.
+        assert!(c.generate_ray(Vec2::new(150.0, 0.0)).d.y > 0.0);
+    }
 
     #[test]
     fn camera_settings_round_trip() {

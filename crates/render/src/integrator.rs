@@ -157,8 +157,19 @@ impl Integrator<'_> {
     /// The BSDF at a hit.
     #[must_use]
     pub fn bsdf(&self, si: &SurfaceInteraction) -> Bsdf {
-        let kind = &self.scene.scene.materials[si.material as usize].kind;
-        Bsdf::new(Bxdf::from_material_with(kind, &self.bxdf_options), si.ns, si.n)
+        Bsdf::new(Bxdf::from_material_with(&self.material_kind(si), &self.bxdf_options), si.ns, si.n)
+    }
+
+    /// The material at a hit, with its base-colour texture (if any) applied to a diffuse
+    /// reflectance at the hit's texture coordinates.
+    fn material_kind(&self, si: &SurfaceInteraction) -> pathtracer_scene::MaterialKind {
+        let m = &self.scene.scene.materials[si.material as usize];
+        match (m.kind, &m.base_color_texture) {
+            (pathtracer_scene::MaterialKind::Diffuse { reflectance }, Some(t)) => {
+                pathtracer_scene::MaterialKind::Diffuse { reflectance: reflectance * t.sample(si.uv) }
+            }
+            (kind, _) => kind,
+        }
     }
 
     /// The albedo of the surface at `si` for auxiliary buffers: the diffuse or specular
@@ -167,7 +178,7 @@ impl Integrator<'_> {
     #[must_use]
     pub fn albedo(&self, si: &SurfaceInteraction) -> Vec3 {
         use pathtracer_scene::MaterialKind as K;
-        match self.scene.scene.materials[si.material as usize].kind {
+        match self.material_kind(si) {
             K::Diffuse { reflectance } | K::Mirror { reflectance } => reflectance,
             K::Glass { transmittance, .. } | K::Refraction { transmittance, .. } => transmittance,
             K::Microfacet { eta, k, .. } => {
