@@ -355,16 +355,22 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
     ) -> Vec3 {
         let n = self.light_samples.max(1);
+        if self.direct == DirectStrategy::Mis {
+            // Veach's multi-sample model: n light samples and one BSDF sample, each weighted
+            // by the power heuristic with those counts.
+            let mut sum = Vec3::ZERO;
+            for _ in 0..n {
+                sum += self.sample_light_counted(si, bsdf, wo, sampler, counters, n as f32);
+            }
+            return sum / n as f32 + self.sample_bsdf(si, bsdf, wo, sampler, counters, Some(n as f32));
+        }
         let mut sum = Vec3::ZERO;
         for _ in 0..n {
             sum += match self.direct {
                 DirectStrategy::Hemisphere => self.sample_hemisphere(si, bsdf, wo, sampler, counters),
-                DirectStrategy::Lights => self.sample_light(si, bsdf, wo, sampler, counters, false),
-                DirectStrategy::Bsdf => self.sample_bsdf(si, bsdf, wo, sampler, counters, false),
-                DirectStrategy::Mis => {
-                    self.sample_light(si, bsdf, wo, sampler, counters, true)
-                        + self.sample_bsdf(si, bsdf, wo, sampler, counters, true)
-                }
+                DirectStrategy::Lights => self.sample_light_weighted(si, bsdf, wo, sampler, counters, None),
+                DirectStrategy::Bsdf => self.sample_bsdf(si, bsdf, wo, sampler, counters, None),
+                DirectStrategy::Mis => unreachable!("handled above"),
             };
         }
         sum / n as f32
@@ -420,20 +426,6 @@ impl Integrator<'_> {
         }
     }
 
-    /// One light sample (a light chosen by power, a point on it, a shadow ray), MIS-weighted
-    /// against BSDF sampling when `mis` is set.
-    fn sample_light(
-        &self,
-        si: &SurfaceInteraction,
-        bsdf: &Bsdf,
-        wo: Vec3,
-        sampler: &mut IndependentSampler,
-        counters: &mut RayCounters,
-        mis: bool,
-    ) -> Vec3 {
-        self.sample_light_weighted(si, bsdf, wo, sampler, counters, mis.then_some(1.0))
-    }
-
     /// One light sample weighted for `n_light` light samples against one BSDF sample.
     fn sample_light_counted(
         &self,
@@ -447,8 +439,9 @@ impl Integrator<'_> {
         self.sample_light_weighted(si, bsdf, wo, sampler, counters, Some(n_light))
     }
 
-    /// One light sample; with `mis_count = Some(n)`, weighted by the power heuristic for `n`
-    /// light samples against one BSDF sample.
+    /// One light sample (a light chosen by power, a point on it, a shadow ray); with
+    /// `mis_count = Some(n)`, weighted by the power heuristic for `n` light samples against one
+    /// BSDF sample.
     fn sample_light_weighted(
         &self,
         si: &SurfaceInteraction,
@@ -488,8 +481,8 @@ impl Integrator<'_> {
         f * ls.li * weight / p_light
     }
 
-    /// One BSDF sample that reaches an emitter, MIS-weighted against light sampling when
-    /// `mis` is set.
+    /// One BSDF sample that reaches an emitter; with `mis_light_count = Some(n)`, weighted by
+    /// the power heuristic against `n` light samples.
     fn sample_bsdf(
         &self,
         si: &SurfaceInteraction,
@@ -497,7 +490,7 @@ impl Integrator<'_> {
         wo: Vec3,
         sampler: &mut IndependentSampler,
         counters: &mut RayCounters,
-        mis: bool,
+        mis_light_count: Option<f32>,
     ) -> Vec3 {
         let uc = sampler.get_1d();
         let u = sampler.get_2d();
@@ -512,7 +505,10 @@ impl Integrator<'_> {
         if le == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        let weight = if bs.is_delta || !mis { 1.0 } else { power_heuristic(1.0, bs.pdf, 1.0, p_light) };
+        let weight = match mis_light_count {
+            Some(n) if !bs.is_delta => power_heuristic(1.0, bs.pdf, n, p_light),
+            _ => 1.0,
+        };
         f * le * weight / bs.pdf
     }
 }
