@@ -208,3 +208,28 @@ fn shared_environment_maps_load_and_dwab_is_refused_by_name() {
     let e = pathtracer_scene::envmap::load(&env.join("dwab/sunset_dwab.exr")).unwrap_err().to_string();
     assert!(e.contains("sunset_dwab.exr") && e.contains("DWAB"), "{e}");
 }
+
+#[test]
+fn shared_ply_meshes_load_with_their_documented_counts() {
+    let Some(dir) = shared_scenes_dir() else {
+        eprintln!("skipped: the shared scenes folder is missing (set PATHTRACER_SCENES)");
+        return;
+    };
+    for (file, vertices, triangles, has_normals) in
+        [("meshes/stanford_dragon_100k.ply", 50_000, 100_000, true), ("meshes/stanford_lucy_100k.ply", 49_987, 99_970, false)]
+    {
+        let s = pathtracer_scene::load(&dir.join(file)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.meshes.len(), 1, "{file}");
+        let m = &s.meshes[0];
+        assert_eq!((m.positions.len(), m.indices.len()), (vertices, triangles), "{file}");
+        assert_eq!(m.file_normals.is_some(), has_normals, "{file}");
+        if let Some(n) = &m.file_normals {
+            // README: the dragon's normals agree with the face orientation.
+            let agree = m.indices.iter().zip(n).filter(|(t, c)| {
+                let [a, b, d] = t.map(|i| m.positions[i as usize]);
+                (b - a).cross(d - a).dot(c[0] + c[1] + c[2]) > 0.0
+            });
+            assert!(agree.count() as f64 > 0.99 * triangles as f64, "{file}: normals disagree with the winding");
+        }
+    }
+}
