@@ -1,5 +1,6 @@
 //! Global illumination: the white furnace, bounce isolation, Russian roulette, adaptive
 //! sampling, and converged renders against the references in `shared/refs`.
+use pathtracer_film::metrics::{mean_luminance, read_exr, rel_mse};
 use pathtracer_math::{Vec3, luminance};
 use pathtracer_render::*;
 use pathtracer_scene::{Material, MaterialKind, Scene, Sphere, shared_scenes_dir};
@@ -154,47 +155,6 @@ fn adaptive_sampling_stops_flat_pixels_early() {
     assert!(all.sample_counts.iter().all(|&c| c == spp));
 }
 
-fn read_exr(path: &Path) -> (usize, usize, Vec<Vec3>) {
-    let img = exr::prelude::read_first_rgba_layer_from_file(
-        path,
-        |res, _| (res.width(), res.height(), vec![Vec3::ZERO; res.width() * res.height()]),
-        |(w, _, px): &mut (usize, usize, Vec<Vec3>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-            px[pos.y() * *w + pos.x()] = Vec3::new(r, g, b);
-        },
-    )
-    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    img.layer_data.channel_data.pixels
-}
-
-/// relMSE = mean over pixels and channels of (a − b)² / (b² + 0.01), optionally on 8×8 block means.
-fn rel_mse(a: &[Vec3], b: &[Vec3], w: usize, h: usize, block: usize) -> f64 {
-    let (bw, bh) = (w / block, h / block);
-    let mean = |img: &[Vec3], bx: usize, by: usize| {
-        let mut s = Vec3::ZERO;
-        for y in by * block..(by + 1) * block {
-            for x in bx * block..(bx + 1) * block {
-                s += img[y * w + x];
-            }
-        }
-        s / (block * block) as f32
-    };
-    let mut sum = 0.0f64;
-    for by in 0..bh {
-        for bx in 0..bw {
-            let (p, q) = (mean(a, bx, by), mean(b, bx, by));
-            for k in 0..3 {
-                let (x, y) = (f64::from(p[k]), f64::from(q[k]));
-                sum += (x - y) * (x - y) / (y * y + 0.01);
-            }
-        }
-    }
-    sum / (bw * bh * 3) as f64
-}
-
-fn mean_luminance(img: &[Vec3]) -> f64 {
-    img.iter().map(|p| f64::from(luminance(*p))).sum::<f64>() / img.len() as f64
-}
-
 #[test]
 fn converged_references_are_matched() {
     let Some(scenes) = shared_scenes_dir() else {
@@ -215,15 +175,15 @@ fn converged_references_are_matched() {
         let scene = RenderScene::new(loaded, &Default::default());
         let camera = Camera::cs184(desc.as_ref(), scene.camera_bounds(), 480, 360);
         let settings = RenderSettings { spp, light_samples: 1, max_depth: 5, seed: 1, ..Default::default() };
-        let ours = run(&scene, &camera, &settings).film.to_image().pixels;
-        let (w, h, converged) = read_exr(&refs.join(format!("{name}_m5.exr")));
-        let (_, _, mitsuba64) = read_exr(&refs.join(format!("{name}_m5_64spp.exr")));
-        assert_eq!((w, h), (480, 360));
+        let ours = run(&scene, &camera, &settings).film.to_image();
+        let converged = read_exr(&refs.join(format!("{name}_m5.exr"))).unwrap();
+        let mitsuba64 = read_exr(&refs.join(format!("{name}_m5_64spp.exr"))).unwrap();
+        assert_eq!((converged.width, converged.height), (480, 360));
         let (lo, lr) = (mean_luminance(&ours), mean_luminance(&converged));
         assert!((lo / lr - 1.0).abs() < 0.02, "{name}: mean luminance {lo} vs reference {lr}");
         let scale = 64.0 / f64::from(spp);
-        let (yard, yard_block) = (rel_mse(&mitsuba64, &converged, w, h, 1), rel_mse(&mitsuba64, &converged, w, h, 8));
-        let (ours_px, ours_block) = (rel_mse(&ours, &converged, w, h, 1), rel_mse(&ours, &converged, w, h, 8));
+        let (yard, yard_block) = (rel_mse(&mitsuba64, &converged, 1), rel_mse(&mitsuba64, &converged, 8));
+        let (ours_px, ours_block) = (rel_mse(&ours, &converged, 1), rel_mse(&ours, &converged, 8));
         eprintln!(
             "{name}: mean luminance {lo:.5} vs {lr:.5}; relMSE {ours_px:.3e} (yardstick ×{scale}: {:.3e}), 8×8 blocks {ours_block:.3e} ({:.3e})",
             yard * scale,

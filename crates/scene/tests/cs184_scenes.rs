@@ -215,9 +215,10 @@ fn shared_ply_meshes_load_with_their_documented_counts() {
         eprintln!("skipped: the shared scenes folder is missing (set PATHTRACER_SCENES)");
         return;
     };
-    for (file, vertices, triangles, has_normals) in
-        [("meshes/stanford_dragon_100k.ply", 50_000, 100_000, true), ("meshes/stanford_lucy_100k.ply", 49_987, 99_970, false)]
-    {
+    for (file, vertices, triangles, has_normals) in [
+        ("meshes/stanford_dragon_100k.ply", 50_000, 100_000, true),
+        ("meshes/stanford_lucy_100k.ply", 49_987, 99_970, false),
+    ] {
         let s = pathtracer_scene::load(&dir.join(file)).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(s.meshes.len(), 1, "{file}");
         let m = &s.meshes[0];
