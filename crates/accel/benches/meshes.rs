@@ -10,7 +10,11 @@ use std::hint::black_box;
 use std::time::Duration;
 
 fn triangles(scene: &pathtracer_scene::Scene) -> Vec<Shape> {
-    scene.meshes.iter().flat_map(|m| m.indices.iter().map(|t| Shape::Triangle(t.map(|i| m.positions[i as usize])))).collect()
+    scene
+        .meshes
+        .iter()
+        .flat_map(|m| m.indices.iter().map(|t| Shape::Triangle(t.map(|i| m.positions[i as usize]))))
+        .collect()
 }
 
 /// A UV sphere of `2·n·n` triangles with a bumpy radius.
@@ -80,7 +84,9 @@ fn benches(c: &mut Criterion) {
                 bench_mesh(c, name, &triangles(&scene));
             }
         }
-        None => eprintln!("skipped the bunny and the dragon: the shared scenes folder is missing (set PATHTRACER_SCENES)"),
+        None => {
+            eprintln!("skipped the bunny and the dragon: the shared scenes folder is missing (set PATHTRACER_SCENES)")
+        }
     }
     bench_mesh(c, "sphere_1m", &displaced_sphere(708));
 }

@@ -429,7 +429,7 @@ impl Builder<'_> {
                 None => default_id(&mut scene),
             };
             let center = Vec3::from_array(s.center);
-            if !(s.radius > 0.0 && s.radius.is_finite()) || !center.is_finite() {
+            if !(s.radius > 0.0 && s.radius.is_finite() && center.is_finite()) {
                 return Err(self.err(
                     sp,
                     "sphere",
