@@ -257,7 +257,6 @@ impl Integrator<'_> {
         let n_light = self.light_samples.max(1);
         let mis = self.direct == DirectStrategy::Mis;
         let nee = self.direct != DirectStrategy::Bsdf;
-        let dist = &self.scene.light_distribution;
         let mut ray = *ray;
         let mut beta = Vec3::ONE;
         let mut eta_scale = 1.0f32;
@@ -274,30 +273,13 @@ impl Integrator<'_> {
                 Some(_) if !nee => 1.0,
                 Some(_) => 0.0,
             };
-            let Some(si) = hit else {
-                if !self.scene.infinite_lights.is_empty() {
-                    let le = self.scene.le_escaped(ray.d);
-                    let p_light: f32 = prev.map_or(0.0, |(p, _, _)| {
-                        self.scene
-                            .infinite_lights
-                            .iter()
-                            .map(|&i| dist.pmf(i) * self.scene.lights[i].pdf_li(p, ray.d, Vec3::ZERO, Vec3::ZERO))
-                            .sum()
-                    });
-                    out.add(depth, beta * le * weight_of(p_light));
-                }
-                return;
-            };
-            let wo = -ray.d;
-            if let Some(li) = si.light {
-                let light = &self.scene.lights[li as usize];
-                let le = light.le(si.n, wo);
-                if le != Vec3::ZERO {
-                    let p_light =
-                        prev.map_or(0.0, |(p, _, _)| dist.pmf(li as usize) * light.pdf_li(p, ray.d, si.p, si.n));
-                    out.add(depth, beta * le * weight_of(p_light));
-                }
+            let from = prev.map(|(p, _, _)| p);
+            let (le, p_light) = self.emission_along(from, ray.d, hit.as_ref());
+            if le != Vec3::ZERO {
+                out.add(depth, beta * le * weight_of(p_light));
             }
+            let Some(si) = hit else { return };
+            let wo = -ray.d;
             if depth >= self.max_depth {
                 return;
             }
@@ -306,7 +288,7 @@ impl Integrator<'_> {
                 let direct = if mis {
                     let mut sum = Vec3::ZERO;
                     for _ in 0..n_light {
-                        sum += self.sample_light_counted(&si, &bsdf, wo, sampler, counters, n_light as f32);
+                        sum += self.sample_light_weighted(&si, &bsdf, wo, sampler, counters, Some(n_light as f32));
                     }
                     sum / n_light as f32
                 } else {
@@ -360,7 +342,7 @@ impl Integrator<'_> {
             // by the power heuristic with those counts.
             let mut sum = Vec3::ZERO;
             for _ in 0..n {
-                sum += self.sample_light_counted(si, bsdf, wo, sampler, counters, n as f32);
+                sum += self.sample_light_weighted(si, bsdf, wo, sampler, counters, Some(n as f32));
             }
             return sum / n as f32 + self.sample_bsdf(si, bsdf, wo, sampler, counters, Some(n as f32));
         }
@@ -401,14 +383,22 @@ impl Integrator<'_> {
     /// emitter or the environment), with the density light sampling would give that direction
     /// (light choice included).
     fn incident_emission(&self, si: &SurfaceInteraction, wi: Vec3, counters: &mut RayCounters) -> (Vec3, f32) {
-        let ray = si.spawn_ray(wi);
+        let hit = self.scene.geometry.intersect(&self.scene.scene, &si.spawn_ray(wi), counters);
+        self.emission_along(Some(si.p), wi, hit.as_ref())
+    }
+
+    /// What a ray leaving `from` in direction `wi` receives from the emitter it hits (`hit`) or,
+    /// if it escapes (`None`), from the lights at infinity: the radiance, and the density (per
+    /// solid angle at `from`, light choice included) with which light sampling at `from` picks
+    /// that direction — 0 when there is no `from` (a camera ray) or the light cannot be sampled.
+    fn emission_along(&self, from: Option<Vec3>, wi: Vec3, hit: Option<&SurfaceInteraction>) -> (Vec3, f32) {
         let dist: &LightDistribution = &self.scene.light_distribution;
-        match self.scene.geometry.intersect(&self.scene.scene, &ray, counters) {
+        match hit {
             Some(hit) => match hit.light {
                 Some(li) => {
                     let light = &self.scene.lights[li as usize];
                     let le = light.le(hit.n, -wi);
-                    let pdf = dist.pmf(li as usize) * light.pdf_li(si.p, wi, hit.p, hit.n);
+                    let pdf = from.map_or(0.0, |p| dist.pmf(li as usize) * light.pdf_li(p, wi, hit.p, hit.n));
                     (le, pdf)
                 }
                 None => (Vec3::ZERO, 0.0),
@@ -419,24 +409,13 @@ impl Integrator<'_> {
                 for &i in &self.scene.infinite_lights {
                     let light = &self.scene.lights[i];
                     le += light.le_escaped(wi);
-                    pdf += dist.pmf(i) * light.pdf_li(si.p, wi, Vec3::ZERO, Vec3::ZERO);
+                    if let Some(p) = from {
+                        pdf += dist.pmf(i) * light.pdf_li(p, wi, Vec3::ZERO, Vec3::ZERO);
+                    }
                 }
                 (le, pdf)
             }
         }
-    }
-
-    /// One light sample weighted for `n_light` light samples against one BSDF sample.
-    fn sample_light_counted(
-        &self,
-        si: &SurfaceInteraction,
-        bsdf: &Bsdf,
-        wo: Vec3,
-        sampler: &mut IndependentSampler,
-        counters: &mut RayCounters,
-        n_light: f32,
-    ) -> Vec3 {
-        self.sample_light_weighted(si, bsdf, wo, sampler, counters, Some(n_light))
     }
 
     /// One light sample (a light chosen by power, a point on it, a shadow ray); with
