@@ -23,6 +23,7 @@ pub mod denoise;
 pub mod metrics;
 mod output;
 pub mod post;
+pub mod state;
 pub mod tonemap;
 
 pub use blur::gaussian_blur;
@@ -34,6 +35,7 @@ pub use post::{
     Bloom, MAX_BLOOM_RADIUS, MAX_RADIAL_BLUR, PostSettings, Vignette, apply, luminance, parse_bloom, parse_radial_blur,
     parse_vignette,
 };
+pub use state::{AovPixel, FilmMeta, FilmState, MergeError, PixelState, job_differences};
 pub use tonemap::{Tonemap, aces_narkowicz, parse_tonemap, reinhard};
 
 use glam::Vec3;

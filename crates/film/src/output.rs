@@ -55,6 +55,23 @@ pub enum FilmError {
         /// The encoder's message.
         message: String,
     },
+    /// A film file cannot be decoded.
+    #[error("{}: cannot read the film: {message}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// An EXR file without the film state this program writes (so it cannot be resumed or
+    /// merged).
+    #[error("{}: not a film this program wrote (no film state: {missing} is missing)", path.display())]
+    NoFilmState {
+        /// The file.
+        path: PathBuf,
+        /// What is missing.
+        missing: String,
+    },
 }
 
 /// Checks, before any rendering, that `path` has a supported extension and can be written:

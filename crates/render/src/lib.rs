@@ -36,5 +36,8 @@ pub use geometry::{RayCounters, SceneGeometry, SurfaceInteraction};
 pub use integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 pub use light::{EnvSampling, EnvironmentLight, Light, LightDistribution, LightSample};
 pub use render_scene::RenderScene;
-pub use renderer::{Adaptive, AovBuffers, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, render};
+pub use renderer::{
+    Adaptive, AovBuffers, PassStats, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, new_film, render,
+    render_pass,
+};
 pub use sampler::IndependentSampler;

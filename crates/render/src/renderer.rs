@@ -5,7 +5,8 @@ use crate::geometry::RayCounters;
 use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 use crate::render_scene::RenderScene;
 use crate::sampler::IndependentSampler;
-use pathtracer_film::Film;
+use glam::DVec3;
+use pathtracer_film::{AovPixel, Film, FilmState, Image, PixelState};
 use pathtracer_math::{Vec2, Vec3, luminance};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -113,6 +114,8 @@ pub struct RenderOutput {
     pub aovs: Option<AovBuffers>,
     /// Counters and timings.
     pub stats: RenderStats,
+    /// The accumulation state the images were made from.
+    pub state: FilmState,
 }
 
 /// Auxiliary buffers of the first hit of the camera rays, averaged over a pixel's samples: the
@@ -128,37 +131,83 @@ pub struct AovBuffers {
     pub depth: Vec<f32>,
 }
 
-/// The results of one tile.
-struct Tile {
+/// The film a render of `settings` through `camera` accumulates into: the camera's size, the
+/// region of [`RenderSettings::region`] (clamped to the image), bounce layers and AOVs as
+/// asked, no sample ranges yet.
+#[must_use]
+pub fn new_film(camera: &Camera, settings: &RenderSettings) -> FilmState {
+    let n_layers = if settings.bounce_layers { settings.max_depth as usize + 1 } else { 0 };
+    FilmState::new(camera.width, camera.height, region_of(camera, settings), n_layers, settings.aovs)
+}
+
+/// The region of `settings` clamped to the image: x, y, width, height.
+fn region_of(camera: &Camera, settings: &RenderSettings) -> [u32; 4] {
+    let (w, h) = (camera.width, camera.height);
+    let [rx, ry, rw, rh] = settings.region.unwrap_or([0, 0, w, h]);
+    let (rx1, ry1) = ((rx.saturating_add(rw)).min(w), (ry.saturating_add(rh)).min(h));
+    let (rx, ry) = (rx.min(rx1), ry.min(ry1));
+    [rx, ry, rx1 - rx, ry1 - ry]
+}
+
+/// What one [`render_pass`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PassStats {
+    /// Rays traced (and traversal work, if it was counted).
+    pub counters: RayCounters,
+    /// Camera samples taken.
+    pub samples: u64,
+    /// Whether `cancel` stopped the pass before every tile was done.
+    pub cancelled: bool,
+}
+
+/// One tile's pixels, copied out of the film and back.
+struct TileWork {
     x0: u32,
     y0: u32,
     x1: u32,
     y1: u32,
-    /// Per pixel: sum of samples and the sample count.
-    sums: Vec<(Vec3, u32)>,
-    /// Per pixel and bounce (row-major pixels, then bounces).
-    layers: Vec<Vec3>,
-    /// Per pixel, when AOVs are asked for: albedo sum, normal sum, depth sum and hit count.
-    aovs: Vec<(Vec3, Vec3, f32, u32)>,
+    pixels: Vec<PixelState>,
+    bounces: Vec<DVec3>,
+    aovs: Vec<AovPixel>,
     counters: RayCounters,
+    samples: u64,
 }
 
-/// Renders the image seen by `camera`.
+/// CS184's stopping rule: with `n` samples taken (a multiple of the batch, more than one), the
+/// pixel stops when the 95 % confidence interval of its illuminance is within the tolerance.
+#[inline]
+fn converged(adaptive: Option<Adaptive>, p: &PixelState) -> bool {
+    let Some(a) = adaptive else { return false };
+    let n = p.count;
+    if n <= 1 || n % a.batch != 0 {
+        return false;
+    }
+    let nf = f64::from(n);
+    let mean = p.lum_sum / nf;
+    let var = ((p.lum_sq_sum - p.lum_sum * p.lum_sum / nf) / (nf - 1.0)).max(0.0);
+    1.96 * (var / nf).sqrt() <= f64::from(a.tolerance) * mean
+}
+
+/// One progressive pass: every pixel of the film's region takes samples until it holds
+/// `until` (at most [`RenderSettings::spp`]) or adaptive sampling stops it, continuing at its
+/// own next sample index ([`FilmState::next_index`]); the caller opens the film's sample range
+/// first ([`FilmState::open_range`]).
 ///
-/// Pixels are computed independently, each from its own random streams (seed, pixel, sample),
-/// and each pixel's samples are summed in order, so the image is bit-identical whatever the
-/// number of threads (the caller picks the rayon pool); adaptive stopping depends only on a
-/// pixel's own samples, so it is reproducible too. `progress` is called with the number of
-/// pixels done after each tile; setting `cancel` stops the render at the next tile, leaving the
-/// unfinished tiles black (their pixels have no samples).
-pub fn render(
+/// Each (pixel, sample index) has its own random stream and every pixel adds its samples to
+/// its sums in index order, so the film after any sequence of passes is bit-identical to the
+/// film after one pass to the same count, whatever the number of threads (the caller picks the
+/// rayon pool). Tiles of [`TILE_SIZE`]² pixels run in parallel; `progress` gets the number of
+/// samples taken so far in this pass after each tile, and setting `cancel` stops the pass
+/// before the next tile (the tiles done keep their samples; the others keep what they had).
+pub fn render_pass(
     scene: &RenderScene,
     camera: &Camera,
     settings: &RenderSettings,
+    film: &mut FilmState,
+    until: u32,
     progress: &(dyn Fn(u64) + Sync),
     cancel: &AtomicBool,
-) -> RenderOutput {
-    let start = Instant::now();
+) -> PassStats {
     let integrator = Integrator {
         scene,
         kind: settings.integrator,
@@ -169,121 +218,184 @@ pub fn render(
         bounces: settings.bounces,
         bxdf_options: settings.bxdf_options,
     };
-    let n_layers = if settings.bounce_layers { settings.max_depth as usize + 1 } else { 0 };
-    let (w, h) = (camera.width, camera.height);
-    let [rx, ry, rw, rh] = settings.region.unwrap_or([0, 0, w, h]);
-    let (rx1, ry1) = ((rx.saturating_add(rw)).min(w), (ry.saturating_add(rh)).min(h));
-    let (rx, ry) = (rx.min(rx1), ry.min(ry1));
-    let tiles: Vec<(u32, u32)> = (0..(ry1 - ry).div_ceil(TILE_SIZE))
-        .flat_map(|ty| (0..(rx1 - rx).div_ceil(TILE_SIZE)).map(move |tx| (rx + tx * TILE_SIZE, ry + ty * TILE_SIZE)))
+    let until = until.min(settings.spp.max(1));
+    let n_layers = film.bounce_layers;
+    let with_aovs = !film.aovs.is_empty();
+    let w = film.width();
+    let [rx, ry, rw, rh] = film.meta.region;
+    let (rx1, ry1) = (rx + rw, ry + rh);
+    let tiles: Vec<(u32, u32)> = (0..rh.div_ceil(TILE_SIZE))
+        .flat_map(|ty| (0..rw.div_ceil(TILE_SIZE)).map(move |tx| (rx + tx * TILE_SIZE, ry + ty * TILE_SIZE)))
         .collect();
-    let region_pixels = u64::from(rx1 - rx) * u64::from(ry1 - ry);
-    let done = AtomicU64::new(0);
-    let spp = settings.spp.max(1);
     let adaptive = settings.adaptive.filter(|a| a.batch > 0 && a.tolerance > 0.0);
-    let results: Vec<Option<Tile>> = tiles
+    let centre = settings.spp <= 1;
+    let taken = AtomicU64::new(0);
+    let film_ref = &*film;
+    let results: Vec<Option<TileWork>> = tiles
         .par_iter()
         .map(|&(x0, y0)| {
             if cancel.load(Ordering::Relaxed) {
                 return None;
             }
             let (x1, y1) = ((x0 + TILE_SIZE).min(rx1), (y0 + TILE_SIZE).min(ry1));
+            let idx: Vec<usize> = (y0..y1).flat_map(|y| (x0..x1).map(move |x| film_ref.index(x, y))).collect();
+            let mut t = TileWork {
+                x0,
+                y0,
+                x1,
+                y1,
+                pixels: idx.iter().map(|&i| film_ref.pixels[i]).collect(),
+                bounces: idx
+                    .iter()
+                    .flat_map(|&i| film_ref.bounces[i * n_layers..(i + 1) * n_layers].to_vec())
+                    .collect(),
+                aovs: if with_aovs { idx.iter().map(|&i| film_ref.aovs[i]).collect() } else { Vec::new() },
+                counters: RayCounters { count_traversal: settings.count_traversal, ..Default::default() },
+                samples: 0,
+            };
             let mut sampler = IndependentSampler::new(settings.seed);
-            let mut counters = RayCounters { count_traversal: settings.count_traversal, ..Default::default() };
-            let n_pixels = ((x1 - x0) * (y1 - y0)) as usize;
-            let mut sums = Vec::with_capacity(n_pixels);
-            let mut layers = vec![Vec3::ZERO; n_pixels * n_layers];
-            let mut aovs = Vec::with_capacity(if settings.aovs { n_pixels } else { 0 });
-            let mut k = 0usize;
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let pixel = u64::from(y) * u64::from(w) + u64::from(x);
-                    let mut sum = Vec3::ZERO;
-                    let (mut s1, mut s2) = (0.0f64, 0.0f64);
-                    let mut aov = (Vec3::ZERO, Vec3::ZERO, 0.0f32, 0u32);
-                    let mut taken = 0u32;
-                    let pixel_layers = &mut layers[k * n_layers..(k + 1) * n_layers];
-                    for s in 0..spp {
-                        sampler.start_pixel_sample(pixel, u64::from(s));
-                        let offset = if spp == 1 { Vec2::splat(0.5) } else { sampler.get_2d() };
-                        let film = Vec2::new(x as f32, y as f32) + offset;
-                        let ray = if camera.lens.radius > 0.0 {
-                            camera.generate_ray_lens(film, sampler.get_2d())
-                        } else {
-                            camera.generate_ray(film)
-                        };
-                        if settings.aovs
-                            && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, &mut counters)
-                        {
-                            aov.0 += albedo;
-                            aov.1 += normal;
-                            aov.2 += depth;
-                            aov.3 += 1;
-                        }
-                        let l = integrator.li(&ray, &mut sampler, &mut counters, Some(&mut *pixel_layers));
-                        sum += l;
-                        taken = s + 1;
-                        if let Some(a) = adaptive {
-                            let v = f64::from(luminance(l));
-                            s1 += v;
-                            s2 += v * v;
-                            if taken % a.batch == 0 && taken < spp && taken > 1 {
-                                let n = f64::from(taken);
-                                let mean = s1 / n;
-                                let var = ((s2 - s1 * s1 / n) / (n - 1.0)).max(0.0);
-                                if 1.96 * (var / n).sqrt() <= f64::from(a.tolerance) * mean {
-                                    break;
-                                }
-                            }
-                        }
+            let mut layer_buf = vec![Vec3::ZERO; n_layers];
+            for (k, &i) in idx.iter().enumerate() {
+                let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+                let pixel = u64::from(y) * u64::from(w) + u64::from(x);
+                let mut index = film_ref.next_index(i);
+                let p = &mut t.pixels[k];
+                while p.count < until && !converged(adaptive, p) {
+                    sampler.start_pixel_sample(pixel, u64::from(index));
+                    let offset = if centre { Vec2::splat(0.5) } else { sampler.get_2d() };
+                    let film_p = Vec2::new(x as f32, y as f32) + offset;
+                    let ray = if camera.lens.radius > 0.0 {
+                        camera.generate_ray_lens(film_p, sampler.get_2d())
+                    } else {
+                        camera.generate_ray(film_p)
+                    };
+                    if with_aovs && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, &mut t.counters) {
+                        let a = &mut t.aovs[k];
+                        a.albedo += albedo.as_dvec3();
+                        a.normal += normal.as_dvec3();
+                        a.depth += f64::from(depth);
+                        a.hits += 1;
                     }
-                    sums.push((sum, taken));
-                    if settings.aovs {
-                        aovs.push(aov);
-                    }
-                    k += 1;
+                    let l = if n_layers > 0 {
+                        layer_buf.fill(Vec3::ZERO);
+                        let l = integrator.li(&ray, &mut sampler, &mut t.counters, Some(&mut layer_buf));
+                        for (b, v) in t.bounces[k * n_layers..(k + 1) * n_layers].iter_mut().zip(&layer_buf) {
+                            *b += v.as_dvec3();
+                        }
+                        l
+                    } else {
+                        integrator.li(&ray, &mut sampler, &mut t.counters, None)
+                    };
+                    p.add(l, luminance(l));
+                    t.samples += 1;
+                    index += 1;
                 }
             }
-            let n = done.fetch_add(n_pixels as u64, Ordering::Relaxed) + n_pixels as u64;
+            let n = taken.fetch_add(t.samples, Ordering::Relaxed) + t.samples;
             progress(n);
-            Some(Tile { x0, y0, x1, y1, sums, layers, aovs, counters })
+            Some(t)
         })
         .collect();
-    let mut film = Film::new(w, h);
-    let mut bounce_layers = vec![Film::new(w, h); n_layers];
-    let mut sample_counts = vec![0u32; w as usize * h as usize];
-    let mut aov_buffers = settings.aovs.then(|| AovBuffers {
-        albedo: Film::new(w, h),
-        normal: Film::new(w, h),
-        depth: vec![f32::INFINITY; w as usize * h as usize],
-    });
-    let mut stats = RenderStats::default();
-    for t in results.into_iter().flatten() {
+    let mut stats = PassStats {
+        counters: RayCounters { count_traversal: settings.count_traversal, ..Default::default() },
+        ..Default::default()
+    };
+    let mut done = 0usize;
+    for t in results.iter().flatten() {
         let mut k = 0usize;
         for y in t.y0..t.y1 {
             for x in t.x0..t.x1 {
-                let (sum, n) = t.sums[k];
-                film.set_pixel(x, y, sum, n as f32);
-                for (b, layer) in bounce_layers.iter_mut().enumerate() {
-                    layer.set_pixel(x, y, t.layers[k * n_layers + b], n as f32);
+                let i = film.index(x, y);
+                film.pixels[i] = t.pixels[k];
+                film.bounces[i * n_layers..(i + 1) * n_layers]
+                    .copy_from_slice(&t.bounces[k * n_layers..(k + 1) * n_layers]);
+                if with_aovs {
+                    film.aovs[i] = t.aovs[k];
                 }
-                sample_counts[y as usize * w as usize + x as usize] = n;
-                if let Some(b) = aov_buffers.as_mut() {
-                    let (albedo, normal, depth, hits) = t.aovs[k];
-                    b.albedo.set_pixel(x, y, albedo, n as f32);
-                    b.normal.set_pixel(x, y, normal.normalize_or_zero(), 1.0);
-                    if hits > 0 {
-                        b.depth[y as usize * w as usize + x as usize] = depth / hits as f32;
-                    }
-                }
-                stats.samples += u64::from(n);
                 k += 1;
             }
         }
         stats.counters.merge(&t.counters);
-        stats.pixels_done += u64::from((t.x1 - t.x0) * (t.y1 - t.y0));
+        stats.samples += t.samples;
+        done += 1;
     }
-    stats.cancelled = stats.pixels_done < region_pixels;
-    stats.time = start.elapsed();
-    RenderOutput { film, bounce_layers, sample_counts, aovs: aov_buffers, stats }
+    stats.cancelled = done < tiles.len();
+    stats
+}
+
+/// Renders the image seen by `camera` in one pass to [`RenderSettings::spp`] samples per
+/// pixel (sample indices from 0): [`new_film`] + [`render_pass`], collected as a
+/// [`RenderOutput`]. `progress` gets the pixels finished so far; `cancel` stops the render
+/// before the next tile, leaving unfinished tiles black.
+pub fn render(
+    scene: &RenderScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    progress: &(dyn Fn(u64) + Sync),
+    cancel: &AtomicBool,
+) -> RenderOutput {
+    let start = Instant::now();
+    let spp = settings.spp.max(1);
+    let mut film = new_film(camera, settings);
+    film.open_range(0, spp);
+    let pass = render_pass(scene, camera, settings, &mut film, spp, &|n| progress(n / u64::from(spp)), cancel);
+    RenderOutput::from_film(film, &pass, spp, start.elapsed())
+}
+
+impl RenderOutput {
+    /// The output of a render whose film is `film`, after passes with the combined `stats`,
+    /// for `spp` samples per pixel at most.
+    #[must_use]
+    pub fn from_film(film: FilmState, stats: &PassStats, spp: u32, time: Duration) -> Self {
+        let (w, h) = (film.width(), film.height());
+        let mut image = Film::new(w, h);
+        let mut bounce_layers = vec![Film::new(w, h); film.bounce_layers];
+        let bounce_images: Vec<_> = (0..film.bounce_layers).map(|k| film.bounce_image(k)).collect();
+        for y in 0..h {
+            for x in 0..w {
+                let p = film.pixels[film.index(x, y)];
+                image.set_pixel(x, y, p.sum.as_vec3(), p.count as f32);
+                for (layer, img) in bounce_layers.iter_mut().zip(&bounce_images) {
+                    layer.set_pixel(x, y, img.get(x, y) * p.count as f32, p.count as f32);
+                }
+            }
+        }
+        let aovs = film.aov_images().map(|(albedo, normal, depth)| {
+            let as_film = |img: &Image| {
+                let mut f = Film::new(w, h);
+                for y in 0..h {
+                    for x in 0..w {
+                        f.set_pixel(x, y, img.get(x, y), 1.0);
+                    }
+                }
+                f
+            };
+            AovBuffers {
+                albedo: as_film(&albedo),
+                normal: as_film(&normal),
+                depth: depth.pixels.iter().map(|d| d.x).collect(),
+            }
+        });
+        // Without a cancel every pixel is done (adaptive sampling may have stopped it early);
+        // after one, the pixels that hold all their samples.
+        let pixels_done = film
+            .region_pixels()
+            .filter(|&(x, y)| !stats.cancelled || film.pixels[film.index(x, y)].count >= spp)
+            .count() as u64;
+        let render_stats = RenderStats {
+            counters: stats.counters,
+            samples: stats.samples,
+            time,
+            cancelled: stats.cancelled,
+            pixels_done,
+        };
+        RenderOutput {
+            film: image,
+            bounce_layers,
+            sample_counts: film.counts(),
+            aovs,
+            stats: render_stats,
+            state: film,
+        }
+    }
 }
