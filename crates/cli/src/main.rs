@@ -9,6 +9,7 @@ mod bench;
 mod bvh_args;
 mod compare;
 mod info;
+mod merge_cmd;
 mod mesh_input;
 mod rayfile;
 mod rays_cmd;
@@ -49,6 +50,9 @@ enum Command {
     Rays(rays_cmd::RaysArgs),
     /// Compare an EXR image with a reference: relMSE, relMSE of 8×8 block means, mean luminance.
     Compare(compare::CompareArgs),
+    /// Merge renders of one scene and settings with disjoint sample ranges (`--sample-offset`)
+    /// into one film: `pathtracer merge -o OUT.exr IN.exr…`.
+    Merge(merge_cmd::MergeArgs),
 }
 
 fn main() -> ExitCode {
@@ -64,6 +68,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Rays(a)) => rays_cmd::run(a),
         Some(Command::Compare(a)) => compare::run(a),
+        Some(Command::Merge(a)) => merge_cmd::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

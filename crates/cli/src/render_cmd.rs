@@ -3,18 +3,13 @@ use crate::bvh_args::BvhArgs;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use pathtracer_pipeline::{Job, JobDesc, OutputDesc, PipelineError, RunStats, Setting, Written};
 use pathtracer_render::bsdf::{BxdfOptions, FresnelModel, MicrofacetDistribution};
-use pathtracer_render::{
-    Adaptive, Aperture, BounceFilter, Camera, DirectStrategy, EnvSampling, IntegratorKind, RenderScene, RenderSettings,
-    render,
-};
-use std::path::{Path, PathBuf};
+use pathtracer_render::{Adaptive, Aperture, BounceFilter, DirectStrategy, EnvSampling, IntegratorKind};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
-
-/// The largest image this program renders (pixels), so that a typo cannot allocate gigabytes.
-const MAX_PIXELS: u64 = 1 << 28;
+use std::time::Duration;
 
 /// Rendering options (the default command).
 #[derive(Args, Debug)]
@@ -196,6 +191,22 @@ pub struct RenderArgs {
     /// (depth in all three channels; infinite where nothing was hit).
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = ["albedo", "normal", "depth"])]
     pub aovs: Vec<String>,
+
+    /// Render sample indices K … K+s−1 of every pixel (default 0), so that parts rendered
+    /// apart (other processes, other machines) can be joined with `pathtracer merge`.
+    #[arg(long = "sample-offset", value_name = "K", default_value_t = 0)]
+    pub sample_offset: u32,
+
+    /// Continue the render stored in FILE (an EXR this program wrote, or the `.film.exr` an
+    /// interrupted PNG render left) until every pixel holds -s samples. The scene and the
+    /// settings must be those of the stored render.
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
+
+    /// Write the output (the whole image so far, with its film state; for PNG output also
+    /// `<name>.film.exr`) every SECONDS while rendering, so that a crash loses at most that.
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint: Option<f64>,
 }
 
 pub const AFTER_HELP: &str = "Examples:
@@ -210,95 +221,13 @@ fn integrator_names() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(IntegratorKind::ALL.iter().map(|(n, _)| *n))
 }
 
-/// CS184's name for the sample-rate map: the output's name minus its extension, plus `_rate.png`.
-fn rate_map_path(output: &Path) -> PathBuf {
-    let stem = output.file_stem().map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
-    output.with_file_name(format!("{stem}_rate.png"))
-}
-
-fn default_output(scene: &Path) -> PathBuf {
-    let stem = scene.file_stem().map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
-    PathBuf::from(format!("{stem}.png"))
-}
-
-/// Renders a scene as the arguments ask. `given(id)` says whether the flag of argument `id` was
-/// on the command line: those win over a scene file's `[render]` hints, which win over the
-/// defaults.
-pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
-    let scene_path = args.scene.as_deref().context("a scene file is required")?;
-    let (width, height) = (args.resolution[0], args.resolution[1]);
-    if width == 0 || height == 0 || u64::from(width) * u64::from(height) > MAX_PIXELS {
-        bail!("-r {width} {height}: the image must have between 1 and {MAX_PIXELS} pixels");
-    }
-    if args.spp == 0 {
-        bail!("-s 0: at least one sample per pixel is needed");
-    }
-    let output = args.output.clone().unwrap_or_else(|| default_output(scene_path));
-    pathtracer_film::check_writable(&output)?;
-    let threads = match args.threads {
-        Some(0) => bail!("-t 0: at least one thread is needed"),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
-    let pool =
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start the render threads")?;
-
-    let t0 = Instant::now();
-    let mut scene = pathtracer_scene::load(scene_path)?;
-    if let Some(e) = &args.envmap {
-        let map = pathtracer_scene::envmap::load(e)?;
-        if map.fixed_texels > 0 {
-            eprintln!(
-                "warning: {}: {} texels were negative, infinite or NaN and are read as 0",
-                e.display(),
-                map.fixed_texels
-            );
-        }
-        scene.environment = Some(map);
-    }
-    let load_time = t0.elapsed();
-    let hints = scene.render_settings.unwrap_or_default();
-    let pick = |id: &str, flag: u32, hint: Option<u32>| if given(id) { flag } else { hint.unwrap_or(flag) };
-    let spp = pick("spp", args.spp, hints.spp);
-    let max_depth = pick("max_depth", args.max_depth, hints.max_depth);
-    let light_samples = pick("light_samples", args.light_samples, hints.light_samples);
-    let seed = if given("seed") { args.seed } else { hints.seed.unwrap_or(args.seed) };
-    let (width, height) = match hints.resolution {
-        Some([w, h]) if !given("resolution") => (w, h),
-        _ => (width, height),
-    };
-    if width == 0 || height == 0 || u64::from(width) * u64::from(height) > MAX_PIXELS || spp == 0 {
-        bail!("{}: the scene's [render] settings ask for an empty or too large image", scene_path.display());
-    }
-    for w in &scene.warnings {
-        eprintln!("warning: {w}");
-    }
-    if scene.camera.is_none() {
-        eprintln!("warning: {}: the scene has no camera; viewing it from +z", scene_path.display());
-    }
-
-    let integrator = IntegratorKind::from_name(&args.integrator).context("unknown integrator")?;
-    let bounces = match (args.only_bounce, args.max_bounce) {
-        (Some(k), _) => BounceFilter::Only(k),
-        (_, Some(k)) => BounceFilter::UpTo(k),
-        _ => BounceFilter::All,
-    };
-    if let Some(k) = args.only_bounce.or(args.max_bounce)
-        && k > max_depth
-    {
-        bail!("bounce {k} is deeper than the maximum depth -m {max_depth}: raise -m");
-    }
-    let exr_output = pathtracer_film::OutputFormat::from_path(&output)? == pathtracer_film::OutputFormat::Exr;
-    if args.bounce_layers && !exr_output {
-        bail!("--bounce-layers needs an .exr output (-f NAME.exr)");
-    }
-    if !args.aovs.is_empty() && !exr_output {
-        bail!("--aovs needs an .exr output (-f NAME.exr)");
-    }
-    let post = post_settings(args)?;
+/// The job the arguments describe. `given(id)` says whether the flag of argument `id` was on
+/// the command line: only those override a scene file's `[render]` hints.
+fn job_desc(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<JobDesc> {
+    let scene = args.scene.clone().context("a scene file is required")?;
     let adaptive = match args.adaptive.as_deref() {
         Some([batch, tol]) => {
-            let whole = *batch >= 1.0 && batch.fract() == 0.0;
+            let whole = *batch >= 1.0 && batch.fract() == 0.0 && *batch <= u32::MAX as f32;
             if !whole || tol.is_nan() || *tol < 0.0 {
                 bail!("-a {batch} {tol}: the batch must be a whole number ≥ 1 and the tolerance ≥ 0");
             }
@@ -306,74 +235,39 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
         }
         _ => None,
     };
-    let rate_path = adaptive.map(|_| rate_map_path(&output));
-    if let Some(p) = &rate_path {
-        pathtracer_film::check_writable(p)?;
-    }
-    let direct = if args.hemisphere {
-        DirectStrategy::Hemisphere
-    } else {
-        DirectStrategy::from_name(&args.direct).context("unknown direct-lighting strategy")?
+    let checkpoint = match args.checkpoint {
+        Some(s) if !(s > 0.0 && s.is_finite()) => {
+            bail!("--checkpoint {s}: the interval must be a positive number of seconds")
+        }
+        Some(s) => Some(Duration::from_secs_f64(s)),
+        None => None,
     };
-    let (tris, spheres, file_lights) = (scene.triangle_count(), scene.spheres.len(), scene.lights.len());
-    let camera_desc = scene.camera;
-
-    let t1 = Instant::now();
-    let env_sampling = if args.env_sampling == "uniform" { EnvSampling::Uniform } else { EnvSampling::Importance };
-    let scene = pool.install(|| RenderScene::with_env_sampling(scene, &args.bvh.options(), env_sampling));
-    let build_time = t1.elapsed();
-
-    let mut camera = match &args.camera_file {
-        Some(f) => {
-            let text =
-                std::fs::read_to_string(f).with_context(|| format!("{}: cannot read the camera file", f.display()))?;
-            Camera::from_cs184_settings(&text, width, height).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?
-        }
-        None => {
-            // CS184's COLLADA files are framed as CS184 does (the camera's position ignored);
-            // every other format places its camera itself.
-            let collada = scene_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("dae"));
-            let mut c = match (&camera_desc, collada) {
-                (Some(d), false) => Camera::from_desc(d, scene.camera_bounds(), width, height),
-                _ => Camera::cs184(camera_desc.as_ref(), scene.camera_bounds(), width, height),
-            };
-            c.lens.focal_distance = c.target_distance();
-            c
-        }
-    };
-    if let Some(r) = args.lens_radius {
-        if !(r >= 0.0 && r.is_finite()) {
-            bail!("-b {r}: the lens radius must be ≥ 0");
-        }
-        camera.lens.radius = r;
-    }
-    if let Some(d) = args.focal_distance {
-        if !(d > 0.0 && d.is_finite()) {
-            bail!("-d {d}: the focal distance must be positive");
-        }
-        camera.lens.focal_distance = d;
-    }
-    camera.lens.aperture = Aperture::parse(&args.aperture).map_err(|e| anyhow::anyhow!("--aperture: {e}"))?;
-    if let Some(out) = &args.camera_out {
-        let (znear, zfar) = camera_desc.map_or((0.01, 1e6), |d| (d.znear, d.zfar));
-        std::fs::write(out, camera.to_cs184_settings(znear, zfar))
-            .with_context(|| format!("{}: cannot write the camera file", out.display()))?;
-    }
-    let region = match args.cell.as_deref() {
-        Some(&[x, y, dx, dy]) => {
-            if dx == 0 || dy == 0 || x.saturating_add(dx) > width || y.saturating_add(dy) > height {
-                bail!("-p {x} {y} {dx} {dy}: the cell must be non-empty and inside the {width}×{height} image");
-            }
-            Some([x, y, dx, dy])
-        }
-        _ => None,
-    };
-    let settings = RenderSettings {
-        spp,
-        light_samples,
-        max_depth,
+    Ok(JobDesc {
+        scene,
+        envmap: args.envmap.clone(),
+        env_sampling: if args.env_sampling == "uniform" { EnvSampling::Uniform } else { EnvSampling::Importance },
+        bvh: args.bvh.options(),
+        camera_file: args.camera_file.clone(),
+        lens_radius: args.lens_radius,
+        focal_distance: args.focal_distance,
+        aperture: Aperture::parse(&args.aperture).map_err(|e| anyhow::anyhow!("--aperture: {e}"))?,
+        spp: given("spp").then_some(args.spp),
+        max_depth: given("max_depth").then_some(args.max_depth),
+        light_samples: given("light_samples").then_some(args.light_samples),
+        seed: given("seed").then_some(args.seed),
+        resolution: given("resolution").then(|| [args.resolution[0], args.resolution[1]]),
+        integrator: IntegratorKind::from_name(&args.integrator).context("unknown integrator")?,
+        direct: if args.hemisphere {
+            DirectStrategy::Hemisphere
+        } else {
+            DirectStrategy::from_name(&args.direct).context("unknown direct-lighting strategy")?
+        },
         rr_depth: (!args.no_rr).then_some(args.rr_depth),
-        bounces,
+        bounces: match (args.only_bounce, args.max_bounce) {
+            (Some(k), _) => BounceFilter::Only(k),
+            (_, Some(k)) => BounceFilter::UpTo(k),
+            _ => BounceFilter::All,
+        },
         bxdf_options: BxdfOptions {
             fresnel: if args.fresnel == "schlick" { FresnelModel::Schlick } else { FresnelModel::Exact },
             conductor_distribution: if args.microfacet == "ggx" {
@@ -383,16 +277,74 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
             },
             ..BxdfOptions::default()
         },
-        bounce_layers: args.bounce_layers,
         adaptive,
-        seed,
-        integrator,
-        direct,
+        cell: args.cell.as_deref().map(|c| [c[0], c[1], c[2], c[3]]),
+        sample_offset: args.sample_offset,
         count_traversal: args.stats,
-        aovs: args.denoise || !args.aovs.is_empty(),
-        region,
-    };
+        bounce_layers: args.bounce_layers,
+        aovs: !args.aovs.is_empty(),
+        resume: args.resume.clone(),
+        threads: args.threads,
+        output: OutputDesc {
+            path: args.output.clone(),
+            crop: args.crop_output,
+            post: post_settings(args)?,
+            post_exr: args.post_exr,
+            denoise: args.denoise,
+            camera_out: args.camera_out.clone(),
+        },
+        checkpoint,
+    })
+}
 
+/// The command-line flag of a setting the pipeline names in an error.
+fn flag(setting: Setting) -> &'static str {
+    match setting {
+        Setting::Spp => "-s",
+        Setting::Resolution => "-r",
+        Setting::Threads => "-t",
+        Setting::Bounce => "bounce",
+        Setting::Adaptive => "-a",
+        Setting::LensRadius => "-b",
+        Setting::FocalDistance => "-d",
+        Setting::Cell => "-p",
+        Setting::BounceLayers => "--bounce-layers",
+        Setting::Aovs => "--aovs",
+        Setting::Exposure => "--exposure",
+        Setting::SampleOffset => "--sample-offset",
+        Setting::Checkpoint => "--checkpoint",
+        _ => "an option",
+    }
+}
+
+/// The pipeline's error in the command line's words (flags instead of setting names).
+fn cli_error(e: PipelineError) -> anyhow::Error {
+    match e {
+        PipelineError::InvalidSetting { setting: Setting::Bounce, value, reason } => {
+            anyhow::anyhow!("bounce {value} is {reason} -m: raise -m")
+        }
+        PipelineError::InvalidSetting { setting, value, reason } => {
+            let reason = match setting {
+                Setting::BounceLayers | Setting::Aovs => format!("{reason} (-f NAME.exr)"),
+                _ => reason,
+            };
+            match setting {
+                Setting::BounceLayers | Setting::Aovs => anyhow::anyhow!("{} {reason}", flag(setting)),
+                _ => anyhow::anyhow!("{} {value}: {reason}", flag(setting)),
+            }
+        }
+        other => other.into(),
+    }
+}
+
+/// Renders a scene as the arguments ask. `given(id)` says whether the flag of argument `id` was
+/// on the command line: those win over a scene file's `[render]` hints, which win over the
+/// defaults.
+pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
+    let mut job = Job::prepare(job_desc(args, given)?).map_err(cli_error)?;
+    for w in &job.warnings {
+        eprintln!("warning: {w}");
+    }
     let cancel = Arc::new(AtomicBool::new(false));
     {
         let cancel = cancel.clone();
@@ -403,87 +355,76 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
             }
         });
     }
-    let total = region.map_or(u64::from(width) * u64::from(height), |[_, _, dx, dy]| u64::from(dx) * u64::from(dy));
-    let bar = ProgressBar::new(total).with_style(
-        ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent:>3}% {elapsed_precise} ETA {eta}")
+    let (done, total) = (job.film.region_pixels().count() as u64, u64::from(job.settings.spp));
+    let bar = ProgressBar::new(done * total).with_style(
+        ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent:>3}% {msg} {elapsed_precise} ETA {eta}")
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let out = pool.install(|| render(&scene, &camera, &settings, &|done| bar.set_position(done), &cancel));
+    let stats = job.run(
+        &|p| {
+            bar.set_position(p.samples_done);
+            bar.set_message(format!("{} spp", p.spp_done));
+        },
+        &cancel,
+    )?;
     bar.finish_and_clear();
-    let stats = out.stats;
+    let written = if stats.cancelled { job.write_state()? } else { job.write()? };
+    print_summary(args, &job, &stats, &written);
+    if stats.cancelled {
+        let (lo, hi) = job.film.count_range();
+        let at = if lo == hi { lo.to_string() } else { format!("{lo}–{hi}") };
+        let state = written.state.as_ref().unwrap_or(&written.image);
+        eprintln!(
+            "interrupted at {at} of {} samples per pixel; wrote {}; continue with --resume {}",
+            job.settings.spp,
+            written.image.display(),
+            state.display()
+        );
+        bail!("the render was interrupted");
+    }
+    eprintln!("wrote {}", written.image.display());
+    Ok(())
+}
 
-    let crop = |img: pathtracer_film::Image| match (region, args.crop_output) {
-        (Some([x, y, dx, dy]), true) => img.crop(x, y, dx, dy),
-        _ => img,
-    };
-    let mut image = out.film.to_image();
-    let aov_images = out.aovs.as_ref().map(|b| {
-        let depth = pathtracer_film::Image {
-            width,
-            height,
-            pixels: b.depth.iter().map(|&d| pathtracer_math::Vec3::splat(d)).collect(),
-        };
-        (b.albedo.to_image(), b.normal.to_image(), depth)
-    });
-    if args.denoise
-        && let Some((albedo, normal, depth)) = &aov_images
-    {
-        let aovs = pathtracer_film::Aovs {
-            albedo: albedo.pixels.clone(),
-            normal: normal.pixels.clone(),
-            depth: depth.pixels.iter().map(|d| d.x).collect(),
-        };
-        image = pathtracer_film::denoise(&image, &aovs, &pathtracer_film::DenoiseParams::default());
+/// `1 thing` or `n things`.
+fn count(n: u64, thing: &str) -> String {
+    match (n, thing.ends_with('s')) {
+        (1, _) => format!("1 {thing}"),
+        (_, true) => format!("{n} {thing}es"),
+        _ => format!("{n} {thing}s"),
     }
-    let is_exr = pathtracer_film::OutputFormat::from_path(&output)? == pathtracer_film::OutputFormat::Exr;
-    if !post.is_identity() && (!is_exr || args.post_exr) {
-        image = pathtracer_film::apply(&image, &post);
-    }
-    let image = crop(image);
-    let mut extra: Vec<(String, pathtracer_film::Image)> = Vec::new();
-    if settings.bounce_layers {
-        extra.extend(out.bounce_layers.iter().enumerate().map(|(k, f)| (format!("bounce{k}"), crop(f.to_image()))));
-    }
-    if let Some((albedo, normal, depth)) = aov_images {
-        for (name, img) in [("albedo", albedo), ("normal", normal), ("depth", depth)] {
-            if args.aovs.iter().any(|a| a == name) {
-                extra.push((name.to_string(), crop(img)));
-            }
-        }
-    }
-    if extra.is_empty() {
-        pathtracer_film::write_image(&image, &output)?;
-    } else {
-        let mut all = vec![("", &image)];
-        all.extend(extra.iter().map(|(n, i)| (n.as_str(), i)));
-        pathtracer_film::write_exr_layers(&output, &all)?;
-    }
-    if let Some(p) = &rate_path {
-        pathtracer_film::write_rate_map(p, width, height, &out.sample_counts, settings.spp)?;
-    }
+}
+
+/// The lines printed after a render: what the scene holds, where the time went, how many
+/// samples were taken (and traversal statistics with `--stats`).
+fn print_summary(args: &RenderArgs, job: &Job, stats: &RunStats, written: &Written) {
     let secs = stats.time.as_secs_f64();
+    let c = job.counts;
     eprintln!(
-        "{}: {} triangles, {} spheres, {} lights | load {:.3} s, BVH {:.3} s, render {:.3} s ({} threads) | {} rays, {:.2} Mrays/s",
-        scene_path.display(),
-        tris,
-        spheres,
-        file_lights,
-        load_time.as_secs_f64(),
-        build_time.as_secs_f64(),
+        "{}: {}, {}, {} | load {:.3} s, BVH {:.3} s, render {:.3} s ({}) | {} rays, {:.2} Mrays/s",
+        job.desc.scene.display(),
+        count(c.triangles as u64, "triangle"),
+        count(c.spheres as u64, "sphere"),
+        count(c.lights as u64, "light"),
+        job.load_time.as_secs_f64(),
+        job.build_time.as_secs_f64(),
         secs,
-        threads,
+        count(job.threads() as u64, "thread"),
         stats.counters.rays,
         stats.counters.rays as f64 / secs.max(1e-9) / 1e6
     );
-    let max_samples = u64::from(settings.spp) * stats.pixels_done;
+    let held: u64 = job.film.counts().iter().map(|&n| u64::from(n)).sum();
+    let most = job.film.region_pixels().count() as u64 * u64::from(job.settings.spp);
     eprintln!(
-        "samples: {} of at most {} ({:.1} %), {:.0} samples/s{}",
+        "samples: {} of at most {} ({:.1} %), {} this run, {:.0} samples/s, {}{}",
+        held,
+        most,
+        100.0 * held as f64 / most.max(1) as f64,
         stats.samples,
-        max_samples,
-        100.0 * stats.samples as f64 / max_samples.max(1) as f64,
         stats.samples as f64 / secs.max(1e-9),
-        rate_path.as_ref().map_or(String::new(), |p| format!("; sample-rate map {}", p.display()))
+        count(u64::from(stats.passes), "pass"),
+        written.rate_map.as_ref().map_or(String::new(), |p| format!("; sample-rate map {}", p.display()))
     );
     if args.stats {
         let c = &stats.counters;
@@ -495,25 +436,11 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
             c.rays
         );
     }
-    if stats.cancelled {
-        eprintln!(
-            "interrupted: wrote the {} of {} pixels that were finished to {} (the rest are black)",
-            stats.pixels_done,
-            total,
-            output.display()
-        );
-        return Err(anyhow::anyhow!("the render was interrupted"));
-    }
-    eprintln!("wrote {}", output.display());
-    Ok(())
 }
 
 /// The post-processing chain the flags ask for.
 fn post_settings(args: &RenderArgs) -> Result<pathtracer_film::PostSettings> {
     let err = |e: String| anyhow::anyhow!(e);
-    if !args.exposure.is_finite() {
-        bail!("--exposure {}: must be a finite number of stops", args.exposure);
-    }
     Ok(pathtracer_film::PostSettings {
         exposure_ev: args.exposure,
         radial_blur: args.radial_blur.as_deref().map(pathtracer_film::parse_radial_blur).transpose().map_err(err)?,

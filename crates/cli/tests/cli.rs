@@ -440,3 +440,136 @@ fn ctrl_c_stops_the_render_and_still_writes_what_is_finished() {
     let img = image::open(dir.join("partial.png")).unwrap().to_rgb8();
     assert_eq!((img.width(), img.height()), (512, 32));
 }
+
+// ---------------------------------------------------------------------------------------------
+// Long renders: interrupt, resume, merge, checkpoints.
+
+/// The project's Cornell box (noisy: glass and a mirror sphere).
+fn cornell() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell.dae").to_str().unwrap().to_string()
+}
+
+fn film(path: &Path) -> pathtracer_film::FilmState {
+    pathtracer_film::FilmState::read_exr(path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Largest per-pixel relative difference of two films' means.
+fn max_rel_diff(a: &pathtracer_film::FilmState, b: &pathtracer_film::FilmState) -> f32 {
+    let (ia, ib) = (a.image(), b.image());
+    ia.pixels
+        .iter()
+        .zip(&ib.pixels)
+        .map(|(p, q)| (*p - *q).abs().max_element() / q.abs().max_element().max(1e-6))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn split_renders_merge_into_the_whole_and_bad_merges_are_refused() {
+    let dir = tmp_dir("merge");
+    let scene = cornell();
+    let ok = |o: &Output| assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = ["-r", "64", "48", "-m", "3"];
+    let run = |extra: &[&str]| {
+        let mut a = vec![scene.as_str()];
+        a.extend_from_slice(&r);
+        a.extend_from_slice(extra);
+        pathtracer(&dir, &a)
+    };
+    ok(&run(&["-s", "8", "-f", "a.exr"]));
+    ok(&run(&["-s", "8", "--sample-offset", "8", "-t", "1", "-f", "b.exr"]));
+    ok(&run(&["-s", "16", "-f", "full.exr"]));
+    let merged = pathtracer(&dir, &["merge", "-o", "m.exr", "b.exr", "a.exr"]);
+    ok(&merged);
+    assert!(String::from_utf8_lossy(&merged.stderr).contains("samples 0..16 (16 per pixel)"));
+    let (m, full) = (film(&dir.join("m.exr")), film(&dir.join("full.exr")));
+    assert_eq!(m.meta.ranges, vec![(0, 16)]);
+    let d = max_rel_diff(&m, &full);
+    assert!(d <= 1e-5, "merged vs whole: max relative difference {d}");
+    assert!(max_rel_diff(&film(&dir.join("a.exr")), &full) > 1e-3, "the parts differ from the whole");
+
+    // Refusals: overlapping ranges, other settings, other scenes, files without film state.
+    assert_fails(&pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", "a.exr"]), &["a.exr", "overlap (0..8 and 0..8)"]);
+    ok(&run(&["-s", "8", "--sample-offset", "16", "--seed", "3", "-f", "c.exr"]));
+    assert_fails(&pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", "c.exr"]), &["c.exr", "seed (0 vs 3)"]);
+    let (other_dir, other) = valid_scene("merge-other");
+    ok(&pathtracer(
+        &other_dir,
+        &[&other, "-r", "64", "48", "-m", "3", "-s", "8", "--sample-offset", "32", "-f", "d.exr"],
+    ));
+    let d_exr = other_dir.join("d.exr");
+    assert_fails(&pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", d_exr.to_str().unwrap()]), &["different scenes"]);
+    pathtracer_film::write_image(
+        &pathtracer_film::Image { width: 64, height: 48, pixels: vec![glam::Vec3::ONE; 64 * 48] },
+        &dir.join("plain.exr"),
+    )
+    .unwrap();
+    assert_fails(&pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", "plain.exr"]), &["plain.exr", "no film state"]);
+    assert!(!dir.join("x.exr").exists());
+}
+
+#[test]
+fn resume_continues_to_the_whole_and_refuses_other_settings() {
+    let dir = tmp_dir("resume");
+    let scene = cornell();
+    let ok = |o: &Output| assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let base = [scene.as_str(), "-r", "64", "48"];
+    let run = |extra: &[&str]| pathtracer(&dir, &[&base[..], extra].concat());
+    ok(&run(&["-m", "3", "-s", "4", "-f", "part.exr"]));
+    ok(&run(&["-m", "3", "-s", "12", "--resume", "part.exr", "-f", "resumed.exr"]));
+    ok(&run(&["-m", "3", "-s", "12", "-f", "whole.exr"]));
+    let d = max_rel_diff(&film(&dir.join("resumed.exr")), &film(&dir.join("whole.exr")));
+    assert!(d <= 1e-5, "resumed vs whole: {d}");
+    assert_fails(
+        &run(&["-s", "12", "-m", "2", "--resume", "part.exr", "-f", "x.exr"]),
+        &["part.exr", "max_depth (3 vs 2)"],
+    );
+    assert_fails(&run(&["-m", "3", "-s", "2", "--resume", "part.exr", "-f", "x.exr"]), &["already holds 4 samples"]);
+    assert_fails(&run(&["-m", "3", "-s", "8", "--resume", "missing.exr", "-f", "x.exr"]), &["missing.exr"]);
+}
+
+#[test]
+fn ctrl_c_writes_the_whole_image_and_a_resumable_state_and_checkpoints_continue() {
+    let dir = tmp_dir("sigint-state");
+    let scene = cornell();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_pathtracer"))
+        .current_dir(&dir)
+        .args([&scene, "-r", "96", "72", "-s", "100000", "-t", "1", "--checkpoint", "0.3", "-f", "long.png"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2000));
+    // A checkpoint is there while the render runs, and it is a valid film.
+    assert!(dir.join("long.film.exr").exists() && dir.join("long.png").exists(), "a checkpoint was written");
+    let t0 = std::time::Instant::now();
+    std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(t0.elapsed().as_secs_f64() < 2.0, "Ctrl-C took {:?}", t0.elapsed());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("interrupted at ") && stderr.contains(" of 100000 samples per pixel"), "{stderr}");
+    assert!(stderr.contains("continue with --resume long.film.exr"), "{stderr}");
+    let f = film(&dir.join("long.film.exr"));
+    let (lo, hi) = f.count_range();
+    assert!(lo >= 1 && hi - lo <= hi, "every pixel has samples: {lo}..{hi}");
+    // Resuming the interrupted film for a few more samples equals rendering them at once.
+    let target = (hi + 2).to_string();
+    let ok = |o: &Output| assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(&pathtracer(&dir, &[&scene, "-r", "96", "72", "-s", &target, "--resume", "long.film.exr", "-f", "done.exr"]));
+    ok(&pathtracer(&dir, &[&scene, "-r", "96", "72", "-s", &target, "-f", "direct.exr"]));
+    let d = max_rel_diff(&film(&dir.join("done.exr")), &film(&dir.join("direct.exr")));
+    assert!(d <= 1e-5, "resumed after Ctrl-C vs direct: {d}");
+}
+
+#[test]
+fn the_library_example_renders() {
+    let dir = tmp_dir("example");
+    // The example is built by `cargo test` (examples are compiled for tests), next to the test binaries.
+    let exe = Path::new(env!("CARGO_BIN_EXE_pathtracer")).parent().unwrap().join("examples/render");
+    if !exe.exists() {
+        eprintln!("skipped: {} is not built (run cargo test --workspace)", exe.display());
+        return;
+    }
+    let out = Command::new(&exe).args([&cornell(), dir.join("ex.exr").to_str().unwrap(), "2"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(film(&dir.join("ex.exr")).count_range(), (2, 2));
+}

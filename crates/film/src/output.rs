@@ -65,7 +65,7 @@ pub enum FilmError {
     },
     /// An EXR file without the film state this program writes (so it cannot be resumed or
     /// merged).
-    #[error("{}: not a film this program wrote (no film state: {missing} is missing)", path.display())]
+    #[error("{}: no film state ({missing} is missing): only EXR files of this renderer can be resumed or merged", path.display())]
     NoFilmState {
         /// The file.
         path: PathBuf,

@@ -20,8 +20,8 @@
 //! mean is kept as `raw.R`, `raw.G`, `raw.B`), `film.count` (u32 samples per pixel),
 //! `film.lum`, `film.lum2` (the luminance sums, each as an f32 pair `X`/`X_lo` whose sum keeps
 //! 48 bits), `bounceK.*` layers, `albedo.*`/`normal.*`/`depth.*` AOV means, and the header
-//! attributes `pathtracer.job`, `pathtracer.scene`, `pathtracer.samples`,
-//! `pathtracer.region`. Reading it back ([`FilmState::read_exr`]) reconstructs the sums as
+//! attribute `pathtracer.film` (`key=value` lines: `scene`, `samples`, `region`, and `job.NAME`
+//! for each setting of the job). Reading it back ([`FilmState::read_exr`]) reconstructs the sums as
 //! mean × count, which is exact to f32 rounding (relative 6e-8).
 use crate::{FilmError, Image};
 use glam::{DVec3, Vec3};
@@ -282,6 +282,32 @@ impl FilmState {
         self.pixels.iter().map(|p| p.count).collect()
     }
 
+    /// The film of the `w × h` pixels whose top-left pixel is (x, y), as a film of that size
+    /// whose region is all of it (pixels outside the region keep no samples). The job gets the
+    /// setting `crop` so that a cropped film merges only with films cropped the same way.
+    ///
+    /// # Panics
+    /// If the rectangle is not inside the film.
+    #[must_use]
+    pub fn crop(&self, x: u32, y: u32, w: u32, h: u32) -> FilmState {
+        assert!(x + w <= self.width && y + h <= self.height, "crop outside the film");
+        let mut out = FilmState::new(w, h, [0, 0, w, h], self.bounce_layers, !self.aovs.is_empty());
+        out.meta = FilmMeta { region: [0, 0, w, h], ..self.meta.clone() };
+        out.meta.job.insert("crop".into(), format!("{x} {y} {w} {h}"));
+        let n = self.bounce_layers;
+        for yy in 0..h {
+            for xx in 0..w {
+                let (i, j) = (self.index(x + xx, y + yy), out.index(xx, yy));
+                out.pixels[j] = self.pixels[i];
+                out.bounces[j * n..(j + 1) * n].copy_from_slice(&self.bounces[i * n..(i + 1) * n]);
+                if !self.aovs.is_empty() {
+                    out.aovs[j] = self.aovs[i];
+                }
+            }
+        }
+        out
+    }
+
     /// Adds the samples of `other` (another part of the same job with disjoint sample ranges).
     /// Both films must be complete. Bounce layers and AOVs are kept only if both have them.
     ///
@@ -362,10 +388,8 @@ pub fn job_differences(a: &BTreeMap<String, String>, b: &BTreeMap<String, String
     out.join(", ")
 }
 
-const ATTR_JOB: &str = "pathtracer.job";
-const ATTR_SCENE: &str = "pathtracer.scene";
-const ATTR_SAMPLES: &str = "pathtracer.samples";
-const ATTR_REGION: &str = "pathtracer.region";
+/// The header attribute that holds the film's [`FilmMeta`] as `key=value` lines.
+const ATTR_STATE: &str = "pathtracer.film";
 
 /// Text safe for an EXR attribute (Latin-1): anything else is written as `\u{…}`.
 fn exr_text(s: &str) -> exr::meta::attribute::Text {
@@ -375,10 +399,10 @@ fn exr_text(s: &str) -> exr::meta::attribute::Text {
 }
 
 impl FilmState {
-    /// Writes the film to `path` as an OpenEXR file with its state (see the module docs).
-    /// `shown` replaces the mean in `R`, `G`, `B` (a denoised or post-processed image); the
-    /// mean is then kept as the `raw` layer. `extra` adds named RGB layers (e.g. AOVs, cropped
-    /// or not: they must have the film's size). Written atomically: to a temporary file beside
+    /// Writes the film to `path` as an OpenEXR file with its state (see the module docs):
+    /// the mean, the bounce layers and the AOVs it has. `shown` replaces the mean in `R`, `G`,
+    /// `B` (a denoised or post-processed image); the mean is then kept as the `raw` layer.
+    /// `extra` adds named RGB layers of the film's size. Written atomically: to a temporary file beside
     /// `path`, then renamed.
     ///
     /// # Errors
@@ -408,6 +432,11 @@ impl FilmState {
         for k in 0..self.bounce_layers {
             rgb(&format!("bounce{k}"), &self.bounce_image(k));
         }
+        if let Some((albedo, normal, depth)) = self.aov_images() {
+            rgb("albedo", &albedo);
+            rgb("normal", &normal);
+            rgb("depth", &depth);
+        }
         for (name, img) in extra {
             rgb(name, img);
         }
@@ -419,13 +448,19 @@ impl FilmState {
             channels.push(AnyChannel::new(format!("{name}.X").as_str(), FlatSamples::F32(hi)));
             channels.push(AnyChannel::new(format!("{name}.X_lo").as_str(), FlatSamples::F32(lo)));
         }
-        let job: String = self.meta.job.iter().map(|(k, v)| format!("{k}={v}\n")).collect();
-        let mut attrs = LayerAttributes::default();
-        attrs.other.insert(exr_text(ATTR_JOB), AttributeValue::Text(exr_text(&job)));
-        attrs.other.insert(exr_text(ATTR_SCENE), AttributeValue::Text(exr_text(&self.meta.scene_hash)));
-        attrs.other.insert(exr_text(ATTR_SAMPLES), AttributeValue::Text(exr_text(&self.meta.ranges_text())));
+        // One text attribute (the header's other attributes are written in hash order, so
+        // several would make the bytes of equal films differ).
         let [rx, ry, rw, rh] = self.meta.region;
-        attrs.other.insert(exr_text(ATTR_REGION), AttributeValue::Text(exr_text(&format!("{rx} {ry} {rw} {rh}"))));
+        let mut state = format!(
+            "scene={}\nsamples={}\nregion={rx} {ry} {rw} {rh}\n",
+            self.meta.scene_hash,
+            self.meta.ranges_text()
+        );
+        for (k, v) in &self.meta.job {
+            state.push_str(&format!("job.{k}={v}\n"));
+        }
+        let mut attrs = LayerAttributes::default();
+        attrs.other.insert(exr_text(ATTR_STATE), AttributeValue::Text(exr_text(&state)));
         let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, AnyChannels::sort(channels.into()));
         let tmp = path.with_file_name(format!(
             ".{}.{}.tmp",
@@ -461,19 +496,27 @@ impl FilmState {
             other => read_err(other.to_string()),
         })?;
         let layer = img.layer_data.first().ok_or_else(|| missing("an image layer"))?;
-        let attr = |name: &str| -> Result<String, FilmError> {
-            match layer.attributes.other.get(&exr_text(name)) {
-                Some(AttributeValue::Text(t)) => Ok(t.to_string()),
-                _ => Err(missing(&format!("the '{name}' header attribute"))),
-            }
+        let text = match layer.attributes.other.get(&exr_text(ATTR_STATE)) {
+            Some(AttributeValue::Text(t)) => t.to_string(),
+            _ => return Err(missing(&format!("the '{ATTR_STATE}' header attribute"))),
         };
-        let job: BTreeMap<String, String> = attr(ATTR_JOB)?
-            .lines()
-            .filter_map(|l| l.split_once('=').map(|(k, v)| (k.to_string(), v.to_string())))
-            .collect();
-        let scene_hash = attr(ATTR_SCENE)?;
+        let mut fields: BTreeMap<&str, &str> = BTreeMap::new();
+        let mut job = BTreeMap::new();
+        for (k, v) in text.lines().filter_map(|l| l.split_once('=')) {
+            match k.strip_prefix("job.") {
+                Some(name) => {
+                    job.insert(name.to_string(), v.to_string());
+                }
+                None => {
+                    fields.insert(k, v);
+                }
+            }
+        }
+        let field =
+            |name: &str| fields.get(name).copied().ok_or_else(|| missing(&format!("'{name}' in '{ATTR_STATE}'")));
+        let scene_hash = field("scene")?.to_string();
         let bad = |what: &str, v: &str| read_err(format!("bad {what} '{v}' in the film state"));
-        let samples = attr(ATTR_SAMPLES)?;
+        let samples = field("samples")?;
         let mut ranges = Vec::new();
         for part in samples.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             let (a, b) = part.split_once("..").ok_or_else(|| bad("sample range", part))?;
@@ -483,14 +526,14 @@ impl FilmState {
                 _ => return Err(bad("sample range", part)),
             }
         }
-        let region_text = attr(ATTR_REGION)?;
+        let region_text = field("region")?;
         let region: Vec<u32> = region_text.split_whitespace().filter_map(|v| v.parse().ok()).collect();
         let (w, h) = (layer.size.width(), layer.size.height());
-        let region: [u32; 4] = region.try_into().map_err(|_| bad("region", &region_text))?;
+        let region: [u32; 4] = region.try_into().map_err(|_| bad("region", region_text))?;
         if u64::from(region[0]) + u64::from(region[2]) > w as u64
             || u64::from(region[1]) + u64::from(region[3]) > h as u64
         {
-            return Err(bad("region", &region_text));
+            return Err(bad("region", region_text));
         }
         let channel = |name: &str| layer.channel_data.list.iter().find(|c| c.name.to_string() == name);
         let f32s = |name: &str| -> Result<Vec<f32>, FilmError> {
@@ -651,7 +694,7 @@ mod tests {
         crate::write_image(&Image { width: 2, height: 2, pixels: vec![Vec3::ONE; 4] }, &p).unwrap();
         let e = FilmState::read_exr(&p).unwrap_err();
         assert!(matches!(e, FilmError::NoFilmState { .. }), "{e}");
-        assert!(e.to_string().contains("plain.exr") && e.to_string().contains("pathtracer.job"), "{e}");
+        assert!(e.to_string().contains("plain.exr") && e.to_string().contains("pathtracer.film"), "{e}");
         std::fs::write(&p, b"not an exr").unwrap();
         assert!(matches!(FilmState::read_exr(&p).unwrap_err(), FilmError::Read { .. }));
     }

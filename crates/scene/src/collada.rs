@@ -50,7 +50,9 @@ pub fn load(path: &Path) -> Result<Scene, LoadError> {
         path: path.to_path_buf(),
         reason: format!("the file is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
     })?;
-    parse_str(&text, path)
+    let mut scene = parse_str(&text, path)?;
+    scene.camera_rule = crate::CameraRule::Cs184Framing;
+    Ok(scene)
 }
 
 /// Parses COLLADA text; `path` is used in messages only.

@@ -51,7 +51,10 @@ type Res<T> = Result<T, LoadError>;
 /// See [`LoadError`].
 pub fn load(path: &Path) -> Res<Scene> {
     let bytes = std::fs::read(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
-    parse(&bytes, path)
+    let files = std::cell::RefCell::new(Vec::new());
+    let mut scene = parse_with(&bytes, path, &crate::recording_reader(&files))?;
+    scene.files = files.into_inner();
+    Ok(scene)
 }
 
 /// Parses glTF (JSON or binary) bytes, reading external buffers and images relative to

@@ -57,11 +57,12 @@ use std::path::Path;
 pub fn load(path: &Path) -> Result<Scene, LoadError> {
     let ext = extension(path);
     let mut scene = match ext.as_deref() {
-        Some("dae") => return collada::load(path),
         Some("toml") => native::load(path)?,
         _ => load_geometry(path)?,
     };
-    scene.add_default_light_if_unlit(path);
+    if ext.as_deref() != Some("dae") {
+        scene.add_default_light_if_unlit(path);
+    }
     Ok(scene)
 }
 
@@ -76,7 +77,7 @@ fn extension(path: &Path) -> Option<String> {
 /// As [`load`]; a `.toml` file is refused (native scenes do not nest).
 pub fn load_geometry(path: &Path) -> Result<Scene, LoadError> {
     let ext = extension(path);
-    match ext.as_deref() {
+    let mut scene = match ext.as_deref() {
         Some("dae") => collada::load(path),
         Some("ply") => ply::load(path),
         Some("obj") => obj::load(path),
@@ -86,6 +87,19 @@ pub fn load_geometry(path: &Path) -> Result<Scene, LoadError> {
             std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
             Err(LoadError::UnsupportedFormat { path: path.to_path_buf(), ext: ext.unwrap_or_default() })
         }
+    }?;
+    scene.files.insert(0, path.to_path_buf());
+    Ok(scene)
+}
+
+/// A reader of the files a scene names that records each path it reads in `files`.
+fn recording_reader(
+    files: &std::cell::RefCell<Vec<std::path::PathBuf>>,
+) -> impl Fn(&Path) -> std::io::Result<Vec<u8>> + '_ {
+    move |p: &Path| {
+        let bytes = std::fs::read(p)?;
+        files.borrow_mut().push(p.to_path_buf());
+        Ok(bytes)
     }
 }
 

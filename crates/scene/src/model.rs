@@ -24,6 +24,23 @@ pub struct Scene {
     /// Render settings the file suggests (the native `.toml` format's `[render]` table). The
     /// CLI's flags override each of them; `None` (and each `None` field) means "no opinion".
     pub render_settings: Option<RenderHints>,
+    /// How a renderer places the camera for this scene.
+    pub camera_rule: CameraRule,
+    /// The files the loader read, the scene file first (meshes, materials, buffers and textures
+    /// after it): what a render's content hash covers, and what a remote worker needs.
+    pub files: Vec<std::path::PathBuf>,
+}
+
+/// How the camera of a scene is placed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CameraRule {
+    /// As the file places it ([`CameraDesc`] position and orientation), or framing the scene's
+    /// bounds when it has no camera.
+    #[default]
+    AsPlaced,
+    /// CS184's rule for its COLLADA files: the file's camera gives only the view direction and
+    /// field of view, and the eye is put 1.5 bounding-box diagonals from the box's centre.
+    Cs184Framing,
 }
 
 /// Render settings a scene file may suggest. Every field is optional; command-line flags win.

@@ -255,8 +255,16 @@ fn parse_impl(bytes: &[u8], path: &Path, read_files: bool) -> Res<Scene> {
         element: "toml".into(),
         message: e.message().trim_end().to_string(),
     })?;
-    let b = Builder { text, path, dir: path.parent().unwrap_or(Path::new("")), read_files };
-    b.build(file)
+    let b = Builder {
+        text,
+        path,
+        dir: path.parent().unwrap_or(Path::new("")),
+        read_files,
+        files: std::cell::RefCell::new(vec![path.to_path_buf()]),
+    };
+    let mut scene = b.build(file)?;
+    scene.files = b.files.into_inner();
+    Ok(scene)
 }
 
 struct Builder<'a> {
@@ -264,6 +272,8 @@ struct Builder<'a> {
     path: &'a Path,
     dir: &'a Path,
     read_files: bool,
+    /// The files read so far, this one first.
+    files: std::cell::RefCell<Vec<std::path::PathBuf>>,
 }
 
 impl Builder<'_> {
@@ -281,7 +291,9 @@ impl Builder<'_> {
             return Err("this parser reads no other file".into());
         }
         let p = self.dir.join(rel);
-        std::fs::read(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))
+        let bytes = std::fs::read(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+        self.files.borrow_mut().push(p);
+        Ok(bytes)
     }
 
     fn build(&self, file: FileToml) -> Res<Scene> {
@@ -381,6 +393,7 @@ impl Builder<'_> {
                 ));
             }
             scene.warnings.append(&mut sub.warnings);
+            self.files.borrow_mut().append(&mut sub.files);
             let offset = scene.materials.len() as MaterialId;
             if override_id.is_none() {
                 scene.materials.append(&mut sub.materials);

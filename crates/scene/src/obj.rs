@@ -52,7 +52,10 @@ use std::sync::Arc;
 /// See [`LoadError`]; errors name the file and line.
 pub fn load(path: &Path) -> Result<Scene, LoadError> {
     let bytes = std::fs::read(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
-    parse(&bytes, path)
+    let files = std::cell::RefCell::new(Vec::new());
+    let mut scene = parse_with(&bytes, path, &crate::recording_reader(&files))?;
+    scene.files = files.into_inner();
+    Ok(scene)
 }
 
 /// Parses OBJ bytes, reading the MTL files and textures it names relative to `path`'s folder.
