@@ -71,7 +71,7 @@ fn adaptive_passes_equal_one_pass_and_continue_where_they_stopped() {
     let many = passes(&scene, &camera, &s, 0, &[1, 3, 4, 10, 17, 32]);
     assert_eq!(one.pixels, many.pixels);
     let counts: Vec<u32> = one.pixels.iter().map(|p| p.count).collect();
-    assert!(counts.iter().any(|&c| c < 32) && counts.iter().any(|&c| c == 32), "some pixels stop early");
+    assert!(counts.iter().any(|&c| c < 32) && counts.contains(&32), "some pixels stop early");
     // Continuing a film that stopped at -s 16 to -s 32 (the check at 16 happens on resume)
     // equals rendering -s 32 at once.
     let mut half = passes(&scene, &camera, &RenderSettings { spp: 16, ..s.clone() }, 0, &[16]);
