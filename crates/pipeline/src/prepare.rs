@@ -77,20 +77,19 @@ fn content_hash(files: &[PathBuf], envmap: Option<&Path>) -> Result<String, Pipe
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
-impl Job {
-    /// Loads, validates and builds what `desc` describes. Nothing is rendered; the output
-    /// file is checked to be writable (and left as it was).
+impl JobDesc {
+    /// Checks the settings that need no scene: counts, sizes, intervals, the post-processing
+    /// numbers. [`Job::prepare`] calls it first; a front end may call it before anything else.
     ///
     /// # Errors
-    /// Any [`PipelineError`]: bad settings, a scene that does not load, an unwritable output,
-    /// a film to resume that belongs to another job.
-    pub fn prepare(desc: JobDesc) -> Result<Job, PipelineError> {
-        if let Some(spp) = desc.spp
+    /// [`PipelineError::InvalidSetting`] naming the setting, its value and what it must be.
+    pub fn validate(&self) -> Result<(), PipelineError> {
+        if let Some(spp) = self.spp
             && spp == 0
         {
             return Err(invalid(Setting::Spp, 0, "at least one sample per pixel is needed"));
         }
-        if let Some([w, h]) = desc.resolution
+        if let Some([w, h]) = self.resolution
             && !check_size(w, h)
         {
             return Err(invalid(
@@ -99,16 +98,54 @@ impl Job {
                 format!("the image must have between 1 and {MAX_PIXELS} pixels"),
             ));
         }
+        if let Some(a) = self.adaptive
+            && (a.batch == 0 || a.tolerance.is_nan() || a.tolerance < 0.0)
+        {
+            return Err(invalid(
+                Setting::Adaptive,
+                format!("{} {}", a.batch, a.tolerance),
+                "the batch must be a whole number ≥ 1 and the tolerance ≥ 0",
+            ));
+        }
+        if !self.output.post.exposure_ev.is_finite() {
+            return Err(invalid(Setting::Exposure, self.output.post.exposure_ev, "must be a finite number of stops"));
+        }
+        if let Some(c) = self.checkpoint
+            && c.is_zero()
+        {
+            return Err(invalid(Setting::Checkpoint, 0, "the interval must be positive"));
+        }
+        if self.threads == Some(0) {
+            return Err(invalid(Setting::Threads, 0, "at least one thread is needed"));
+        }
+        if let Some([_, _, dx, dy]) = self.cell
+            && (dx == 0 || dy == 0)
+        {
+            return Err(invalid(
+                Setting::Cell,
+                format!("{:?}", self.cell.unwrap_or_default()),
+                "the cell must be non-empty",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Job {
+    /// Loads, validates and builds what `desc` describes. Nothing is rendered; the output
+    /// file is checked to be writable (and left as it was).
+    ///
+    /// # Errors
+    /// Any [`PipelineError`]: bad settings, a scene that does not load, an unwritable output,
+    /// a film to resume that belongs to another job.
+    pub fn prepare(desc: JobDesc) -> Result<Job, PipelineError> {
+        desc.validate()?;
         let output = desc.output.path.clone().unwrap_or_else(|| {
             let stem = desc.scene.file_stem().map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
             PathBuf::from(format!("{stem}.png"))
         });
         let format = pathtracer_film::check_writable(&output)?;
-        let threads = match desc.threads {
-            Some(0) => return Err(invalid(Setting::Threads, 0, "at least one thread is needed")),
-            Some(n) => n,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
+        let threads = desc.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -157,23 +194,6 @@ impl Job {
         }
         if desc.aovs && !exr {
             return Err(invalid(Setting::Aovs, "on", "needs an .exr output"));
-        }
-        if let Some(a) = desc.adaptive
-            && (a.batch == 0 || a.tolerance.is_nan() || a.tolerance < 0.0)
-        {
-            return Err(invalid(
-                Setting::Adaptive,
-                format!("{} {}", a.batch, a.tolerance),
-                "the batch must be a whole number ≥ 1 and the tolerance ≥ 0",
-            ));
-        }
-        if !desc.output.post.exposure_ev.is_finite() {
-            return Err(invalid(Setting::Exposure, desc.output.post.exposure_ev, "must be a finite number of stops"));
-        }
-        if let Some(c) = desc.checkpoint
-            && c.is_zero()
-        {
-            return Err(invalid(Setting::Checkpoint, 0, "the interval must be positive"));
         }
         if desc.sample_offset.checked_add(spp).is_none() {
             return Err(invalid(Setting::SampleOffset, desc.sample_offset, "the sample indices must stay below 2^32"));
