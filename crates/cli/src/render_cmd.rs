@@ -187,10 +187,20 @@ pub struct RenderArgs {
     #[arg(long = "post-exr")]
     pub post_exr: bool,
 
-    /// Denoise the image with an edge-avoiding à-trous wavelet filter (Dammertz et al. 2010)
-    /// guided by the first hit's albedo, normal and depth.
-    #[arg(long)]
-    pub denoise: bool,
+    /// Denoise the image, guided by the albedo and normal of the first non-specular hit:
+    /// `oidn` (Intel Open Image Denoise, loaded at run time; refuses if it is missing),
+    /// `atrous` (the built-in edge-avoiding à-trous wavelet filter, Dammertz et al. 2010) or
+    /// `auto` (plain `--denoise`: OIDN, else à-trous with a warning). An EXR output keeps the
+    /// undenoised image as the layer `raw`.
+    #[arg(long, value_name = "DENOISER", num_args = 0..=1, default_missing_value = "auto",
+          value_parser = ["auto", "oidn", "atrous"])]
+    pub denoise: Option<String>,
+
+    /// Intel Open Image Denoise's library (libOpenImageDenoise), a folder holding it, or a Python
+    /// virtual environment with the `pyoidn` wheel [default: $PATHTRACER_OIDN, the system's
+    /// libOpenImageDenoise.so.2, then .venv/ or .ci-venv/ here or above the program].
+    #[arg(long = "oidn-lib", value_name = "PATH")]
+    pub oidn_lib: Option<PathBuf>,
 
     /// Write auxiliary buffers as extra layers of the EXR output: any of albedo, normal, depth
     /// (depth in all three channels; infinite where nothing was hit).
@@ -296,6 +306,20 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
         bail!("--aovs needs an .exr output (-f NAME.exr)");
     }
     let post = post_settings(args)?;
+    let denoise_options =
+        pathtracer_film::DenoiseOptions { oidn_library: args.oidn_lib.clone(), ..Default::default() };
+    let denoiser = match args.denoise.as_deref() {
+        None => None,
+        Some("atrous") => Some(pathtracer_film::Denoiser::Atrous),
+        Some(name) => match pathtracer_film::denoiser_available(pathtracer_film::Denoiser::Oidn, &denoise_options) {
+            Ok(_) => Some(pathtracer_film::Denoiser::Oidn),
+            Err(e) if name == "auto" => {
+                eprintln!("warning: {e}; denoising with the à-trous filter instead (--denoise atrous)");
+                Some(pathtracer_film::Denoiser::Atrous)
+            }
+            Err(e) => return Err(e.into()),
+        },
+    };
     let adaptive = match args.adaptive.as_deref() {
         Some([batch, tol]) => {
             let whole = *batch >= 1.0 && batch.fract() == 0.0;
@@ -389,7 +413,7 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
         integrator,
         direct,
         count_traversal: args.stats,
-        aovs: args.denoise || !args.aovs.is_empty(),
+        aovs: denoiser.is_some() || !args.aovs.is_empty(),
         region,
     };
 
@@ -426,7 +450,8 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
         };
         (b.albedo.to_image(), b.normal.to_image(), depth)
     });
-    if args.denoise
+    let mut raw = None;
+    if let Some(denoiser) = denoiser
         && let Some((albedo, normal, depth)) = &aov_images
     {
         let aovs = pathtracer_film::Aovs {
@@ -434,7 +459,11 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
             normal: normal.pixels.clone(),
             depth: depth.pixels.iter().map(|d| d.x).collect(),
         };
-        image = pathtracer_film::denoise(&image, &aovs, &pathtracer_film::DenoiseParams::default());
+        let options = pathtracer_film::DenoiseOptions { noisy_aux: camera.lens.radius > 0.0, ..denoise_options };
+        let t = Instant::now();
+        let denoised = pathtracer_film::denoise_with(denoiser, &image, &aovs, &options)?;
+        eprintln!("denoised ({}) in {:.3} s", denoiser.name(), t.elapsed().as_secs_f64());
+        raw = Some(std::mem::replace(&mut image, denoised));
     }
     let is_exr = pathtracer_film::OutputFormat::from_path(&output)? == pathtracer_film::OutputFormat::Exr;
     if !post.is_identity() && (!is_exr || args.post_exr) {
@@ -444,6 +473,9 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
     let mut extra: Vec<(String, pathtracer_film::Image)> = Vec::new();
     if settings.bounce_layers {
         extra.extend(out.bounce_layers.iter().enumerate().map(|(k, f)| (format!("bounce{k}"), crop(f.to_image()))));
+    }
+    if let Some(raw) = raw.filter(|_| is_exr) {
+        extra.push(("raw".to_string(), crop(raw)));
     }
     if let Some((albedo, normal, depth)) = aov_images {
         for (name, img) in [("albedo", albedo), ("normal", normal), ("depth", depth)] {

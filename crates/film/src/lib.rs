@@ -26,7 +26,7 @@ pub mod post;
 pub mod tonemap;
 
 pub use blur::gaussian_blur;
-pub use denoise::{Aovs, DenoiseParams, denoise};
+pub use denoise::{Aovs, DenoiseOptions, DenoiseParams, Denoiser, denoise, denoise_with, denoiser_available};
 pub use output::{
     FilmError, OutputFormat, check_writable, encode_srgb8, rate_colour, write_exr_layers, write_image, write_rate_map,
 };

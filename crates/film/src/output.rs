@@ -55,6 +55,21 @@ pub enum FilmError {
         /// The encoder's message.
         message: String,
     },
+    /// A denoiser cannot run here (OIDN's library is missing); the reason says what was tried
+    /// and how to install it.
+    #[error("the {denoiser} denoiser is not available: {reason}")]
+    DenoiserUnavailable {
+        /// The denoiser's command-line name.
+        denoiser: &'static str,
+        /// What is missing.
+        reason: String,
+    },
+    /// Denoising failed (bad buffer sizes, or the denoiser's own error).
+    #[error("denoising failed: {message}")]
+    Denoise {
+        /// What went wrong.
+        message: String,
+    },
 }
 
 /// Checks, before any rendering, that `path` has a supported extension and can be written:

@@ -12,7 +12,7 @@ use crate::geometry::{RayCounters, SurfaceInteraction};
 use crate::light::LightDistribution;
 use crate::render_scene::RenderScene;
 use crate::sampler::IndependentSampler;
-use pathtracer_math::{Frame, Ray, Vec3, warp};
+use pathtracer_math::{Frame, Ray, Vec2, Vec3, warp};
 
 /// The integrators the renderer offers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -189,10 +189,64 @@ impl Integrator<'_> {
         }
     }
 
-    /// Albedo, shading normal and distance of the first hit of `ray`, if it hits.
+    /// The auxiliary buffers' view of `ray` (`None` if it hits nothing): albedo, shading normal
+    /// and path length of the first **non-specular** surface it reaches, as OIDN asks.
+    ///
+    /// Through a delta BSDF (mirror, smooth glass or conductor) every lobe is followed — for
+    /// glass both the reflected and the refracted ray — and the results are blended with the
+    /// lobes' weights `f·|cos θ|` (for refraction with the radiance factor `1/η²` taken out: the
+    /// Fresnel reflectance or transmittance times the tint), so the albedo is the surface's seen
+    /// in the mirror, tinted by it, and noise-free: no random choice is made. The normal is the
+    /// weighted sum of the normals found (the caller normalises a pixel's sum), the distance the
+    /// weighted mean path length (the first hit's distance if every lobe escaped). Rays that
+    /// escape add nothing. A branch stops at 8 specular bounces, or when its weight falls below
+    /// 1/256, or after 32 specular vertices in all; it then uses the specular surface's own
+    /// [`albedo`](Self::albedo) and normal.
     pub fn first_hit(&self, ray: &Ray, counters: &mut RayCounters) -> Option<(Vec3, Vec3, f32)> {
-        let si = self.scene.geometry.intersect(&self.scene.scene, ray, counters)?;
-        Some((self.albedo(&si), si.ns, si.t))
+        const MAX_SPECULAR_DEPTH: u32 = 8;
+        const MAX_SPECULAR_VERTICES: u32 = 32;
+        const MIN_WEIGHT: f32 = 1.0 / 256.0;
+        let first = self.scene.geometry.intersect(&self.scene.scene, ray, counters)?;
+        let first_t = first.t;
+        let (mut albedo, mut normal, mut dist, mut dist_weight) = (Vec3::ZERO, Vec3::ZERO, 0.0f32, 0.0f32);
+        // (hit, direction it was reached by, path weight, path length, specular bounces so far)
+        let mut stack = vec![(first, ray.d, Vec3::ONE, 0.0f32, 0u32)];
+        let mut vertices = 0u32;
+        while let Some((si, d, weight, length, bounces)) = stack.pop() {
+            let length = length + si.t;
+            let bsdf = self.bsdf(&si);
+            let budget_left = bounces < MAX_SPECULAR_DEPTH && vertices < MAX_SPECULAR_VERTICES;
+            if !bsdf.is_delta() || !budget_left || weight.max_element() < MIN_WEIGHT {
+                let w = weight.element_sum() / 3.0;
+                albedo += weight * self.albedo(&si);
+                normal += w * si.ns;
+                dist += w * length;
+                dist_weight += w;
+                continue;
+            }
+            vertices += 1;
+            let wo = -d;
+            // The lobes of a delta BSDF: uc = 0 picks reflection (unless it has no weight),
+            // uc → 1 refraction (unless total internal reflection); one lobe gives one direction.
+            let mut seen: Option<Vec3> = None;
+            for uc in [0.0, 1.0 - f32::EPSILON] {
+                let Some(bs) = bsdf.sample_f(wo, uc, Vec2::splat(0.5)) else { continue };
+                if seen == Some(bs.wi) || !(bs.pdf > 0.0) {
+                    continue;
+                }
+                seen = Some(bs.wi);
+                let lobe = bs.f * bsdf.abs_cos(bs.wi) * (bs.eta * bs.eta);
+                let w = (weight * lobe).min(Vec3::ONE);
+                if !w.is_finite() || w.max_element() <= 0.0 {
+                    continue;
+                }
+                if let Some(next) = self.scene.geometry.intersect(&self.scene.scene, &si.spawn_ray(bs.wi), counters) {
+                    stack.push((next, bs.wi, w, length, bounces + 1));
+                }
+            }
+        }
+        let depth = if dist_weight > 0.0 { dist / dist_weight } else { first_t };
+        Some((albedo.clamp(Vec3::ZERO, Vec3::ONE), normal, depth))
     }
 
     /// Radiance emitted by the surface at `si` toward `wo`.

@@ -43,20 +43,9 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use super::Aovs;
 use crate::Image;
 use crate::post::luminance;
-
-/// Auxiliary buffers of the first camera-ray hit, one entry per pixel of the image
-/// (row-major, row 0 at the top, like [`Image::pixels`]).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Aovs {
-    /// Surface albedo (reflectance) in linear RGB; zero where nothing was hit.
-    pub albedo: Vec<Vec3>,
-    /// Unit shading normal; zero where nothing was hit.
-    pub normal: Vec<Vec3>,
-    /// Distance along the camera ray; `f32::INFINITY` where nothing was hit.
-    pub depth: Vec<f32>,
-}
 
 /// The filter's parameters (see the [module docs](self) for their meaning and defaults).
 #[derive(Clone, Copy, Debug, PartialEq)]
