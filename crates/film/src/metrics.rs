@@ -59,6 +59,34 @@ pub fn read_exr(path: &std::path::Path) -> Result<Image, String> {
     Ok(Image { width: size.width() as u32, height: size.height() as u32, pixels: img.layer_data.channel_data.pixels.1 })
 }
 
+/// Reads the RGB channels of one layer of a (single-part) OpenEXR file as this project writes
+/// them: `R`, `G`, `B` for `layer = ""`, else `layer.R`, `layer.G`, `layer.B` (e.g. `raw`,
+/// `albedo`, `normal`, `depth`).
+///
+/// # Errors
+/// The decoder's message, or which channel is missing or not 32-bit float.
+pub fn read_exr_layer(path: &std::path::Path, layer: &str) -> Result<Image, String> {
+    use exr::prelude::FlatSamples;
+    let img = exr::prelude::read_all_flat_layers_from_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let part = img.layer_data.first().ok_or_else(|| format!("{}: no image data", path.display()))?;
+    let size = part.size;
+    let list = &part.channel_data.list;
+    let mut chans = Vec::with_capacity(3);
+    for c in ["R", "G", "B"] {
+        let name = if layer.is_empty() { c.to_string() } else { format!("{layer}.{c}") };
+        let ch = list
+            .iter()
+            .find(|ch| ch.name.to_string() == name)
+            .ok_or_else(|| format!("{}: no channel {name}", path.display()))?;
+        match &ch.sample_data {
+            FlatSamples::F32(v) => chans.push(v),
+            _ => return Err(format!("{}: channel {name} is not 32-bit float", path.display())),
+        }
+    }
+    let pixels = (0..size.area()).map(|i| Vec3::new(chans[0][i], chans[1][i], chans[2][i])).collect();
+    Ok(Image { width: size.width() as u32, height: size.height() as u32, pixels })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,10 +9,10 @@
 //!    back by `(a + ε)` at the end (an exact round trip where nothing was filtered).
 //!    `ε` = [`DenoiseParams::albedo_epsilon`] keeps zero albedo (black surfaces, background)
 //!    finite. Non-finite colours (NaN/∞ samples) are treated as black.
-//! 2. **À-trous iterations** `i = 0 … N−1` (N = [`DenoiseParams::iterations`], 5 as in the
-//!    paper): each is a 5×5 convolution with the B3-spline kernel `h = [1, 4, 6, 4, 1]/16`
-//!    (outer product) whose taps are spread `2^i` pixels apart ("with holes"), so five
-//!    iterations cover a 125×125 footprint with 25 taps each. Every tap `q` of pixel `p` is
+//! 2. **À-trous iterations** `i = 0 … N−1` (N = [`DenoiseParams::iterations`]; 2 by
+//!    default, the paper uses 5 — see the defaults below): each is a 5×5 convolution with the B3-spline kernel `h = [1, 4, 6, 4, 1]/16`
+//!    (outer product) whose taps are spread `2^i` pixels apart ("with holes"), so two
+//!    iterations cover a 13×13 footprint and five a 125×125 one, with 25 taps each. Every tap `q` of pixel `p` is
 //!    further weighted by edge-stopping functions
 //!    `w(p, q) = exp(−‖l_p − l_q‖²/(μ² σ_c,i²) − ‖n_p − n_q‖²/σ_n² − δz²/σ_z² − ‖a_p − a_q‖²/σ_a²)`
 //!    and the weighted sum divided by the sum of weights (taps outside the image are dropped).
@@ -37,9 +37,16 @@
 //! with rayon. Apply it to the raw radiance, before exposure and the other post effects.
 //!
 //! # Defaults ([`DenoiseParams::default`])
-//! `iterations = 5`, `σ_c = 1` (relative to the median illumination), `σ_n = 0.3`
+//! `iterations = 2`, `σ_c = 1` (relative to the median illumination), `σ_n = 0.3`
 //! (about 17° between normals costs `e^−1`; a 90° crease `e^−22`), `σ_z = 0.1` (10 % depth
 //! change costs `e^−1`), `σ_a = 0.1`, `ε = 10⁻³`.
+//!
+//! Two iterations, not the paper's five: wider footprints smooth away illumination gradients
+//! (soft shadows, colour bleeding, the light falling off along a wall) that neither normal,
+//! depth nor albedo mark, so the filter's bias grows with every level. On CBbunny at 16 spp
+//! (`-l 1 -m 5 -r 480 360`, against the converged reference) five iterations gave relMSE
+//! 1.66e-3 with an 8×8-block relMSE of 3.8e-4, twice the noisy input's 1.8e-4; two give 1.40e-3
+//! and 1.5e-4 (CBspheres_lambertian: 1.39e-3 and 1.8e-4, input 2.5e-4), lower on both counts.
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -50,7 +57,7 @@ use crate::post::luminance;
 /// The filter's parameters (see the [module docs](self) for their meaning and defaults).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DenoiseParams {
-    /// À-trous iterations; step `2^i` at iteration `i`. Default 5. 0 returns the input
+    /// À-trous iterations; step `2^i` at iteration `i`. Default 2. 0 returns the input
     /// (with non-finite pixels zeroed).
     pub iterations: u32,
     /// Colour sigma at the first iteration, relative to the median illumination; halved each
@@ -69,7 +76,7 @@ pub struct DenoiseParams {
 impl Default for DenoiseParams {
     fn default() -> Self {
         Self {
-            iterations: 5,
+            iterations: 2,
             sigma_color: 1.0,
             sigma_normal: 0.3,
             sigma_depth: 0.1,
