@@ -128,3 +128,24 @@ pub fn denoiser_available(denoiser: Denoiser, options: &DenoiseOptions) -> Resul
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn denoisers_have_names_and_buffers_of_the_wrong_size_are_refused() {
+        for &(name, d) in Denoiser::ALL {
+            assert_eq!(Denoiser::from_name(name), Some(d));
+            assert_eq!(d.name(), name);
+        }
+        assert_eq!(Denoiser::default(), Denoiser::Oidn);
+        let img = Image { width: 2, height: 2, pixels: vec![Vec3::ONE; 4] };
+        let aovs = Aovs { albedo: vec![Vec3::ONE; 4], normal: vec![Vec3::Z; 4], depth: vec![1.0; 3] };
+        for d in [Denoiser::Atrous, Denoiser::Oidn] {
+            let e = denoise_with(d, &img, &aovs, &DenoiseOptions::default()).unwrap_err();
+            assert!(e.to_string().contains("the depth buffer has 3 entries for a 2×2 image"), "{e}");
+        }
+        assert_eq!(denoiser_available(Denoiser::Atrous, &DenoiseOptions::default()).unwrap(), "built in");
+    }
+}

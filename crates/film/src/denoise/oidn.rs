@@ -395,3 +395,82 @@ pub fn denoise(image: &Image, aovs: &Aovs, noisy_aux: bool, library: Option<&Pat
     drop(device);
     Ok(Image { width: image.width, height: image.height, pixels })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic hash in [0, 1).
+    fn noise(i: usize, c: u32) -> f32 {
+        let mut h = (i as u32).wrapping_mul(0x9E37_79B9) ^ c.wrapping_mul(0x85EB_CA6B);
+        h ^= h >> 16;
+        h = h.wrapping_mul(0x7FEB_352D);
+        h ^= h >> 15;
+        h = h.wrapping_mul(0x846C_A68B);
+        h ^= h >> 16;
+        (h >> 8) as f32 / (1u32 << 24) as f32
+    }
+
+    fn tmp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("pt-oidn-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn a_library_that_is_not_there_is_a_clear_error() {
+        let missing = tmp_dir("missing").join("nothing-here/libOpenImageDenoise.so.2");
+        let img = Image { width: 2, height: 1, pixels: vec![Vec3::ONE; 2] };
+        let aovs = Aovs { albedo: vec![Vec3::ONE; 2], normal: vec![Vec3::Z; 2], depth: vec![1.0; 2] };
+        let e = denoise(&img, &aovs, false, Some(&missing)).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, FilmError::DenoiserUnavailable { denoiser: "oidn", .. }), "{e:?}");
+        assert!(msg.contains("nothing-here") && msg.contains("pip install pyoidn") && msg.contains(ENV_VAR), "{msg}");
+    }
+
+    #[test]
+    fn a_folder_or_virtual_environment_is_searched_for_the_library() {
+        let venv = tmp_dir("venv");
+        let lib = venv.join("lib/python3.11/site-packages/pyoidn/oidn/lib");
+        std::fs::create_dir_all(&lib).unwrap();
+        std::fs::write(lib.join(LIB_NAME), b"").unwrap();
+        assert_eq!(locate(Some(&venv)), vec![lib.join(LIB_NAME)]);
+        assert_eq!(locate(Some(&lib)), vec![lib.join(LIB_NAME)]);
+        // A file is taken as it is; a folder without the library names where it was expected.
+        assert_eq!(locate(Some(&lib.join("x.so"))), vec![lib.join("x.so")]);
+        let empty = tmp_dir("empty");
+        assert_eq!(locate(Some(&empty)), vec![empty.join(LIB_NAME)]);
+        // An empty file is no library: the error says so rather than crashing.
+        assert!(matches!(load(Some(&venv)), Err(FilmError::DenoiserUnavailable { .. })));
+    }
+
+    #[test]
+    fn oidn_removes_noise_and_keeps_the_mean_of_a_flat_image() {
+        let info = match availability(None) {
+            Ok(info) => info,
+            Err(e) => {
+                eprintln!("skipped: {e}");
+                return;
+            }
+        };
+        eprintln!("OIDN {} from {}", info.version, info.library.display());
+        assert!(info.version >= 20000, "{info:?}");
+        let (w, h) = (64u32, 48u32);
+        let n = (w * h) as usize;
+        let clean = Vec3::new(0.5, 0.4, 0.3);
+        // ±40 % uniform noise per channel, on a flat diffuse wall of albedo 0.8.
+        let noisy: Vec<Vec3> =
+            (0..n).map(|i| clean * (Vec3::new(noise(i, 0), noise(i, 1), noise(i, 2)) * 0.8 + 0.6)).collect();
+        let aovs = Aovs { albedo: vec![Vec3::splat(0.8); n], normal: vec![Vec3::Z; n], depth: vec![5.0; n] };
+        let mse = |p: &[Vec3]| p.iter().map(|x| (*x - clean).length_squared()).sum::<f32>() / n as f32;
+        let img = Image { width: w, height: h, pixels: noisy };
+        for noisy_aux in [false, true] {
+            let out = denoise(&img, &aovs, noisy_aux, None).unwrap();
+            let (before, after) = (mse(&img.pixels), mse(&out.pixels));
+            let mean = out.pixels.iter().copied().sum::<Vec3>() / n as f32;
+            eprintln!("noisy_aux {noisy_aux}: MSE {before:.3e} → {after:.3e}, mean {mean}");
+            assert!(after * 20.0 < before, "MSE {before} → {after}");
+            assert!((mean - clean).abs().max_element() < 0.01 * clean.max_element(), "{mean}");
+        }
+    }
+}
