@@ -57,6 +57,19 @@ for a in circle square polygon:6; do
   pt -s 64 -m 5 -b 0.2 -d 3.2 --aperture $a -r 480 360 -f "$out/aperture_${a%%:*}.png" "$S/cs184/sky/CBspheres.dae"
 done
 
+# Denoising at 16 spp: no denoising, the à-trous filter, Intel Open Image Denoise (needs the
+# library: see the README's "Denoising" section), and the converged reference (Mitsuba's EXR
+# from ../shared/refs, sRGB-encoded like our PNGs by Mitsuba's Bitmap, in the Mitsuba venv).
+bunny=(-s 16 -l 1 -m 5 -r 480 360 "$S/cs184/sky/CBbunny.dae")
+pt "${bunny[@]}" -f "$out/denoise_none.png"
+pt "${bunny[@]}" --denoise atrous -f "$out/denoise_atrous.png"
+pt "${bunny[@]}" --denoise oidn -f "$out/denoise_oidn.png"
+"${MITSUBA_PYTHON:-$HOME/.cache/pathtracer-mitsuba-venv/bin/python}" - "$S/../refs/CBbunny_m5.exr" "$out/denoise_reference.png" <<'PY'
+import sys, mitsuba as mi
+mi.set_variant("scalar_rgb")
+mi.Bitmap(sys.argv[1]).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True).write(sys.argv[2])
+PY
+
 # Part 7: the "art" scene (scenes/art.dae), with bloom, vignette and denoising.
 pt -s 128 -m 8 --bloom 1,0.3,6 --vignette 0.4 --denoise -r 480 360 -f "$out/art.png" scenes/art.dae
 echo "done: $out"

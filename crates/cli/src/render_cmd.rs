@@ -306,8 +306,7 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
         bail!("--aovs needs an .exr output (-f NAME.exr)");
     }
     let post = post_settings(args)?;
-    let denoise_options =
-        pathtracer_film::DenoiseOptions { oidn_library: args.oidn_lib.clone(), ..Default::default() };
+    let denoise_options = pathtracer_film::DenoiseOptions { oidn_library: args.oidn_lib.clone(), ..Default::default() };
     let denoiser = match args.denoise.as_deref() {
         None => None,
         Some("atrous") => Some(pathtracer_film::Denoiser::Atrous),

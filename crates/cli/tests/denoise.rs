@@ -67,7 +67,10 @@ fn without_the_library_denoise_oidn_refuses_and_plain_denoise_falls_back() {
     let out = pathtracer(&dir, &[&base[..], &["--denoise", "oidn", "-f", "a.png"]].concat());
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.starts_with("error: ") && err.contains("no-such-folder") && err.contains("pip install pyoidn"), "{err}");
+    assert!(
+        err.starts_with("error: ") && err.contains("no-such-folder") && err.contains("pip install pyoidn"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
     assert!(!dir.join("a.png").exists(), "refused before rendering");
     let out = pathtracer(&dir, &[&base[..], &["--denoise", "-f", "b.png"]].concat());
@@ -113,8 +116,7 @@ fn denoised_renders_match_the_converged_references() {
         };
         let (raw_rel, raw_block) = errors(&raw, &reference);
         eprintln!("{name}: no denoising: relMSE {raw_rel:.3e}, 8×8 blocks {raw_block:.3e}");
-        let atrous =
-            pathtracer_film::denoise_with(Denoiser::Atrous, &raw, &aovs, &DenoiseOptions::default()).unwrap();
+        let atrous = pathtracer_film::denoise_with(Denoiser::Atrous, &raw, &aovs, &DenoiseOptions::default()).unwrap();
         let (rel, block) = errors(&atrous, &reference);
         eprintln!("{name}: à-trous: relMSE {rel:.3e}, 8×8 blocks {block:.3e}");
         // Measured 1.40e-3 / 1.5e-4 (bunny) and 1.39e-3 / 1.8e-4 (spheres).

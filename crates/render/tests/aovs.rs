@@ -70,12 +70,8 @@ fn through_a_mirror_the_buffers_show_the_surface_seen_in_it() {
 #[test]
 fn through_glass_the_buffers_show_the_surface_behind_it_weighted_by_fresnel() {
     // A glass ball (η 1.5) on the axis of the +x ray, in front of a wall turned 45° about y.
-    let mut scene = scene_with(MaterialKind::Glass {
-        reflectance: Vec3::ONE,
-        transmittance: Vec3::ONE,
-        roughness: 0.0,
-        ior: 1.5,
-    });
+    let mut scene =
+        scene_with(MaterialKind::Glass { reflectance: Vec3::ONE, transmittance: Vec3::ONE, roughness: 0.0, ior: 1.5 });
     scene.spheres.push(Sphere { center: Vec3::new(2.0, 0.0, 0.0), radius: 0.5, material: 1 });
     let h = std::f32::consts::FRAC_1_SQRT_2 * 4.0;
     scene.meshes.push(quad_at(Vec3::new(3.0, 0.0, 0.0), Vec3::new(h, 0.0, h), Vec3::Y * 4.0, 0));

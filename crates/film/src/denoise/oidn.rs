@@ -357,7 +357,8 @@ pub fn denoise(image: &Image, aovs: &Aovs, noisy_aux: bool, library: Option<&Pat
     // Runs one RT filter over `images` (name, buffer), with the boolean parameters `flags`.
     let run = |what: &str, images: &[(&CStr, &Owned)], flags: &[(&CStr, bool)]| -> Result<(), FilmError> {
         // SAFETY: a live device, NUL-terminated names, buffers of `w × h` FLOAT3 pixels.
-        let filter = Owned { handle: unsafe { (api.new_filter)(device.handle, c"RT".as_ptr()) }, release: api.release_filter };
+        let filter =
+            Owned { handle: unsafe { (api.new_filter)(device.handle, c"RT".as_ptr()) }, release: api.release_filter };
         device.check(&format!("creating the {what} filter"))?;
         if filter.handle.is_null() {
             return Err(oidn_error(api, format!("creating the {what} filter returned nothing")));
