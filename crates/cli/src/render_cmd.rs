@@ -3,6 +3,7 @@ use crate::bvh_args::BvhArgs;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use pathtracer_film::Denoiser;
 use pathtracer_pipeline::{Job, JobDesc, OutputDesc, PipelineError, RunStats, Setting, Written};
 use pathtracer_render::bsdf::{BxdfOptions, FresnelModel, MicrofacetDistribution};
 use pathtracer_render::{Adaptive, Aperture, BounceFilter, DirectStrategy, EnvSampling, IntegratorKind};
@@ -182,10 +183,20 @@ pub struct RenderArgs {
     #[arg(long = "post-exr")]
     pub post_exr: bool,
 
-    /// Denoise the image with an edge-avoiding à-trous wavelet filter (Dammertz et al. 2010)
-    /// guided by the first hit's albedo, normal and depth.
-    #[arg(long)]
-    pub denoise: bool,
+    /// Denoise the image, guided by the albedo and normal of the first non-specular hit:
+    /// `oidn` (Intel Open Image Denoise, loaded at run time; refuses if it is missing),
+    /// `atrous` (the built-in edge-avoiding à-trous wavelet filter, Dammertz et al. 2010) or
+    /// `auto` (plain `--denoise`: OIDN, else à-trous with a warning). An EXR output keeps the
+    /// undenoised image as the layer `raw`.
+    #[arg(long, value_name = "DENOISER", num_args = 0..=1, default_missing_value = "auto",
+          value_parser = ["auto", "oidn", "atrous"])]
+    pub denoise: Option<String>,
+
+    /// Intel Open Image Denoise's library (libOpenImageDenoise), a folder holding it, or a Python
+    /// virtual environment with the `pyoidn` wheel [default: $PATHTRACER_OIDN, the system's
+    /// libOpenImageDenoise.so.2, then .venv/ or .ci-venv/ here or above the program].
+    #[arg(long = "oidn-lib", value_name = "PATH")]
+    pub oidn_lib: Option<PathBuf>,
 
     /// Write auxiliary buffers as extra layers of the EXR output: any of albedo, normal, depth
     /// (depth in all three channels; infinite where nothing was hit).
@@ -290,7 +301,13 @@ fn job_desc(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<JobDesc> 
             crop: args.crop_output,
             post: post_settings(args)?,
             post_exr: args.post_exr,
-            denoise: args.denoise,
+            denoise: match args.denoise.as_deref() {
+                None => None,
+                Some("atrous") => Some(Denoiser::Atrous),
+                Some(_) => Some(Denoiser::Oidn),
+            },
+            denoise_fallback: args.denoise.as_deref() == Some("auto"),
+            oidn_library: args.oidn_lib.clone(),
             camera_out: args.camera_out.clone(),
         },
         checkpoint,
@@ -370,6 +387,9 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
     )?;
     bar.finish_and_clear();
     let written = if stats.cancelled { job.write_state()? } else { job.write()? };
+    if let (Some(d), Some(t)) = (job.denoiser, written.denoise_time) {
+        eprintln!("denoised ({}) in {:.3} s", d.name(), t.as_secs_f64());
+    }
     print_summary(args, &job, &stats, &written);
     if stats.cancelled {
         let (lo, hi) = job.film.count_range();

@@ -1,6 +1,6 @@
 //! The description of a render job: what to render, how, and where the result goes.
 use pathtracer_accel::BuildOptions;
-use pathtracer_film::PostSettings;
+use pathtracer_film::{Denoiser, PostSettings};
 use pathtracer_render::bsdf::BxdfOptions;
 use pathtracer_render::{Adaptive, Aperture, BounceFilter, DirectStrategy, EnvSampling, IntegratorKind};
 use std::path::PathBuf;
@@ -131,8 +131,13 @@ pub struct OutputDesc {
     pub post: PostSettings,
     /// Apply the post-processing to EXR output too (EXR is linear and unprocessed otherwise).
     pub post_exr: bool,
-    /// Denoise with the AOV-guided à-trous filter.
-    pub denoise: bool,
+    /// Denoise the image, guided by the albedo and normal of the first non-specular hit.
+    pub denoise: Option<Denoiser>,
+    /// When OIDN is asked for and its library is missing, denoise with the à-trous filter and
+    /// a warning instead of refusing the job.
+    pub denoise_fallback: bool,
+    /// Where OIDN's library is (see `pathtracer_film::DenoiseOptions::oidn_library`).
+    pub oidn_library: Option<PathBuf>,
     /// Also write the camera used, in CS184's camera-settings format.
     pub camera_out: Option<PathBuf>,
 }

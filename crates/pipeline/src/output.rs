@@ -2,11 +2,12 @@
 //! sample-rate map.
 use crate::error::PipelineError;
 use crate::prepare::Job;
-use pathtracer_film::{DenoiseParams, FilmState, Image, OutputFormat};
+use pathtracer_film::{DenoiseOptions, FilmState, Image, OutputFormat};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// The files a write produced.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Written {
     /// The image.
     pub image: PathBuf,
@@ -14,6 +15,8 @@ pub struct Written {
     pub state: Option<PathBuf>,
     /// The sample-rate map (adaptive sampling).
     pub rate_map: Option<PathBuf>,
+    /// Time spent denoising, when the image was denoised.
+    pub denoise_time: Option<Duration>,
 }
 
 /// Where a PNG render keeps its film state when one is needed (interrupt, checkpoint):
@@ -31,16 +34,20 @@ impl Job {
 
     /// The finished image at the full frame: the film's mean, denoised and post-processed as
     /// the output asks (post-processing only for PNG output unless `post_exr`).
-    #[must_use]
-    pub fn image(&self) -> Image {
-        self.processed().unwrap_or_else(|| self.film.image())
+    ///
+    /// # Errors
+    /// [`PipelineError::Film`] when the denoiser fails.
+    pub fn image(&self) -> Result<Image, PipelineError> {
+        Ok(self.processed()?.0.unwrap_or_else(|| self.film.image()))
     }
 
-    /// The processed image, or `None` when the output shows the plain mean.
-    fn processed(&self) -> Option<Image> {
+    /// The processed image (`None` when the output shows the plain mean) and the time spent
+    /// denoising.
+    fn processed(&self) -> Result<(Option<Image>, Option<Duration>), PipelineError> {
         let out = &self.desc.output;
         let mut image = None;
-        if out.denoise
+        let mut denoise_time = None;
+        if let Some(denoiser) = self.denoiser
             && let Some((albedo, normal, depth)) = self.film.aov_images()
         {
             let aovs = pathtracer_film::Aovs {
@@ -48,13 +55,20 @@ impl Job {
                 normal: normal.pixels,
                 depth: depth.pixels.iter().map(|d| d.x).collect(),
             };
-            image = Some(pathtracer_film::denoise(&self.film.image(), &aovs, &DenoiseParams::default()));
+            let options = DenoiseOptions {
+                noisy_aux: self.camera.lens.radius > 0.0,
+                oidn_library: out.oidn_library.clone(),
+                ..DenoiseOptions::default()
+            };
+            let t = Instant::now();
+            image = Some(pathtracer_film::denoise_with(denoiser, &self.film.image(), &aovs, &options)?);
+            denoise_time = Some(t.elapsed());
         }
         if !out.post.is_identity() && (!self.is_exr() || out.post_exr) {
             let img = image.unwrap_or_else(|| self.film.image());
             image = Some(pathtracer_film::apply(&img, &out.post));
         }
-        image
+        Ok((image, denoise_time))
     }
 
     /// The cell to crop to, if the output is cropped.
@@ -83,7 +97,7 @@ impl Job {
     }
 
     fn write_with(&self, with_state: bool) -> Result<Written, PipelineError> {
-        let shown = self.processed();
+        let (shown, denoise_time) = self.processed()?;
         let cropped = |img: Image| match self.crop() {
             Some([x, y, w, h]) => img.crop(x, y, w, h),
             None => img,
@@ -94,7 +108,7 @@ impl Job {
                 None => self.film.clone(),
             }
         };
-        let mut written = Written { image: self.output.clone(), ..Written::default() };
+        let mut written = Written { image: self.output.clone(), denoise_time, ..Written::default() };
         if self.is_exr() {
             let film = film_for_file();
             film.write_exr(&self.output, shown.map(cropped).as_ref(), &[])?;

@@ -1,7 +1,7 @@
 //! Preparing a job: load, validate and build everything a render needs.
 use crate::error::{PipelineError, Setting};
 use crate::job::{DEFAULT_LIGHT_SAMPLES, DEFAULT_MAX_DEPTH, DEFAULT_RESOLUTION, DEFAULT_SPP, JobDesc, MAX_PIXELS};
-use pathtracer_film::{FilmState, OutputFormat, job_differences};
+use pathtracer_film::{DenoiseOptions, Denoiser, FilmState, OutputFormat, job_differences};
 use pathtracer_render::{Camera, RenderScene, RenderSettings};
 use pathtracer_scene::CameraRule;
 use sha2::{Digest, Sha256};
@@ -46,6 +46,8 @@ pub struct Job {
     pub build_time: Duration,
     /// Non-fatal problems, each once (the scene's, then the job's).
     pub warnings: Vec<String>,
+    /// The denoiser that will run (OIDN asked for but missing may have become à-trous).
+    pub denoiser: Option<Denoiser>,
     pub(crate) pool: rayon::ThreadPool,
     pub(crate) threads: usize,
 }
@@ -202,6 +204,20 @@ impl Job {
         if let Some(p) = &rate_map {
             pathtracer_film::check_writable(p)?;
         }
+        let denoiser = match desc.output.denoise {
+            Some(Denoiser::Oidn) => {
+                let options = DenoiseOptions { oidn_library: desc.output.oidn_library.clone(), ..Default::default() };
+                match pathtracer_film::denoiser_available(Denoiser::Oidn, &options) {
+                    Ok(_) => Some(Denoiser::Oidn),
+                    Err(e) if desc.output.denoise_fallback => {
+                        warnings.push(format!("{e}; denoising with the à-trous filter instead"));
+                        Some(Denoiser::Atrous)
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            other => other,
+        };
         let counts = SceneCounts {
             triangles: scene.triangle_count(),
             spheres: scene.spheres.len(),
@@ -271,7 +287,7 @@ impl Job {
             bounce_layers: desc.bounce_layers,
             adaptive: desc.adaptive,
             count_traversal: desc.count_traversal,
-            aovs: desc.aovs || desc.output.denoise,
+            aovs: desc.aovs || desc.output.denoise.is_some(),
             region: desc.cell,
         };
         let mut film = pathtracer_render::new_film(&camera, &settings);
@@ -293,6 +309,7 @@ impl Job {
             load_time,
             build_time,
             warnings,
+            denoiser,
             pool,
             threads,
         })
