@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Image metrics against a converged reference, and the comparison table.
 
-  compare.py metrics IMAGE.exr REFERENCE.exr            one image: JSON on stdout
+  compare.py metrics IMAGE.exr REFERENCE.exr [--mask MASK.exr]   one image: JSON on stdout
   compare.py table RESULTS.jsonl --refs DIR [--out comparison.md]
 
 Images are read with Mitsuba's own EXR reader (mi.Bitmap, scalar_rgb variant), as float32 RGB,
@@ -13,8 +13,14 @@ row 0 at the top. Metrics, with a the image and b the reference:
   mirrored      block relMSE of a flipped left-right (much lower than block relMSE = mirrored image)
   half-shifts   block relMSE of a shifted by +-1 pixel in x and y (the lowest one should be 0,0)
 
+With a mask (an image whose first channel is the fraction of each pixel's camera rays that hit
+a surface, from `cs184_to_mitsuba.py render --mask`), only the pixels whose every ray hit a
+surface count: relMSE is the mean over them, block relMSE the mean over the 8x8 blocks made
+only of them, and lum ratio is taken over them.
+
 RESULTS.jsonl has one JSON object per render with at least: scene (name), renderer, spp, image,
-wall_s (whole process), render_s (the render alone); rays when known. The first row of each scene
+wall_s (whole process), render_s (the render alone); rays when known; optionally reference (the
+reference image, instead of DIR/SCENE_m5.exr) and mask (see above). The first row of each scene
 whose renderer is `ours` is the baseline of the ratio columns.
 """
 
@@ -63,7 +69,38 @@ def luminance(a):
     return float(np.mean(0.2126 * a[..., 0] + 0.7152 * a[..., 1] + 0.0722 * a[..., 2]))
 
 
-def metrics(img, ref):
+def surface_mask(path):
+    """Pixels whose every camera ray hit a surface (coverage image from --mask)."""
+    return read_exr(path)[:, :, 0] >= 0.999
+
+
+def masked_metrics(img, ref, mask):
+    if img.shape != ref.shape or mask.shape != img.shape[:2]:
+        raise ValueError(f"image is {img.shape[1]}x{img.shape[0]}, reference {ref.shape[1]}x{ref.shape[0]}, "
+                         f"mask {mask.shape[1]}x{mask.shape[0]}")
+    full = block_means(mask[:, :, None].astype(np.float64))[:, :, 0] == 1.0
+    out = {
+        "relmse": float(np.mean(((img - ref) ** 2 / (ref * ref + 0.01))[mask])),
+        "block_relmse": float(np.mean(((block_means(img) - block_means(ref)) ** 2
+                                       / (block_means(ref) ** 2 + 0.01))[full])),
+        "lum": luminance(img[mask][None]),
+        "ref_lum": luminance(ref[mask][None]),
+        "surface_pixels": int(mask.sum()),
+        "surface_blocks": int(full.sum()),
+        "nan_or_inf": int(np.count_nonzero(~np.isfinite(img))),
+    }
+    out["lum_ratio"] = out["lum"] / out["ref_lum"]
+    # The mirror and shift checks on the whole image (the background shows the map).
+    whole = metrics(img, ref)
+    for k in ("mirrored_block_relmse", "upside_down_block_relmse", "best_shift"):
+        out[k] = whole[k]
+    out["whole_block_relmse"] = whole["block_relmse"]
+    return out
+
+
+def metrics(img, ref, mask=None):
+    if mask is not None:
+        return masked_metrics(img, ref, mask)
     if img.shape != ref.shape:
         raise ValueError(f"image is {img.shape[1]}x{img.shape[0]}, reference {ref.shape[1]}x{ref.shape[0]}")
     rb = block_means(ref)
@@ -133,7 +170,7 @@ def checks(rows, yardstick_factor=1.3):
         tag = f"{r['scene']} / {r['renderer']}"
         if r["nan_or_inf"]:
             notes.append(f"{tag}: {r['nan_or_inf']} NaN/inf values")
-        if r["mirrored_block_relmse"] < r["block_relmse"]:
+        if r["mirrored_block_relmse"] < r.get("whole_block_relmse", r["block_relmse"]):
             notes.append(f"{tag}: the left-right mirrored image matches the reference better "
                          f"({r['mirrored_block_relmse']:.3g} < {r['block_relmse']:.3g}): mirrored?")
         if r["best_shift"] != [0, 0]:
@@ -153,6 +190,7 @@ def main(argv=None):
     m = sub.add_parser("metrics")
     m.add_argument("image")
     m.add_argument("reference")
+    m.add_argument("--mask", help="coverage image: measure only the pixels that see a surface")
     t = sub.add_parser("table")
     t.add_argument("results")
     t.add_argument("--refs", required=True, help="directory with SCENE_m5.exr references")
@@ -163,18 +201,24 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     if args.cmd == "metrics":
-        print(json.dumps(metrics(read_exr(args.image), read_exr(args.reference))))
+        mask = surface_mask(args.mask) if args.mask else None
+        print(json.dumps(metrics(read_exr(args.image), read_exr(args.reference), mask)))
         return 0
 
     rows = [json.loads(line) for line in open(args.results) if line.strip()]
     refs = {}
     out_rows = []
     for r in rows:
-        ref_path = os.path.join(args.refs, f"{r['scene']}{args.ref_suffix}.exr")
+        ref_path = r.get("reference") or os.path.join(args.refs, f"{r['scene']}{args.ref_suffix}.exr")
         if ref_path not in refs:
             refs[ref_path] = read_exr(ref_path)
+        mask = None
+        if r.get("mask"):
+            if r["mask"] not in refs:
+                refs[r["mask"]] = surface_mask(r["mask"])
+            mask = refs[r["mask"]]
         r = dict(r)
-        r.update(metrics(read_exr(r["image"]), refs[ref_path]))
+        r.update(metrics(read_exr(r["image"]), refs[ref_path], mask))
         if r.get("render_s") and r.get("width"):
             r["samples_per_s"] = r["width"] * r["height"] * r["spp"] / r["render_s"]
         out_rows.append(r)

@@ -300,6 +300,8 @@ class Cs184Scene:
         kind = kind_elem.tag
         color = kind_elem.find("color")
         radiance = (_floats(color.text if color is not None else "1 1 1") + [1.0] * 3)[:3]
+        if kind == "ambient" and not any(radiance):
+            return  # a black ambient light (the `_unlit` scenes): nothing to translate
         if kind != "area":
             raise SceneError(f"{self.path}: light {name} is '{kind}'; only CGL area lights are translated")
         m = self.up @ world
@@ -398,8 +400,14 @@ class Cs184Scene:
 
 
 def mitsuba_scene_dict(scene, mi, mesh_dir, width, height, spp, max_depth, rr_depth=5,
-                       twosided=True):
-    """The mi.load_dict dictionary. Meshes are written as PLY files into mesh_dir."""
+                       twosided=True, envmap=None, mask=False):
+    """The mi.load_dict dictionary. Meshes are written as PLY files into mesh_dir.
+
+    envmap: a lat-long image added as Mitsuba's `envmap` emitter, rotated 180 degrees about +Y:
+    Mitsuba looks up u = atan2(x, -z) / 2pi (its u = 0 column along -Z), ours u = 1/2 + that
+    (our centre column along -Z), so the same file lights the scene the same way.
+    mask: instead of the image, render the fraction of each pixel's camera rays that hit a
+    surface (every shape emits 1 toward the camera, nothing else lights or reflects)."""
     T = mi.ScalarTransform4f
     cam = scene.camera_setup(width, height)
     d = {
@@ -427,7 +435,12 @@ def mitsuba_scene_dict(scene, mi, mesh_dir, width, height, spp, max_depth, rr_de
         },
     }
 
+    if mask:
+        d["integrator"] = {"type": "path", "max_depth": 1, "hide_emitters": False}
+
     def diffuse(refl):
+        if mask:
+            return {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}}
         bsdf = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [float(x) for x in refl]}}
         # The walls are wound outward (CS184's own normals end up inward): two-sided diffuse
         # shades them from inside the box, as CS184 does.
@@ -440,10 +453,19 @@ def mitsuba_scene_dict(scene, mi, mesh_dir, width, height, spp, max_depth, rr_de
         write_ply(ply, m["positions"], normals, m["faces"])
         d[f"mesh_{k:02d}"] = {"type": "ply", "filename": ply, "face_normals": False,
                               "bsdf": diffuse(m["reflectance"])}
+        if mask:
+            d[f"mesh_{k:02d}"]["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": [1.0] * 3}}
     for k, s in enumerate(scene.spheres):
         d[f"sphere_{k:02d}"] = {"type": "sphere", "center": [float(x) for x in s["center"]],
                                 "radius": float(s["radius"]), "bsdf": diffuse(s["reflectance"])}
+        if mask:
+            d[f"sphere_{k:02d}"]["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": [1.0] * 3}}
+    if envmap is not None and not mask:
+        d["envmap"] = {"type": "envmap", "filename": os.path.abspath(envmap),
+                       "to_world": T().rotate(axis=[0, 1, 0], angle=180)}
     for k, l in enumerate(scene.area_lights):
+        if mask:
+            break
         a, b, n = l["edge1"] / 2, l["edge2"] / 2, l["normal"]
         if np.dot(np.cross(a, b), n) < 0:  # keep the emitting side on n
             a = -a
@@ -489,7 +511,8 @@ def _render(args):
     width, height = args.resolution
     mesh_dir = args.mesh_dir or tempfile.mkdtemp(prefix="cs184_mts_")
     d = mitsuba_scene_dict(scene, mi, mesh_dir, width, height, args.spp, args.max_depth + 1,
-                           rr_depth=args.rr_depth, twosided=not args.one_sided)
+                           rr_depth=args.rr_depth, twosided=not args.one_sided, envmap=args.envmap,
+                           mask=args.mask)
     t_convert = time.perf_counter()
     mts_scene = mi.load_dict(d)
     if is_jit:
@@ -569,6 +592,9 @@ def main(argv=None):
     ren.add_argument("--mesh-dir", help="where the PLY files go (default: a new temporary directory)")
     ren.add_argument("--one-sided", action="store_true",
                      help="plain (one-sided) diffuse instead of two-sided: the outward-wound walls go black")
+    ren.add_argument("--envmap", help="light the scene by this lat-long map (Mitsuba envmap, rotated 180 deg about +Y)")
+    ren.add_argument("--mask", action="store_true",
+                     help="render the fraction of each pixel's camera rays that hit a surface instead of the image")
     ren.add_argument("--llvm-path", help="DRJIT_LIBLLVM_PATH to use when the variable is not set")
     ren.add_argument("--json", action="store_true", help="print the timings as one JSON line on stdout")
     args = ap.parse_args(argv)

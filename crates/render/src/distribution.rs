@@ -1,5 +1,6 @@
-//! Piecewise-constant distributions in 1D and 2D (pbrt-v4's PiecewiseConstant1D/2D), for
-//! importance sampling of tabulated functions such as environment maps.
+//! Tabulated distributions for importance sampling: piecewise-constant in 1D and 2D (pbrt-v4's
+//! PiecewiseConstant1D/2D), and a 2D density that interpolates its table bilinearly
+//! ([`Bilinear2D`], for environment maps looked up bilinearly).
 
 /// A piecewise-constant density on [0, 1) with `n` equal cells.
 #[derive(Clone, Debug, PartialEq)]
@@ -61,6 +62,17 @@ impl Distribution1D {
         (x, self.pdf_cell(o), o)
     }
 
+    /// Picks a cell with probability proportional to its value: (cell, its probability, `u`
+    /// remapped to [0, 1) within the cell, for reuse).
+    #[must_use]
+    pub fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
+        let n = self.func.len();
+        let o = (self.cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+        let width = self.cdf[o + 1] - self.cdf[o];
+        let du = if width > 0.0 { ((u - self.cdf[o]) / width).clamp(0.0, 1.0 - f32::EPSILON / 2.0) } else { 0.0 };
+        (o, self.pdf_cell(o) / n as f32, du)
+    }
+
     fn pdf_cell(&self, o: usize) -> f32 {
         if self.integral > 0.0 { self.func[o] / self.integral } else { 1.0 }
     }
@@ -110,6 +122,174 @@ impl Distribution2D {
     }
 }
 
+/// A density on [0, 1]² proportional to `f(x, y) · s(y)`, where `f` is the bilinear interpolant
+/// of values at the nodes of a grid and `s` the linear interpolant of per-row weights, sampled
+/// exactly (Mitsuba 3's approach for bilinearly looked-up maps: choose a cell by its integral,
+/// then invert the interpolant inside it).
+///
+/// The grid has `nx` equal columns of cells (`nx + 1` node columns) and rows of cells between
+/// the increasing node positions `ys` (`ys[0] = 0`, last = 1). Sampling returns `(x, y)` and the
+/// density there; [`Bilinear2D::pdf`] gives the same density at any point (it is continuous,
+/// so a point that rounds into a neighbouring cell gets the same value).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bilinear2D {
+    nx: usize,
+    ys: Vec<f32>,
+    /// Node values, row-major, `nx + 1` per row.
+    f: Vec<f32>,
+    /// Row weights, one per node row.
+    s: Vec<f32>,
+    /// Cell choice: a marginal over rows of cells, one conditional per row (cell integrals).
+    rows: Vec<Distribution1D>,
+    marginal: Distribution1D,
+    /// ∫ f·s over [0, 1]².
+    integral: f64,
+}
+
+impl Bilinear2D {
+    /// The density of node values `f` (`ys.len()` rows of `nx + 1`; negative values read as 0)
+    /// and row weights `s` (`ys.len()`, non-negative).
+    ///
+    /// # Panics
+    /// If the sizes disagree, `ys` does not run increasing from 0 to 1, or a weight is negative.
+    #[must_use]
+    pub fn new(nx: usize, ys: Vec<f32>, f: Vec<f32>, s: Vec<f32>) -> Self {
+        let ny = ys.len() - 1;
+        assert!(nx > 0 && ny > 0 && f.len() == (nx + 1) * (ny + 1) && s.len() == ny + 1);
+        assert!(ys[0] == 0.0 && ys[ny] == 1.0 && ys.windows(2).all(|w| w[0] < w[1]));
+        assert!(s.iter().all(|&w| w >= 0.0));
+        let f: Vec<f32> = f.into_iter().map(|v| if v > 0.0 { v } else { 0.0 }).collect();
+        let mut integral = 0.0f64;
+        let mut row_integrals = Vec::with_capacity(ny);
+        let rows: Vec<Distribution1D> = (0..ny)
+            .map(|k| {
+                let dy = f64::from(ys[k + 1] - ys[k]);
+                let cells: Vec<f32> = (0..nx)
+                    .map(|i| {
+                        let (a, c) = (f[k * (nx + 1) + i], f[(k + 1) * (nx + 1) + i]);
+                        let (b, d) = (f[k * (nx + 1) + i + 1], f[(k + 1) * (nx + 1) + i + 1]);
+                        cell_integral(a, b, c, d, s[k], s[k + 1]) as f32
+                    })
+                    .collect();
+                let sum: f64 = cells.iter().map(|&c| f64::from(c)).sum::<f64>() * dy / nx as f64;
+                integral += sum;
+                row_integrals.push(sum as f32);
+                Distribution1D::new(&cells)
+            })
+            .collect();
+        let marginal = Distribution1D::new(&row_integrals);
+        Self { nx, ys, f, s, rows, marginal, integral }
+    }
+
+    /// ∫ f·s over [0, 1]² (0: the density is undefined; [`Bilinear2D::pdf`] returns 0).
+    #[must_use]
+    pub fn integral(&self) -> f64 {
+        self.integral
+    }
+
+    fn node(&self, i: usize, k: usize) -> f32 {
+        self.f[k * (self.nx + 1) + i]
+    }
+
+    /// Samples a point from two uniform numbers: `(x, y)` and the density there. Only defined
+    /// when [`Bilinear2D::integral`] is positive.
+    #[must_use]
+    pub fn sample(&self, u: pathtracer_math::Vec2) -> (pathtracer_math::Vec2, f32) {
+        let (k, _, uy) = self.marginal.sample_discrete(u.y);
+        let (i, _, ux) = self.rows[k].sample_discrete(u.x);
+        let (a, b) = (f64::from(self.node(i, k)), f64::from(self.node(i + 1, k)));
+        let (c, d) = (f64::from(self.node(i, k + 1)), f64::from(self.node(i + 1, k + 1)));
+        let (s0, s1) = (f64::from(self.s[k]), f64::from(self.s[k + 1]));
+        // The marginal in t of the cell, ((1−t)A + tC)((1−t)s0 + t s1), then the conditional
+        // in x at that t, which is linear.
+        let t = sample_quadratic(0.5 * (a + b), 0.5 * (c + d), s0, s1, f64::from(uy));
+        let (p, q) = (a + (c - a) * t, b + (d - b) * t);
+        let x = sample_linear(p, q, f64::from(ux));
+        let (y0, y1) = (f64::from(self.ys[k]), f64::from(self.ys[k + 1]));
+        let px = ((i as f64 + x) / self.nx as f64).min(1.0) as f32;
+        let py = (y0 + (y1 - y0) * t).clamp(y0, y1) as f32;
+        let pt = pathtracer_math::Vec2::new(px, py);
+        (pt, self.pdf(pt))
+    }
+
+    /// Density at (x, y) ∈ [0, 1]².
+    #[must_use]
+    pub fn pdf(&self, p: pathtracer_math::Vec2) -> f32 {
+        if self.integral <= 0.0 || !(0.0..=1.0).contains(&p.x) || !(0.0..=1.0).contains(&p.y) {
+            return 0.0;
+        }
+        let ny = self.ys.len() - 1;
+        let gx = p.x * self.nx as f32;
+        let i = (gx as usize).min(self.nx - 1);
+        let fx = gx - i as f32;
+        let k = (self.ys.partition_point(|&y| y <= p.y).max(1) - 1).min(ny - 1);
+        let t = ((p.y - self.ys[k]) / (self.ys[k + 1] - self.ys[k])).clamp(0.0, 1.0);
+        let lerp = |a: f32, b: f32, w: f32| a + (b - a) * w;
+        let f = lerp(
+            lerp(self.node(i, k), self.node(i + 1, k), fx),
+            lerp(self.node(i, k + 1), self.node(i + 1, k + 1), fx),
+            t,
+        );
+        let s = lerp(self.s[k], self.s[k + 1], t);
+        (f64::from(f * s) / self.integral) as f32
+    }
+}
+
+/// ∫∫ over the unit cell of the bilinear interpolant of (a, b; c, d) (a, b on the row t = 0,
+/// a, c on the column x = 0) times the linear weight (1−t) s0 + t s1.
+fn cell_integral(a: f32, b: f32, c: f32, d: f32, s0: f32, s1: f32) -> f64 {
+    let (a, b, c, d, s0, s1) = (f64::from(a), f64::from(b), f64::from(c), f64::from(d), f64::from(s0), f64::from(s1));
+    let (top, bottom) = (0.5 * (a + b), 0.5 * (c + d));
+    top * s0 / 3.0 + (top * s1 + bottom * s0) / 6.0 + bottom * s1 / 3.0
+}
+
+/// Inverts the CDF of the density ∝ (p (1 − x) + q x) on [0, 1] at `u` (p, q ≥ 0).
+fn sample_linear(p: f64, q: f64, u: f64) -> f64 {
+    if p + q <= 0.0 {
+        return u;
+    }
+    // The root of p x + (q − p) x²/2 = u (p + q)/2 in the form that does not cancel.
+    let den = p + (p * p + (q * q - p * p) * u).max(0.0).sqrt();
+    if den <= 0.0 {
+        return 0.0; // p = 0 and u = 0
+    }
+    (u * (p + q) / den).clamp(0.0, 1.0)
+}
+
+/// Inverts the CDF of the density ∝ ((1−t) a + t c)((1−t) s0 + t s1) on [0, 1] at `u` (all
+/// four non-negative): Newton's method on the cubic CDF, kept inside a shrinking bracket.
+fn sample_quadratic(a: f64, c: f64, s0: f64, s1: f64, u: f64) -> f64 {
+    // density g(t) = α + β t + γ t², CDF G(t) = α t + β t²/2 + γ t³/3
+    let (alpha, beta, gamma) = (a * s0, a * (s1 - s0) + s0 * (c - a), (c - a) * (s1 - s0));
+    let big_g = |t: f64| t * (alpha + t * (beta / 2.0 + t * gamma / 3.0));
+    let g = |t: f64| alpha + t * (beta + t * gamma);
+    let total = big_g(1.0);
+    if total <= 0.0 {
+        return u;
+    }
+    let target = u * total;
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    let mut t = u;
+    for _ in 0..64 {
+        let err = big_g(t) - target;
+        if err.abs() <= 1e-12 * total {
+            break;
+        }
+        if err > 0.0 {
+            hi = t;
+        } else {
+            lo = t;
+        }
+        let slope = g(t);
+        let next = if slope > 0.0 { t - err / slope } else { f64::NAN };
+        t = if next > lo && next < hi { next } else { 0.5 * (lo + hi) };
+        if hi - lo <= 1e-12 {
+            break;
+        }
+    }
+    t.clamp(0.0, 1.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -152,6 +332,67 @@ mod tests {
         for _ in 0..10_000 {
             let (p, pdf) = d.sample(Vec2::new(rng.next_f32(), rng.next_f32()));
             assert!((pdf - d.pdf(p)).abs() < 1e-4 * pdf, "{pdf} vs {}", d.pdf(p));
+        }
+    }
+
+    #[test]
+    fn bilinear_pdf_integrates_to_one_and_matches_its_samples() {
+        // 5 × 3 cells with uneven rows, a zero weight at the top, and a zero node.
+        let nx = 5;
+        let ys = vec![0.0, 0.1, 0.6, 1.0];
+        let f: Vec<f32> = (0..(nx + 1) * 4).map(|i| ((i * 5) % 7) as f32).collect();
+        let s = vec![0.0, 1.0, 0.5, 2.0];
+        let d = Bilinear2D::new(nx, ys, f, s);
+        let n = 400;
+        let mut total = 0.0f64;
+        for y in 0..n {
+            for x in 0..n {
+                total += f64::from(d.pdf(Vec2::new((x as f32 + 0.5) / n as f32, (y as f32 + 0.5) / n as f32)));
+            }
+        }
+        assert!((total / f64::from(n * n) - 1.0).abs() < 2e-3, "∫ pdf = {}", total / f64::from(n * n));
+        // Samples: their density is the pdf, and they fall in a region as often as its integral says.
+        let mut rng = Pcg32::new(7, 1);
+        let m = 200_000;
+        let mut left_bottom = 0u32;
+        for _ in 0..m {
+            let (p, pdf) = d.sample(Vec2::new(rng.next_f32(), rng.next_f32()));
+            assert!(pdf > 0.0 && (pdf - d.pdf(p)).abs() <= 1e-5 * pdf);
+            if p.x < 0.3 && p.y > 0.45 {
+                left_bottom += 1;
+            }
+        }
+        let mut want = 0.0f64;
+        for y in 0..n {
+            for x in 0..n {
+                let p = Vec2::new((x as f32 + 0.5) / n as f32 * 0.3, 0.45 + (y as f32 + 0.5) / n as f32 * 0.55);
+                want += f64::from(d.pdf(p)) * 0.3 * 0.55 / f64::from(n * n);
+            }
+        }
+        let got = f64::from(left_bottom) / f64::from(m);
+        let se = (want * (1.0 - want) / f64::from(m)).sqrt();
+        assert!((got - want).abs() < 4.0 * se, "{got} vs {want} ± {se}");
+    }
+
+    #[test]
+    fn inverse_cdfs_of_linear_and_quadratic_pieces() {
+        for (p, q) in [(1.0, 3.0), (2.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+            for u in [0.0, 0.1, 0.5, 0.9, 1.0] {
+                let x = sample_linear(p, q, u);
+                let cdf = (p * x + (q - p) * x * x / 2.0) / ((p + q) / 2.0);
+                assert!((cdf - u).abs() < 1e-9, "linear {p} {q} {u}: {x}");
+            }
+        }
+        for (a, c, s0, s1) in [(1.0, 3.0, 0.0, 1.0), (2.0, 0.0, 1.0, 0.2), (0.0, 0.0, 1.0, 1.0), (5.0, 1.0, 3.0, 0.0)] {
+            for u in [0.0, 0.05, 0.5, 0.95, 1.0] {
+                let t = sample_quadratic(a, c, s0, s1, u);
+                let g = |t: f64| (a + (c - a) * t) * (s0 + (s1 - s0) * t);
+                let k = 20_000;
+                let integral = |x: f64| (0..k).map(|j| g((j as f64 + 0.5) / k as f64 * x)).sum::<f64>() * x / k as f64;
+                if integral(1.0) > 0.0 {
+                    assert!((integral(t) / integral(1.0) - u).abs() < 1e-6, "quadratic {a} {c} {s0} {s1} {u}: {t}");
+                }
+            }
         }
     }
 }

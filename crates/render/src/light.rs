@@ -13,12 +13,15 @@
 //!   (`falloff_angle` is the full cone angle, `falloff_exponent` is e) and 0 outside.
 //! - A directional light's colour is the irradiance it gives a surface facing it; the ambient
 //!   light is a uniform environment of that radiance.
-use crate::distribution::Distribution2D;
+use crate::distribution::Bilinear2D;
 use pathtracer_accel::intersect_sphere;
 use pathtracer_math::{Frame, Ray, Vec2, Vec3, luminance};
 use pathtracer_scene::envmap::EnvironmentMap;
 use std::f32::consts::{PI, TAU};
 use std::sync::Arc;
+
+#[cfg(test)]
+mod env_tests;
 
 /// A light sample seen from a shading point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,7 +41,8 @@ pub struct LightSample {
 /// How an environment map is sampled.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum EnvSampling {
-    /// By a 2D piecewise-constant distribution over luminance × sin θ of the map.
+    /// In proportion to the luminance of the radiance the lookup returns (see
+    /// [`EnvironmentLight`]).
     #[default]
     Importance,
     /// Uniformly over the sphere of directions (for comparison: hopeless with a small sun).
@@ -46,42 +50,70 @@ pub enum EnvSampling {
 }
 
 /// An environment map light: radiance from every direction, looked up bilinearly.
+///
+/// Importance sampling draws directions with a density per solid angle proportional to the
+/// luminance of [`EnvironmentMap::lookup`] itself: in map coordinates (u, v) the lookup is the
+/// bilinear interpolant between texel centres (wrapping in u, constant in v above the first and
+/// below the last row of centres), and the density is that interpolant times sin θ, with sin θ
+/// interpolated linearly between the rows of texel centres and 0 at the poles (which differs
+/// from sin θ by less than 1e-5 relative at 512 rows). The bilinear patches are sampled
+/// exactly ([`Bilinear2D`]), so radiance / pdf is constant up to that sin θ error, and the
+/// density is zero only where the looked-up radiance is.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvironmentLight {
     /// The map (see [`pathtracer_scene::envmap`] for its orientation).
     pub map: EnvironmentMap,
-    /// Sampling strategy.
+    /// Sampling strategy (uniform when the map is black).
     pub sampling: EnvSampling,
-    dist: Distribution2D,
+    dist: Bilinear2D,
     power: f32,
 }
 
 impl EnvironmentLight {
-    /// The light of `map`. The sampling density is built from each texel's largest
-    /// neighbouring luminance (so that bilinear lookups never see radiance where the density is
-    /// zero) times sin θ of its row.
+    /// The light of `map`, with its sampling density (see [`EnvironmentLight`]).
     #[must_use]
     pub fn new(map: EnvironmentMap, sampling: EnvSampling, scene_radius: f32) -> Self {
-        let (w, h) = (map.width as i64, map.height as i64);
-        let mut func = Vec::with_capacity(map.texels.len());
+        let (w, h) = (map.width as usize, map.height as usize);
+        // Node rows: the top pole, the H rows of texel centres, the bottom pole; node columns:
+        // the W texel-centre columns and the first again (the seam). Cell column i covers
+        // u ∈ [(i + ½)/W, (i + 3/2)/W) (mod 1), so x = u − ½/W (mod 1).
+        let mut ys = Vec::with_capacity(h + 2);
+        let mut weights = Vec::with_capacity(h + 2);
+        ys.push(0.0);
+        weights.push(0.0);
+        for y in 0..h {
+            let v = (y as f32 + 0.5) / h as f32;
+            ys.push(v);
+            weights.push((v * PI).sin().max(0.0));
+        }
+        ys.push(1.0);
+        weights.push(0.0);
+        let mut nodes = Vec::with_capacity((w + 1) * (h + 2));
         let mut weighted = 0.0f64;
+        for k in 0..h + 2 {
+            let y = k.saturating_sub(1).min(h - 1) as i64;
+            for x in 0..=w {
+                nodes.push(luminance(map.texel(x as i64, y)));
+            }
+        }
         for y in 0..h {
             let sin_theta = (((y as f32) + 0.5) / h as f32 * PI).sin();
             for x in 0..w {
-                let mut m = 0.0f32;
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        m = m.max(luminance(map.texel(x + dx, y + dy)));
-                    }
-                }
-                func.push(m * sin_theta);
-                weighted += f64::from(luminance(map.texel(x, y)) * sin_theta);
+                weighted += f64::from(luminance(map.texel(x as i64, y as i64)) * sin_theta);
             }
         }
         // Mean radiance over the sphere: Σ L sin θ ΔθΔφ / 4π, with ΔθΔφ = 2π²/(w h).
         let mean = weighted * 2.0 * f64::from(PI) * f64::from(PI) / (w * h) as f64 / (4.0 * f64::from(PI));
         let power = (mean as f32) * 4.0 * PI * PI * scene_radius * scene_radius;
-        Self { dist: Distribution2D::new(&func, w as usize), map, sampling, power }
+        let dist = Bilinear2D::new(w, ys, nodes, weights);
+        let sampling = if dist.integral() > 0.0 { sampling } else { EnvSampling::Uniform };
+        Self { dist, map, sampling, power }
+    }
+
+    /// Map coordinates (u, v) → the distribution's (x, y).
+    fn uv_to_xy(&self, uv: Vec2) -> Vec2 {
+        let x = uv.x - 0.5 / self.map.width as f32;
+        Vec2::new(if x < 0.0 { x + 1.0 } else { x }, uv.y)
     }
 
     fn pdf(&self, wi: Vec3) -> f32 {
@@ -89,8 +121,12 @@ impl EnvironmentLight {
             EnvSampling::Uniform => 1.0 / (4.0 * PI),
             EnvSampling::Importance => {
                 let uv = EnvironmentMap::direction_to_uv(wi);
-                let sin_theta = (uv.y * PI).sin();
-                if sin_theta <= 0.0 { 0.0 } else { self.dist.pdf(uv) / (2.0 * PI * PI * sin_theta) }
+                // At the poles the density per solid angle is the limit of its value nearby
+                // (both the map density and sin θ go to 0 linearly there): directions within
+                // f32 rounding of a pole (where acos returns exactly 0 or π) keep a density.
+                let v = uv.y.clamp(1e-6, 1.0 - 1e-6);
+                let sin_theta = (v * PI).sin();
+                self.dist.pdf(self.uv_to_xy(Vec2::new(uv.x, v))) / (2.0 * PI * PI * sin_theta)
             }
         }
     }
@@ -98,10 +134,13 @@ impl EnvironmentLight {
     fn sample(&self, u: Vec2) -> Option<LightSample> {
         let wi = match self.sampling {
             EnvSampling::Uniform => uniform_sphere(u),
-            EnvSampling::Importance => EnvironmentMap::uv_to_direction(self.dist.sample(u).0),
+            EnvSampling::Importance => {
+                let xy = self.dist.sample(u).0;
+                let x = xy.x + 0.5 / self.map.width as f32;
+                EnvironmentMap::uv_to_direction(Vec2::new(if x >= 1.0 { x - 1.0 } else { x }, xy.y))
+            }
         };
-        // The density from the direction itself, so that it agrees with `pdf_li` exactly (a
-        // point on a cell border could otherwise round into the neighbouring cell).
+        // The density from the direction itself, so that it agrees with `pdf_li` exactly.
         let pdf = self.pdf(wi);
         (pdf > 0.0).then(|| LightSample { li: self.map.lookup(wi), wi, pdf, dist: f32::INFINITY, is_delta: false })
     }

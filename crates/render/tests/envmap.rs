@@ -1,5 +1,6 @@
 //! Environment lights: maps the tests make themselves (constant, sky with a tiny sun,
-//! checkerboard), written as EXR and read back, sampled by importance and uniformly.
+//! checkerboard), written as EXR and read back, sampled by importance and uniformly. The χ²
+//! tests of the sampling density are unit tests beside it (`light/env_tests.rs`).
 use pathtracer_film::{Image, write_image};
 use pathtracer_math::{Pcg32, Ray, Vec2, Vec3};
 use pathtracer_render::*;
@@ -158,72 +159,4 @@ fn environment_pdfs_are_consistent_and_integrate_to_one() {
     }
     let v = integral / f64::from(n);
     assert!((v - 1.0).abs() < 0.05, "∫ pdf = {v}");
-}
-
-/// Pearson's χ² of `observed` against `expected` counts (bins with fewer than 5 expected are
-/// pooled), and the 1 % critical value for its degrees of freedom (Wilson–Hilferty).
-fn chi2(observed: &[f64], expected: &[f64]) -> (f64, f64) {
-    let (mut stat, mut pooled_o, mut pooled_e, mut bins) = (0.0, 0.0, 0.0, 0usize);
-    for (o, e) in observed.iter().zip(expected) {
-        if *e < 5.0 {
-            pooled_o += o;
-            pooled_e += e;
-        } else {
-            stat += (o - e) * (o - e) / e;
-            bins += 1;
-        }
-    }
-    if pooled_e >= 5.0 {
-        stat += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
-        bins += 1;
-    } else {
-        // Too little to pool: a sample there is only allowed if the density is not zero.
-        assert!(pooled_o == 0.0 || pooled_e > 0.0, "samples where the density is zero");
-    }
-    let df = (bins - 1) as f64;
-    let z = 2.326; // one-sided 1 %
-    let crit = df * (1.0 - 2.0 / (9.0 * df) + z * (2.0 / (9.0 * df)).sqrt()).powi(3);
-    (stat, crit)
-}
-
-#[test]
-fn importance_sampled_directions_follow_the_maps_density_chi_square() {
-    let (w, h) = (32u32, 16u32);
-    let mut t: Vec<Vec3> = (0..w * h).map(|i| Vec3::splat(0.2 + ((i * 37) % 11) as f32 / 5.0)).collect();
-    t[(5 * w + 20) as usize] = Vec3::splat(300.0);
-    let map = via_exr("chi2.exr", w, h, t);
-    let light = Light::Environment(std::sync::Arc::new(EnvironmentLight::new(map, EnvSampling::Importance, 1.0)));
-    // Expected probability of each texel: pdf per solid angle × the texel's solid angle.
-    let expected_p: Vec<f64> = (0..w * h)
-        .map(|i| {
-            let uv = Vec2::new(((i % w) as f32 + 0.5) / w as f32, ((i / w) as f32 + 0.5) / h as f32);
-            let d_omega = 2.0 * PI * PI * (uv.y * PI).sin() / (w * h) as f32;
-            f64::from(light.pdf_li(Vec3::ZERO, EnvironmentMap::uv_to_direction(uv), Vec3::ZERO, Vec3::ZERO) * d_omega)
-        })
-        .collect();
-    assert!((expected_p.iter().sum::<f64>() - 1.0).abs() < 1e-3);
-    let n = 100_000;
-    let bin = |d: Vec3| {
-        let uv = EnvironmentMap::direction_to_uv(d);
-        ((uv.y * h as f32) as u32).min(h - 1) * w + ((uv.x * w as f32) as u32).min(w - 1)
-    };
-    let mut rng = Pcg32::new(11, 3);
-    let mut observed = vec![0.0f64; (w * h) as usize];
-    for _ in 0..n {
-        let s = light.sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
-        observed[bin(s.wi) as usize] += 1.0;
-    }
-    let expected: Vec<f64> = expected_p.iter().map(|p| p * f64::from(n)).collect();
-    let (stat, crit) = chi2(&observed, &expected);
-    assert!(stat < crit, "χ² {stat} ≥ {crit}: the sampled directions do not follow the density");
-    // The test can fail: uniform directions are rejected against the same expectation.
-    let mut uniform = vec![0.0f64; (w * h) as usize];
-    for _ in 0..n {
-        let z = 1.0 - 2.0 * rng.next_f32();
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        let phi = 2.0 * PI * rng.next_f32();
-        uniform[bin(Vec3::new(r * phi.cos(), z, r * phi.sin())) as usize] += 1.0;
-    }
-    let (stat_u, crit_u) = chi2(&uniform, &expected);
-    assert!(stat_u > crit_u, "a wrong density passed: χ² {stat_u} < {crit_u}");
 }

@@ -50,7 +50,7 @@ pub mod fresnel;
 pub mod microfacet;
 
 #[cfg(test)]
-mod chi2;
+pub(crate) mod chi2;
 #[cfg(test)]
 mod tests;
 
