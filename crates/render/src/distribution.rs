@@ -208,8 +208,9 @@ impl Bilinear2D {
         let (y0, y1) = (f64::from(self.ys[k]), f64::from(self.ys[k + 1]));
         let px = ((i as f64 + x) / self.nx as f64).min(1.0) as f32;
         let py = (y0 + (y1 - y0) * t).clamp(y0, y1) as f32;
-        let pt = pathtracer_math::Vec2::new(px, py);
-        (pt, self.pdf(pt))
+        // The density from the cell's own values (what `pdf` gives at the point, up to rounding).
+        let density = (p + (q - p) * x) * (s0 + (s1 - s0) * t) / self.integral;
+        (pathtracer_math::Vec2::new(px, py), density as f32)
     }
 
     /// Density at (x, y) ∈ [0, 1]².
@@ -269,10 +270,11 @@ fn sample_quadratic(a: f64, c: f64, s0: f64, s1: f64, u: f64) -> f64 {
     }
     let target = u * total;
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    let mut t = u;
+    // Start from the inverse for the linear density through g(0) and g(1).
+    let mut t = sample_linear(g(0.0).max(0.0), g(1.0).max(0.0), u);
     for _ in 0..64 {
         let err = big_g(t) - target;
-        if err.abs() <= 1e-12 * total {
+        if err.abs() <= 1e-10 * total {
             break;
         }
         if err > 0.0 {

@@ -132,16 +132,17 @@ impl EnvironmentLight {
     }
 
     fn sample(&self, u: Vec2) -> Option<LightSample> {
-        let wi = match self.sampling {
-            EnvSampling::Uniform => uniform_sphere(u),
+        let (wi, pdf) = match self.sampling {
+            EnvSampling::Uniform => (uniform_sphere(u), 1.0 / (4.0 * PI)),
             EnvSampling::Importance => {
-                let xy = self.dist.sample(u).0;
+                let (xy, density) = self.dist.sample(u);
                 let x = xy.x + 0.5 / self.map.width as f32;
-                EnvironmentMap::uv_to_direction(Vec2::new(if x >= 1.0 { x - 1.0 } else { x }, xy.y))
+                let wi = EnvironmentMap::uv_to_direction(Vec2::new(if x >= 1.0 { x - 1.0 } else { x }, xy.y));
+                // As in `pdf` (the density is continuous, so the two agree up to rounding).
+                let v = xy.y.clamp(1e-6, 1.0 - 1e-6);
+                (wi, density / (2.0 * PI * PI * (v * PI).sin()))
             }
         };
-        // The density from the direction itself, so that it agrees with `pdf_li` exactly.
-        let pdf = self.pdf(wi);
         (pdf > 0.0).then(|| LightSample { li: self.map.lookup(wi), wi, pdf, dist: f32::INFINITY, is_delta: false })
     }
 }

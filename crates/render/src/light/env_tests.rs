@@ -149,9 +149,9 @@ fn irradiance_from_a_small_bright_spot_has_low_relative_variance() {
     let n = 20_000;
     let (mut s1, mut s2) = (0.0f64, 0.0f64);
     for _ in 0..n {
-        let e = light.sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).map_or(0.0, |s| {
-            f64::from(luminance(s.li) * s.wi.y.max(0.0) / s.pdf)
-        });
+        let e = light
+            .sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32()))
+            .map_or(0.0, |s| f64::from(luminance(s.li) * s.wi.y.max(0.0) / s.pdf));
         s1 += e;
         s2 += e * e;
     }
