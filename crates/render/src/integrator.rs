@@ -11,7 +11,7 @@ use crate::bsdf::{Bsdf, Bxdf, BxdfOptions};
 use crate::geometry::{RayCounters, SurfaceInteraction};
 use crate::light::LightDistribution;
 use crate::render_scene::RenderScene;
-use crate::sampler::IndependentSampler;
+use crate::sampler::{Dims, Sampler};
 use pathtracer_math::{Frame, Ray, Vec3, warp};
 
 /// The integrators the renderer offers.
@@ -207,7 +207,7 @@ impl Integrator<'_> {
     pub fn li(
         &self,
         ray: &Ray,
-        sampler: &mut IndependentSampler,
+        sampler: &mut Sampler,
         counters: &mut RayCounters,
         layers: Option<&mut [Vec3]>,
     ) -> Vec3 {
@@ -227,6 +227,7 @@ impl Integrator<'_> {
                 out.add(0, self.emitted(&si, wo));
                 if self.max_depth >= 1 {
                     let bsdf = self.bsdf(&si);
+                    sampler.set_dimension(Dims::bounce(0, self.light_samples.max(1)));
                     out.add(1, self.estimate_direct(&si, &bsdf, wo, sampler, counters));
                 }
             }
@@ -250,7 +251,7 @@ impl Integrator<'_> {
     fn li_path(
         &self,
         ray: &Ray,
-        sampler: &mut IndependentSampler,
+        sampler: &mut Sampler,
         counters: &mut RayCounters,
         out: &mut Contributions,
     ) {
@@ -284,7 +285,10 @@ impl Integrator<'_> {
                 return;
             }
             let bsdf = self.bsdf(&si);
+            // This vertex's dimensions (fixed whatever is drawn, see crate::sampler).
+            let dims = Dims::bounce(depth, n_light);
             if nee && !bsdf.is_delta() {
+                sampler.set_dimension(dims);
                 let direct = if mis {
                     let mut sum = Vec3::ZERO;
                     for _ in 0..n_light {
@@ -296,6 +300,7 @@ impl Integrator<'_> {
                 };
                 out.add(depth + 1, beta * direct);
             }
+            sampler.set_dimension(Dims::bsdf(dims, n_light));
             let uc = sampler.get_1d();
             let u = sampler.get_2d();
             let Some(bs) = bsdf.sample_f(wo, uc, u) else { return };
@@ -317,6 +322,7 @@ impl Integrator<'_> {
             {
                 let survive = (beta * eta_scale).max_element().min(1.0);
                 if survive < 1.0 {
+                    sampler.set_dimension(Dims::roulette(dims, n_light));
                     if sampler.get_1d() >= survive {
                         return;
                     }
@@ -333,7 +339,7 @@ impl Integrator<'_> {
         si: &SurfaceInteraction,
         bsdf: &Bsdf,
         wo: Vec3,
-        sampler: &mut IndependentSampler,
+        sampler: &mut Sampler,
         counters: &mut RayCounters,
     ) -> Vec3 {
         let n = self.light_samples.max(1);
@@ -364,7 +370,7 @@ impl Integrator<'_> {
         si: &SurfaceInteraction,
         bsdf: &Bsdf,
         wo: Vec3,
-        sampler: &mut IndependentSampler,
+        sampler: &mut Sampler,
         counters: &mut RayCounters,
     ) -> Vec3 {
         let u = sampler.get_2d();
@@ -426,7 +432,7 @@ impl Integrator<'_> {
         si: &SurfaceInteraction,
         bsdf: &Bsdf,
         wo: Vec3,
-        sampler: &mut IndependentSampler,
+        sampler: &mut Sampler,
         counters: &mut RayCounters,
         mis_count: Option<f32>,
     ) -> Vec3 {
@@ -467,7 +473,7 @@ impl Integrator<'_> {
         si: &SurfaceInteraction,
         bsdf: &Bsdf,
         wo: Vec3,
-        sampler: &mut IndependentSampler,
+        sampler: &mut Sampler,
         counters: &mut RayCounters,
         mis_light_count: Option<f32>,
     ) -> Vec3 {

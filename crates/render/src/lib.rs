@@ -37,4 +37,4 @@ pub use integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 pub use light::{EnvSampling, EnvironmentLight, Light, LightDistribution, LightSample};
 pub use render_scene::RenderScene;
 pub use renderer::{Adaptive, AovBuffers, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, render};
-pub use sampler::IndependentSampler;
+pub use sampler::{Dims, IndependentSampler, Sampler, SamplerKind};

@@ -4,7 +4,7 @@ use crate::camera::Camera;
 use crate::geometry::RayCounters;
 use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 use crate::render_scene::RenderScene;
-use crate::sampler::IndependentSampler;
+use crate::sampler::{Sampler, SamplerKind};
 use pathtracer_film::Film;
 use pathtracer_math::{Vec2, Vec3, luminance};
 use rayon::prelude::*;
@@ -39,6 +39,11 @@ pub struct RenderSettings {
     pub max_depth: u32,
     /// Seed of every random stream.
     pub seed: u64,
+    /// Where the random numbers come from (`--sampler`).
+    pub sampler: SamplerKind,
+    /// The job's total samples per pixel, for the samplers whose pattern depends on it
+    /// ([`SamplerKind::uses_sample_count`]); `None`: `spp`. Parts of one image must agree on it.
+    pub sample_count: Option<u32>,
     /// The integrator.
     pub integrator: IntegratorKind,
     /// How direct light is estimated.
@@ -71,6 +76,8 @@ impl Default for RenderSettings {
             light_samples: 1,
             max_depth: 1,
             seed: 0,
+            sampler: SamplerKind::default(),
+            sample_count: None,
             integrator: IntegratorKind::default(),
             direct: DirectStrategy::default(),
             rr_depth: Some(5),
@@ -188,7 +195,8 @@ pub fn render(
                 return None;
             }
             let (x1, y1) = ((x0 + TILE_SIZE).min(rx1), (y0 + TILE_SIZE).min(ry1));
-            let mut sampler = IndependentSampler::new(settings.seed);
+            let sample_count = settings.sample_count.unwrap_or(spp);
+            let mut sampler = Sampler::new(settings.sampler, settings.seed, sample_count, w, h);
             let mut counters = RayCounters { count_traversal: settings.count_traversal, ..Default::default() };
             let n_pixels = ((x1 - x0) * (y1 - y0)) as usize;
             let mut sums = Vec::with_capacity(n_pixels);
@@ -197,15 +205,14 @@ pub fn render(
             let mut k = 0usize;
             for y in y0..y1 {
                 for x in x0..x1 {
-                    let pixel = u64::from(y) * u64::from(w) + u64::from(x);
                     let mut sum = Vec3::ZERO;
                     let (mut s1, mut s2) = (0.0f64, 0.0f64);
                     let mut aov = (Vec3::ZERO, Vec3::ZERO, 0.0f32, 0u32);
                     let mut taken = 0u32;
                     let pixel_layers = &mut layers[k * n_layers..(k + 1) * n_layers];
                     for s in 0..spp {
-                        sampler.start_pixel_sample(pixel, u64::from(s));
-                        let offset = if spp == 1 { Vec2::splat(0.5) } else { sampler.get_2d() };
+                        sampler.start_pixel_sample([x, y], u64::from(s));
+                        let offset = if spp == 1 { Vec2::splat(0.5) } else { sampler.get_pixel_2d() };
                         let film = Vec2::new(x as f32, y as f32) + offset;
                         let ray = if camera.lens.radius > 0.0 {
                             camera.generate_ray_lens(film, sampler.get_2d())

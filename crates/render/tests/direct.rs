@@ -51,11 +51,11 @@ fn hit_below(scene: &RenderScene, from: Vec3) -> SurfaceInteraction {
 fn estimate(scene: &RenderScene, si: &SurfaceInteraction, direct: DirectStrategy, n: u32, seed: u64) -> (f64, f64) {
     let it = integrator(scene, direct, 1);
     let bsdf = it.bsdf(si);
-    let mut sampler = IndependentSampler::new(seed);
+    let mut sampler = Sampler::from(IndependentSampler::new(seed));
     let mut counters = RayCounters::default();
     let (mut sum, mut sum2) = (0.0f64, 0.0f64);
     for i in 0..n {
-        sampler.start_pixel_sample(0, u64::from(i));
+        sampler.start_pixel_sample([0, 0], u64::from(i));
         let l = f64::from(it.estimate_direct(si, &bsdf, Vec3::Y, &mut sampler, &mut counters).y);
         sum += l;
         sum2 += l * l;
@@ -198,10 +198,10 @@ fn the_three_estimators_agree_in_a_cornell_box() {
         let wo = -ray.d;
         let mut run = |direct, n: u32, seed: u64| {
             let it = integrator(&scene, direct, 1);
-            let mut sampler = IndependentSampler::new(seed);
+            let mut sampler = Sampler::from(IndependentSampler::new(seed));
             let (mut s1, mut s2) = (0.0f64, 0.0f64);
             for i in 0..n {
-                sampler.start_pixel_sample(k as u64, u64::from(i));
+                sampler.start_pixel_sample([k as u32, 0], u64::from(i));
                 let l = pathtracer_math::luminance(it.estimate_direct(&si, &bsdf, wo, &mut sampler, &mut counters));
                 s1 += f64::from(l);
                 s2 += f64::from(l) * f64::from(l);
@@ -361,7 +361,7 @@ fn no_shadow_acne_far_from_the_origin() {
     let it = integrator(&s, DirectStrategy::Lights, 1);
     let mut rng = pathtracer_math::Pcg32::new(3, 7);
     let mut counters = RayCounters::default();
-    let mut sampler = IndependentSampler::new(0);
+    let mut sampler = Sampler::from(IndependentSampler::new(0));
     for _ in 0..5000 {
         let target = c + (2.0 * rng.next_f32() - 1.0) * 0.9 * u + (2.0 * rng.next_f32() - 1.0) * 0.9 * v;
         let from = target + 5.0 * n + Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - Vec3::splat(0.5);
@@ -391,7 +391,7 @@ fn no_light_leaks_through_a_contact() {
     });
     let s = RenderScene::new(scene, &Default::default());
     let it = integrator(&s, DirectStrategy::Lights, 1);
-    let mut sampler = IndependentSampler::new(0);
+    let mut sampler = Sampler::from(IndependentSampler::new(0));
     for x in [1e-6f32, 1e-5, 1e-4, 1e-3] {
         for (side, lit) in [(-x, false), (x, true)] {
             let si = hit_below(&s, Vec3::new(side, 0.5, 0.1));

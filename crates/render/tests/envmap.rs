@@ -105,10 +105,10 @@ fn a_tiny_sun_is_found_by_importance_sampling_and_both_strategies_agree() {
             bxdf_options: Default::default(),
         };
         let bsdf = it.bsdf(&si);
-        let mut sampler = IndependentSampler::new(seed);
+        let mut sampler = Sampler::from(IndependentSampler::new(seed));
         let (mut s1, mut s2) = (0.0f64, 0.0f64);
         for i in 0..n {
-            sampler.start_pixel_sample(0, u64::from(i));
+            sampler.start_pixel_sample([0, 0], u64::from(i));
             let l = f64::from(pathtracer_math::luminance(it.estimate_direct(
                 &si,
                 &bsdf,

@@ -1,0 +1,367 @@
+//! Samplers: where the random numbers of each camera sample come from.
+//!
+//! A [`Sampler`] is started for one sample of one pixel ([`Sampler::start_pixel_sample`]) and
+//! then hands out numbers in [0, 1) by *dimension*: [`Sampler::get_1d`] reads one dimension,
+//! [`Sampler::get_2d`] two (a 2-D point, stratified jointly by the low-discrepancy samplers),
+//! both moving a counter on; [`Sampler::set_dimension`] moves the counter to a given
+//! dimension. Every number is a pure function of the seed, the pixel (x, y), the sample index
+//! and the dimension, plus the job-level parameters of [`SamplerKind`] (the stratified and
+//! ZSobol samplers' total sample count, ZSobol's image size). It does not depend on how the
+//! samples of a pixel are split into passes, batches, offset ranges, cells or threads: the
+//! samples [0, 16) and [16, 32) of a pixel, rendered apart, are the samples [0, 32).
+//!
+//! # Dimensions
+//! Each dimension always means the same decision, so that the low-discrepancy samplers stratify
+//! each decision on its own ([`Dims`]):
+//!
+//! | dimensions | decision |
+//! |---|---|
+//! | 0, 1 | position in the pixel ([`Sampler::get_pixel_2d`]; the centre is used at `-s 1`) |
+//! | 2, 3 | point on the lens (drawn only with a thin lens) |
+//! | from 4, per path vertex *k* = 0, 1, …: [`Dims::bounce`]`(k, n)` | |
+//! | + 3·i, + 3·i + 1, + 3·i + 2 | light sample i < n (`-l n`): light choice (1-D), point on the light (2-D) |
+//! | + 3·n, + 3·n + 1, + 3·n + 2 | BSDF sample: lobe choice (1-D), direction (2-D) |
+//! | + 3·n + 3 | Russian roulette (1-D) |
+//!
+//! So a vertex takes 3·n + 4 dimensions whether or not it draws them all (a specular vertex
+//! skips next-event estimation, Russian roulette starts at `--rr-depth`): the integrator sets
+//! the counter at each group, and the dimensions of later vertices never shift. The `direct`
+//! integrator uses the vertex-0 block: n light samples (or, for `hemisphere`, n 2-D directions)
+//! then, with MIS, the BSDF sample.
+//!
+//! # Samplers
+//! - [`IndependentSampler`]: a hash per number, no stratification.
+//! - [`StratifiedSampler`]: jittered strata of the job's total sample count N (per 1-D
+//!   dimension N strata, per 2-D pair an a × b grid with a·b = N), randomly permuted per pixel
+//!   and dimension.
+//! - [`SobolSampler`] (the default): the 2-D Sobol (0, 2)-sequence per pair of dimensions,
+//!   with the sample index shuffled and the point Owen-scrambled by hashes of (seed, pixel,
+//!   dimension) (pbrt-v4's padded Sobol with Burley's 2020 hash-based shuffling). Any aligned
+//!   power-of-two range of sample indices, in particular the first 2^k, is a (0, k, 2)-net in
+//!   every 2-D pair; it needs no job-level parameter.
+//! - [`ZSobolSampler`]: Ahmed and Wonka's 2020 Z-order ordering: the samples of all pixels
+//!   are one Sobol sequence walked in Morton order of the pixels with random base-4 digit
+//!   permutations, so that the error is distributed as blue noise across neighbouring pixels.
+//!   It needs the job's total sample count N and the image size.
+//!
+//! Job-level counts (stratified, ZSobol): sample indices beyond the count N are valid too; the
+//! index i is read as generation ⌊i / N⌋ (stratified) or ⌊i / 2^⌈log₂ N⌉⌋ (ZSobol) of a fresh,
+//! independently randomised set of the same structure, so every sample stays uniformly
+//! distributed (renders stay unbiased) but only the first generation has the stratification
+//! designed for N. A render continued beyond N, or parts of one job rendered with different N,
+//! lose that structure: N is part of a job's identity, like the seed.
+mod independent;
+mod sobol;
+mod stratified;
+mod zsobol;
+
+pub use independent::IndependentSampler;
+pub use sobol::SobolSampler;
+pub use stratified::StratifiedSampler;
+pub use zsobol::ZSobolSampler;
+
+use pathtracer_math::Vec2;
+
+/// The fixed meaning of dimensions (see the [module documentation](self)).
+#[derive(Clone, Copy, Debug)]
+pub struct Dims;
+
+impl Dims {
+    /// The position in the pixel (2-D).
+    pub const PIXEL: u32 = 0;
+    /// The point on the lens (2-D).
+    pub const LENS: u32 = 2;
+    /// The first dimension after the pixel; where [`Sampler::start_pixel_sample`] leaves the
+    /// counter.
+    pub const FIRST: u32 = 2;
+    /// The first dimension of the path vertices.
+    pub const VERTICES: u32 = 4;
+
+    /// Dimensions each path vertex takes with `light_samples` light samples.
+    #[inline]
+    #[must_use]
+    pub const fn per_vertex(light_samples: u32) -> u32 {
+        3 * light_samples + 4
+    }
+
+    /// The first dimension of path vertex `k` (0 = the camera ray's hit).
+    #[inline]
+    #[must_use]
+    pub const fn bounce(k: u32, light_samples: u32) -> u32 {
+        Self::VERTICES + k * Self::per_vertex(light_samples)
+    }
+
+    /// The first dimension of the BSDF sample of the vertex starting at `base`.
+    #[inline]
+    #[must_use]
+    pub const fn bsdf(base: u32, light_samples: u32) -> u32 {
+        base + 3 * light_samples
+    }
+
+    /// The Russian-roulette dimension of the vertex starting at `base`.
+    #[inline]
+    #[must_use]
+    pub const fn roulette(base: u32, light_samples: u32) -> u32 {
+        base + 3 * light_samples + 3
+    }
+}
+
+/// The samplers, by name (`--sampler`), with their job-level parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SamplerKind {
+    /// Independent uniform numbers.
+    Independent,
+    /// Jittered strata of the job's total sample count.
+    Stratified,
+    /// Owen-scrambled, index-shuffled 2-D Sobol per pair of dimensions.
+    #[default]
+    Sobol,
+    /// Sobol in Z (Morton) order over the pixels: blue-noise error.
+    ZSobol,
+}
+
+impl SamplerKind {
+    /// All samplers with their command-line names.
+    pub const ALL: &'static [(&'static str, SamplerKind)] = &[
+        ("sobol", SamplerKind::Sobol),
+        ("zsobol", SamplerKind::ZSobol),
+        ("stratified", SamplerKind::Stratified),
+        ("independent", SamplerKind::Independent),
+    ];
+
+    /// The sampler called `name`.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().find(|(n, _)| *n == name).map(|&(_, k)| k)
+    }
+
+    /// The command-line name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(_, k)| *k == self).map_or("?", |(n, _)| n)
+    }
+
+    /// Whether the sampler depends on the job's total sample count (so that parts of one
+    /// image must agree on it).
+    #[must_use]
+    pub fn uses_sample_count(self) -> bool {
+        matches!(self, Self::Stratified | Self::ZSobol)
+    }
+}
+
+/// A sampler of any kind (a closed set, dispatched by `match`).
+#[derive(Clone, Debug)]
+pub enum Sampler {
+    /// See [`IndependentSampler`].
+    Independent(IndependentSampler),
+    /// See [`StratifiedSampler`].
+    Stratified(StratifiedSampler),
+    /// See [`SobolSampler`].
+    Sobol(SobolSampler),
+    /// See [`ZSobolSampler`].
+    ZSobol(ZSobolSampler),
+}
+
+macro_rules! each {
+    ($self:ident, $s:ident => $e:expr) => {
+        match $self {
+            Sampler::Independent($s) => $e,
+            Sampler::Stratified($s) => $e,
+            Sampler::Sobol($s) => $e,
+            Sampler::ZSobol($s) => $e,
+        }
+    };
+}
+
+impl Sampler {
+    /// A sampler of `kind` for the render seed `seed`, a job of `sample_count` samples per
+    /// pixel in total (used by the stratified and ZSobol samplers only) and a full image of
+    /// `width` × `height` pixels (used by ZSobol only).
+    #[must_use]
+    pub fn new(kind: SamplerKind, seed: u64, sample_count: u32, width: u32, height: u32) -> Self {
+        match kind {
+            SamplerKind::Independent => Self::Independent(IndependentSampler::new(seed)),
+            SamplerKind::Stratified => Self::Stratified(StratifiedSampler::new(seed, sample_count)),
+            SamplerKind::Sobol => Self::Sobol(SobolSampler::new(seed)),
+            SamplerKind::ZSobol => Self::ZSobol(ZSobolSampler::new(seed, sample_count, width, height)),
+        }
+    }
+
+    /// Starts sample `sample_index` of pixel `pixel` = (x, y) of the full image; the next draw
+    /// is dimension [`Dims::FIRST`].
+    #[inline]
+    pub fn start_pixel_sample(&mut self, pixel: [u32; 2], sample_index: u64) {
+        match self {
+            Sampler::Independent(s) => {
+                s.start_pixel_sample((u64::from(pixel[1]) << 32) | u64::from(pixel[0]), sample_index);
+            }
+            Sampler::Stratified(s) => s.start_pixel_sample(pixel, sample_index),
+            Sampler::Sobol(s) => s.start_pixel_sample(pixel, sample_index),
+            Sampler::ZSobol(s) => s.start_pixel_sample(pixel, sample_index),
+        }
+    }
+
+    /// Makes `dim` the next dimension drawn.
+    #[inline]
+    pub fn set_dimension(&mut self, dim: u32) {
+        each!(self, s => s.set_dimension(dim));
+    }
+
+    /// A number in [0, 1) (one dimension).
+    #[inline]
+    pub fn get_1d(&mut self) -> f32 {
+        each!(self, s => s.get_1d())
+    }
+
+    /// A point in [0, 1)² (two dimensions).
+    #[inline]
+    pub fn get_2d(&mut self) -> Vec2 {
+        each!(self, s => s.get_2d())
+    }
+
+    /// The position in the pixel, in [0, 1)²: dimensions 0 and 1, whatever the counter (which
+    /// is not moved).
+    #[inline]
+    #[must_use]
+    pub fn get_pixel_2d(&self) -> Vec2 {
+        each!(self, s => s.get_pixel_2d())
+    }
+}
+
+impl From<IndependentSampler> for Sampler {
+    fn from(s: IndependentSampler) -> Self {
+        Self::Independent(s)
+    }
+}
+
+/// The largest f32 below 1.
+pub(crate) const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
+
+/// 32 bits as a number in [0, 1): the top 24 bits, exactly.
+#[inline]
+pub(crate) fn to_unit(bits: u32) -> f32 {
+    (bits >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// A 32-bit mixing function (xor-shift-multiply).
+#[inline]
+pub(crate) fn mix32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^ (x >> 16)
+}
+
+/// A random bijection of 32-bit words in which bit j of the result is bit j of `x` flipped by
+/// a function of the bits *below* j only (the Laine–Karras construction: adding, multiplying
+/// by odd numbers and xor-ing with a multiple by an even number all have this form). The
+/// addition of the low half of `seed` comes after the multiplication by the (odd) high half,
+/// so for a uniformly random seed the result is uniformly distributed whatever `x`.
+#[inline]
+fn lk_permute(mut x: u32, seed: u64) -> u32 {
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x = x.wrapping_mul((seed >> 32) as u32 | 1);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x = x.wrapping_add(seed as u32);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x ^ x.wrapping_mul(0x3a1c_95d4)
+}
+
+/// Owen scrambling (nested uniform scrambling in base 2) of a 32-bit fixed-point number in
+/// [0, 1): bit j (counted from the most significant) is flipped by a hash of `seed` and the
+/// bits above it. It maps every elementary interval [k/2^m, (k+1)/2^m) onto one of the same
+/// size, so nets stay nets; each scrambled point is uniform.
+#[inline]
+pub(crate) fn owen_scramble(v: u32, seed: u64) -> u32 {
+    lk_permute(v.reverse_bits(), seed).reverse_bits()
+}
+
+/// Owen scrambling of the van der Corput point of index `i` (= `owen_scramble(i.reverse_bits())`).
+#[inline]
+pub(crate) fn owen_van_der_corput(i: u32, seed: u64) -> u32 {
+    lk_permute(i, seed).reverse_bits()
+}
+
+/// The generator matrix of the second Sobol dimension as byte tables: `SOBOL1[k][b]` is the
+/// contribution of byte k of the index with value b. Columns: c₀ = 2³¹, c_{j+1} = c_j ⊕ (c_j ≫ 1).
+static SOBOL1: [[u32; 256]; 4] = sobol1_tables();
+
+const fn sobol1_tables() -> [[u32; 256]; 4] {
+    let mut cols = [0u32; 32];
+    cols[0] = 1 << 31;
+    let mut j = 1;
+    while j < 32 {
+        cols[j] = cols[j - 1] ^ (cols[j - 1] >> 1);
+        j += 1;
+    }
+    let mut t = [[0u32; 256]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let mut v = 0u32;
+            let mut bit = 0;
+            while bit < 8 {
+                if b & (1 << bit) != 0 {
+                    v ^= cols[k * 8 + bit];
+                }
+                bit += 1;
+            }
+            t[k][b] = v;
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+}
+
+/// The second coordinate of the Sobol point of index `i` (32-bit fixed point).
+#[inline]
+pub(crate) fn sobol1(i: u32) -> u32 {
+    SOBOL1[0][(i & 0xff) as usize]
+        ^ SOBOL1[1][((i >> 8) & 0xff) as usize]
+        ^ SOBOL1[2][((i >> 16) & 0xff) as usize]
+        ^ SOBOL1[3][(i >> 24) as usize]
+}
+
+/// Owen-scrambled 2-D Sobol point of index `i` with the scrambling seeds of its two
+/// coordinates.
+#[inline]
+pub(crate) fn sobol_2d(i: u32, seed_x: u64, seed_y: u64) -> Vec2 {
+    Vec2::new(to_unit(owen_van_der_corput(i, seed_x)), to_unit(owen_scramble(sobol1(i), seed_y)))
+}
+
+/// A random permutation of [0, n) chosen by `seed`: the image of `i`. A bijection of the
+/// next power of two walked until it lands in [0, n), then rotated by a random amount (the
+/// rotation by `rotation`·n / 2³², with `rotation` independent of `seed`, makes the image of
+/// each `i` uniform over the seeds).
+#[inline]
+pub(crate) fn permutation_element(i: u32, n: u32, seed: u64, rotation: u32) -> u32 {
+    debug_assert!(i < n);
+    if n <= 1 {
+        return 0;
+    }
+    let mask = u32::MAX >> (n - 1).leading_zeros();
+    let s = (mask.count_ones() / 2).max(1);
+    let (a, m) = (seed as u32, ((seed >> 32) as u32).wrapping_mul(0x2c1b_3c6d) | 1);
+    let mut x = i;
+    loop {
+        // Each step is a bijection of [0, mask]: xor, odd multiply, xor-shift.
+        x ^= a & mask;
+        x = x.wrapping_mul(m) & mask;
+        x ^= x >> s;
+        x = x.wrapping_mul(0x9e37_79b9 | 1) & mask;
+        x ^= x >> s;
+        if x < n {
+            break;
+        }
+    }
+    let rot = ((u64::from(rotation) * u64::from(n)) >> 32) as u32;
+    let y = x + rot;
+    if y >= n { y - n } else { y }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,89 @@
+//! The Owen-scrambled, index-shuffled Sobol sampler (pbrt-v4's padded Sobol, with Burley's
+//! hash-based shuffling instead of a permutation of a fixed sample count).
+use super::{Dims, owen_scramble, owen_van_der_corput, sobol_2d, to_unit};
+use pathtracer_math::{Vec2, hash_u64};
+
+/// Per pair of dimensions, the 2-D Sobol (0, 2)-sequence; per single dimension, the van der
+/// Corput sequence. For each (pixel, dimension) the sample index is first shuffled by a
+/// nested uniform scramble of its bits (bit j flipped by a hash of the bits above it, which
+/// maps every aligned block of 2^k indices onto another such block), then the point is
+/// Owen-scrambled. So for any k, samples [m·2^k, (m+1)·2^k) of a pixel form a (0, k, 2)-net
+/// in every 2-D pair, different pairs and different pixels are decorrelated, and every sample
+/// is uniformly distributed. No job-level parameter: the samples of a pixel are a sequence.
+/// Sample indices are taken modulo 2³².
+#[derive(Clone, Debug)]
+pub struct SobolSampler {
+    seed: u64,
+    /// Hash of (seed, pixel).
+    pixel_key: u64,
+    index: u32,
+    dim: u32,
+}
+
+impl SobolSampler {
+    /// A sampler for the render seed `seed`.
+    #[must_use]
+    pub fn new(seed: u64) -> Self {
+        Self { seed, pixel_key: 0, index: 0, dim: Dims::FIRST }
+    }
+
+    /// Starts sample `sample_index` of pixel (x, y).
+    #[inline]
+    pub fn start_pixel_sample(&mut self, pixel: [u32; 2], sample_index: u64) {
+        self.pixel_key =
+            hash_u64(self.seed ^ hash_u64((u64::from(pixel[1]) << 32) | u64::from(pixel[0])).rotate_left(17));
+        self.index = sample_index as u32;
+        self.dim = Dims::FIRST;
+    }
+
+    /// Makes `dim` the next dimension drawn.
+    #[inline]
+    pub fn set_dimension(&mut self, dim: u32) {
+        self.dim = dim;
+    }
+
+    /// The index shuffle's seed and the two scrambling seeds of dimension `dim`.
+    #[inline]
+    fn seeds(&self, dim: u32) -> (u64, u64, u64) {
+        let h = hash_u64(self.pixel_key ^ u64::from(dim).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let h2 = hash_u64(h);
+        (h, h2, hash_u64(h2))
+    }
+
+    /// The shuffled index: a nested uniform scramble of the index bits, each flipped by the
+    /// bits above it (an Owen scramble of the index read as a binary fraction, most significant
+    /// bit first: the reversal of `owen_scramble` applied to the index itself).
+    #[inline]
+    fn shuffled(&self, seed: u64) -> u32 {
+        owen_scramble(self.index, seed)
+    }
+
+    #[inline]
+    fn point_2d(&self, dim: u32) -> Vec2 {
+        let (si, sx, sy) = self.seeds(dim);
+        sobol_2d(self.shuffled(si), sx, sy)
+    }
+
+    /// A number in [0, 1).
+    #[inline]
+    pub fn get_1d(&mut self) -> f32 {
+        let (si, sx, _) = self.seeds(self.dim);
+        self.dim += 1;
+        to_unit(owen_van_der_corput(self.shuffled(si), sx))
+    }
+
+    /// A point in [0, 1)².
+    #[inline]
+    pub fn get_2d(&mut self) -> Vec2 {
+        let p = self.point_2d(self.dim);
+        self.dim += 2;
+        p
+    }
+
+    /// The position in the pixel: dimensions 0 and 1.
+    #[inline]
+    #[must_use]
+    pub fn get_pixel_2d(&self) -> Vec2 {
+        self.point_2d(Dims::PIXEL)
+    }
+}

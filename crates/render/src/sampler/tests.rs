@@ -1,0 +1,210 @@
+//! Uniformity (χ²) and stratification of every sampler.
+use super::*;
+
+const KINDS: [SamplerKind; 4] = [SamplerKind::Independent, SamplerKind::Stratified, SamplerKind::Sobol, SamplerKind::ZSobol];
+
+/// The χ² value that a χ² variable with `df` degrees of freedom exceeds with probability 1e-4
+/// (Wilson–Hilferty).
+fn chi2_critical(df: f64) -> f64 {
+    let z = 3.719;
+    let a = 2.0 / (9.0 * df);
+    df * (1.0 - a + z * a.sqrt()).powi(3)
+}
+
+fn chi2(counts: &[u32], expected: f64) -> f64 {
+    counts.iter().map(|&c| (f64::from(c) - expected).powi(2) / expected).sum()
+}
+
+/// The draws of one sample in the integrator's order: pixel 2-D, lens 2-D, then one path vertex
+/// with one light sample (light 1-D, light 2-D, BSDF 1-D, BSDF 2-D, roulette 1-D): 11 numbers.
+fn draws(s: &mut Sampler) -> [f32; 11] {
+    let p = s.get_pixel_2d();
+    let l = s.get_2d();
+    s.set_dimension(Dims::bounce(0, 1));
+    let a = s.get_1d();
+    let b = s.get_2d();
+    let c = s.get_1d();
+    let d = s.get_2d();
+    let e = s.get_1d();
+    [p.x, p.y, l.x, l.y, a, b.x, b.y, c, d.x, d.y, e]
+}
+
+/// Every dimension is uniform (16 bins) and so are 2-D pairs of dimensions (8×8 bins), both
+/// the pairs drawn together and pairs across decisions, over 64 pixels × `spp` samples
+/// (indices up to `spp_drawn`, beyond the job's count where larger).
+fn check_uniform(kind: SamplerKind, spp: u32, spp_drawn: u32) {
+    let mut s = Sampler::new(kind, 7, spp, 64, 48);
+    let mut pts = Vec::new();
+    for py in 0..8 {
+        for px in 0..8 {
+            for i in 0..spp_drawn {
+                s.start_pixel_sample([px * 3, py * 5], u64::from(i));
+                pts.push(draws(&mut s));
+            }
+        }
+    }
+    let n = pts.len() as f64;
+    for d in 0..11 {
+        let mut c = [0u32; 16];
+        for p in &pts {
+            assert!((0.0..1.0).contains(&p[d]), "{kind:?}: dimension {d}: {} outside [0, 1)", p[d]);
+            c[(p[d] * 16.0) as usize] += 1;
+        }
+        let x = chi2(&c, n / 16.0);
+        assert!(x < chi2_critical(15.0), "{kind:?} spp {spp}: dimension {d}: χ² {x}");
+    }
+    // (0,1) pixel, (2,3) lens, (5,6) light, (8,9) BSDF; across: (0,2), (4,7), (1,8), (5,9), (10,4).
+    for (a, b) in [(0, 1), (2, 3), (5, 6), (8, 9), (0, 2), (4, 7), (1, 8), (5, 9), (10, 4), (3, 6)] {
+        let mut c = [0u32; 64];
+        for p in &pts {
+            c[(p[a] * 8.0) as usize * 8 + (p[b] * 8.0) as usize] += 1;
+        }
+        let x = chi2(&c, n / 64.0);
+        assert!(x < chi2_critical(63.0), "{kind:?} spp {spp}: dimensions ({a}, {b}): χ² {x}");
+    }
+}
+
+#[test]
+fn every_sampler_is_uniform_in_each_dimension_and_pair() {
+    for kind in KINDS {
+        check_uniform(kind, 64, 64);
+        check_uniform(kind, 48, 48);
+        // Indices beyond the job's count (stratified and ZSobol start a new generation).
+        check_uniform(kind, 16, 64);
+    }
+}
+
+#[test]
+fn a_biased_sampler_fails_the_uniformity_check() {
+    // The check can fail: squaring a uniform number is far from uniform.
+    let mut c = [0u32; 16];
+    let mut s = IndependentSampler::new(1);
+    for i in 0..4096 {
+        s.start_pixel_sample(0, i);
+        let u = s.get_1d();
+        c[(u * u * 16.0) as usize] += 1;
+    }
+    assert!(chi2(&c, 256.0) > chi2_critical(15.0));
+}
+
+/// Whether `pts` (2^m of them) hold exactly one point in every elementary interval
+/// [i/2^a, (i+1)/2^a) × [j/2^(m−a), (j+1)/2^(m−a)).
+fn is_net(pts: &[Vec2], m: u32) -> bool {
+    assert_eq!(pts.len(), 1 << m);
+    (0..=m).all(|a| {
+        let mut seen = vec![false; 1 << m];
+        pts.iter().all(|p| {
+            let i = (p.x * (1u32 << a) as f32) as usize;
+            let j = (p.y * (1u32 << (m - a)) as f32) as usize;
+            let k = (i << (m - a)) | j;
+            !std::mem::replace(&mut seen[k], true)
+        })
+    })
+}
+
+fn pair_points(s: &mut Sampler, pixels: &[[u32; 2]], range: std::ops::Range<u64>, dim: u32) -> Vec<Vec2> {
+    let mut v = Vec::new();
+    for &p in pixels {
+        for i in range.clone() {
+            s.start_pixel_sample(p, i);
+            v.push(if dim == Dims::PIXEL {
+                s.get_pixel_2d()
+            } else {
+                s.set_dimension(dim);
+                s.get_2d()
+            });
+        }
+    }
+    v
+}
+
+#[test]
+fn sobol_power_of_two_ranges_are_0_m_2_nets_in_every_pair() {
+    let mut s = Sampler::new(SamplerKind::Sobol, 3, 0, 0, 0);
+    for m in [1, 4, 6, 8] {
+        for block in 0..3u64 {
+            let range = block << m..(block + 1) << m;
+            for dim in [Dims::PIXEL, Dims::LENS, Dims::bounce(0, 1) + 1, Dims::bsdf(Dims::bounce(2, 1), 1) + 1] {
+                for pixel in [[0, 0], [17, 3], [479, 359]] {
+                    let pts = pair_points(&mut s, &[pixel], range.clone(), dim);
+                    assert!(is_net(&pts, m), "sobol: samples {range:?}, dimension {dim}, pixel {pixel:?}");
+                }
+            }
+        }
+    }
+    // The check can fail: independent points are not nets.
+    let mut ind = Sampler::new(SamplerKind::Independent, 3, 0, 0, 0);
+    assert!(!is_net(&pair_points(&mut ind, &[[0, 0]], 0..64, Dims::LENS), 6));
+}
+
+#[test]
+fn zsobol_pixels_and_2x2_pixel_squares_are_nets() {
+    for spp in [16u32, 32] {
+        let m = spp.trailing_zeros();
+        let mut s = Sampler::new(SamplerKind::ZSobol, 5, spp, 480, 360);
+        for dim in [Dims::PIXEL, Dims::LENS, Dims::bounce(1, 1) + 1] {
+            // One pixel's samples, and the samples of an aligned 2×2 square together (Morton
+            // neighbours: their Sobol indices form one block of 4·spp).
+            let one = pair_points(&mut s, &[[6, 10]], 0..u64::from(spp), dim);
+            assert!(is_net(&one, m), "zsobol spp {spp}: one pixel, dimension {dim}");
+            let square = pair_points(&mut s, &[[6, 10], [7, 10], [6, 11], [7, 11]], 0..u64::from(spp), dim);
+            assert!(is_net(&square, m + 2), "zsobol spp {spp}: 2×2 square, dimension {dim}");
+        }
+    }
+}
+
+#[test]
+fn stratified_samples_fill_every_stratum_once() {
+    for n in [16u32, 12, 7] {
+        let mut s = Sampler::new(SamplerKind::Stratified, 9, n, 0, 0);
+        let (mut nx, mut seen1, mut seen2) = ((f64::from(n).sqrt() as u32).max(1), vec![0; n as usize], vec![0; n as usize]);
+        while n % nx != 0 {
+            nx -= 1;
+        }
+        let ny = n / nx;
+        for i in 0..n {
+            s.start_pixel_sample([4, 2], u64::from(i));
+            let p = s.get_2d();
+            let u = s.get_1d();
+            seen2[(p.y * ny as f32) as usize * nx as usize + (p.x * nx as f32) as usize] += 1;
+            seen1[(u * n as f32) as usize] += 1;
+        }
+        assert!(seen1.iter().all(|&c| c == 1), "n {n}: 1-D strata {seen1:?}");
+        assert!(seen2.iter().all(|&c| c == 1), "n {n}: 2-D strata {seen2:?}");
+    }
+}
+
+#[test]
+fn samples_are_a_pure_function_of_pixel_index_and_dimension() {
+    // Whatever was drawn before, and in whatever order samples are visited, a (pixel, sample,
+    // dimension) gives the same number: ranges of samples rendered apart compose.
+    for kind in KINDS {
+        let mut a = Sampler::new(kind, 11, 32, 480, 360);
+        let mut b = Sampler::new(kind, 11, 32, 480, 360);
+        let forward: Vec<[f32; 11]> = (0..40)
+            .map(|i| {
+                a.start_pixel_sample([5, 9], i);
+                draws(&mut a)
+            })
+            .collect();
+        for i in (0..40).rev() {
+            b.start_pixel_sample([6, 9], i);
+            b.get_2d();
+            b.start_pixel_sample([5, 9], i);
+            assert_eq!(draws(&mut b), forward[i as usize], "{kind:?}: sample {i}");
+        }
+        a.start_pixel_sample([5, 9], 3);
+        a.set_dimension(Dims::bsdf(Dims::bounce(0, 1), 1));
+        assert_eq!(a.get_1d(), forward[3][7], "{kind:?}: a dimension read directly");
+    }
+}
+
+#[test]
+fn names_round_trip() {
+    for &(name, kind) in SamplerKind::ALL {
+        assert_eq!(SamplerKind::from_name(name), Some(kind));
+        assert_eq!(kind.name(), name);
+    }
+    assert_eq!(SamplerKind::default(), SamplerKind::Sobol);
+}
+
