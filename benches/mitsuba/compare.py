@@ -103,8 +103,8 @@ def _fmt(x, digits=3):
 
 def table(rows):
     head = ("| scene | renderer | spp | time (s) | render (s) | samples/s | relMSE | block relMSE "
-            "| lum ratio | time ratio vs ours | error ratio vs ours |")
-    lines = [head, "|" + "---|" * 3 + "---:|" * 8]
+            "| lum ratio | render × relMSE | time ratio vs ours | error ratio vs ours |")
+    lines = [head, "|" + "---|" * 3 + "---:|" * 9]
     base = {}
     for r in rows:
         if r["renderer"].startswith("ours") and r["scene"] not in base:
@@ -119,6 +119,7 @@ def table(rows):
                 r["scene"], r["renderer"], str(r["spp"]), _fmt(r.get("wall_s")), _fmt(r.get("render_s")),
                 _fmt(sps) if sps is None else f"{sps / 1e6:.3f} M",
                 _fmt(r["relmse"]), _fmt(r["block_relmse"]), f"{r['lum_ratio']:.4f}",
+                _fmt(r["render_s"] * r["relmse"] if r.get("render_s") else None),
                 _fmt(t_ratio), _fmt(e_ratio),
             ]) + " |"
         )

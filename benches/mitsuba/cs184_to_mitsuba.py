@@ -17,7 +17,7 @@ the recipe in shared/refs/README.md, by which the converged references were made
   bbox centroid + 1.5 |bbox diagonal| c (meshes and spheres, not lights), looking at the
   centroid, up +Y. The field of view is fitted to 800x600 and the screen distance is kept
   when the size changes, so -r W H renders the central crop (vfov 23.2488 deg at 480x360).
-* Box filter, independent sampler, path integrator with max_depth = CS184's -m + 1.
+* Box filter, independent sampler (--sampler picks another), path integrator with max_depth = CS184's -m + 1.
 
 Usage:
   cs184_to_mitsuba.py render SCENE.dae -o OUT.exr [--variant scalar_rgb] [--spp 64] [-m 5]
@@ -398,7 +398,7 @@ class Cs184Scene:
 
 
 def mitsuba_scene_dict(scene, mi, mesh_dir, width, height, spp, max_depth, rr_depth=5,
-                       twosided=True):
+                       twosided=True, sampler="independent"):
     """The mi.load_dict dictionary. Meshes are written as PLY files into mesh_dir."""
     T = mi.ScalarTransform4f
     cam = scene.camera_setup(width, height)
@@ -423,7 +423,7 @@ def mitsuba_scene_dict(scene, mi, mesh_dir, width, height, spp, max_depth, rr_de
                 "component_format": "float32",
                 "sample_border": False,
             },
-            "sampler": {"type": "independent", "sample_count": int(spp)},
+            "sampler": {"type": sampler, "sample_count": int(spp)},
         },
     }
 
@@ -489,11 +489,18 @@ def _render(args):
     width, height = args.resolution
     mesh_dir = args.mesh_dir or tempfile.mkdtemp(prefix="cs184_mts_")
     d = mitsuba_scene_dict(scene, mi, mesh_dir, width, height, args.spp, args.max_depth + 1,
-                           rr_depth=args.rr_depth, twosided=not args.one_sided)
+                           rr_depth=args.rr_depth, twosided=not args.one_sided, sampler=args.sampler)
     t_convert = time.perf_counter()
     mts_scene = mi.load_dict(d)
     if is_jit:
         dr.kernel_history()  # drop the loading kernels: the history below is the render's
+    t_loaded = time.perf_counter()
+    if args.warmup:
+        # An untimed render first, so that Dr.Jit's kernel cache holds this render's kernels.
+        dr.eval(mi.render(mts_scene, spp=args.spp, seed=args.seed))
+        dr.sync_thread()
+        if is_jit:
+            dr.kernel_history()
     t_load = time.perf_counter()
     img = mi.render(mts_scene, spp=args.spp, seed=args.seed)
     dr.eval(img)
@@ -520,6 +527,8 @@ def _render(args):
         "renderer": f"mitsuba {args.variant}",
         "scene": args.scene,
         "spp": args.spp,
+        "sampler": args.sampler,
+        "warmup": bool(args.warmup),
         "max_depth_cs184": args.max_depth,
         "mitsuba_max_depth": args.max_depth + 1,
         "width": width,
@@ -527,7 +536,8 @@ def _render(args):
         "threads": args.threads or dr.thread_count(),
         "import_s": t_import - t_start,
         "convert_s": t_convert - t_import,
-        "load_s": t_load - t_convert,
+        "load_s": t_loaded - t_convert,
+        "warmup_s": t_load - t_loaded,
         "render_s": t_render - t_load,
         "write_s": t_end - t_render,
         "python_total_s": t_end - t_start,
@@ -565,6 +575,10 @@ def main(argv=None):
     ren.add_argument("-m", "--max-depth", type=int, default=5, help="CS184's -m (Mitsuba max_depth = m + 1)")
     ren.add_argument("--rr-depth", type=int, default=5, help="Mitsuba rr_depth (its default is 5)")
     ren.add_argument("--seed", type=int, default=0)
+    ren.add_argument("--sampler", default="independent",
+                     help="Mitsuba sampler: independent, stratified, multijitter, orthogonal, ldsampler")
+    ren.add_argument("--warmup", action="store_true",
+                     help="render once untimed first (warms Dr.Jit's kernel cache)")
     ren.add_argument("-t", "--threads", type=int, default=0, help="Dr.Jit thread pool size (0: all cores)")
     ren.add_argument("--mesh-dir", help="where the PLY files go (default: a new temporary directory)")
     ren.add_argument("--one-sided", action="store_true",

@@ -29,8 +29,11 @@ THREADS=${THREADS:-2}
 SEED=${SEED:-0}
 WIDTH=480
 HEIGHT=360
-MITSUBA_VARIANTS=${MITSUBA_VARIANTS:-"scalar_rgb llvm_ad_rgb"}
-OURS_VARIANTS=${OURS_VARIANTS:-"rr no-rr"}
+MITSUBA_VARIANTS=${MITSUBA_VARIANTS:-"llvm_ad_rgb"}
+OURS_VARIANTS=${OURS_VARIANTS:-"rr"}
+OURS_SAMPLERS=${OURS_SAMPLERS:-"sobol zsobol stratified independent"}
+MITSUBA_SAMPLERS=${MITSUBA_SAMPLERS:-"independent multijitter ldsampler orthogonal"}
+WARMUP=${WARMUP:-1} # 1: the JIT variants render once untimed first (Dr.Jit kernel cache hot)
 
 log() { printf '== %s\n' "$*" >&2; }
 now() { echo "${EPOCHREALTIME/,/.}"; }
@@ -146,42 +149,49 @@ print(json.dumps(o))' "$@" >>"$RESULTS"
 
 for scene in $SCENES; do
     name=$(basename "${scene%.*}")
+    for smp in $OURS_SAMPLERS; do
     for v in $OURS_VARIANTS; do
         case $v in
-            rr) label="ours"; extra=() ;;
-            no-rr) label="ours --no-rr"; extra=(--no-rr) ;;
+            rr) label="ours $smp"; extra=() ;;
+            no-rr) label="ours $smp --no-rr"; extra=(--no-rr) ;;
             *) echo "run_comparison.sh: unknown OURS_VARIANTS entry $v" >&2; exit 1 ;;
         esac
-        img=$WORK/images/${name}_ours_$v.exr
-        logf=$WORK/logs/${name}_ours_$v.log
+        img=$WORK/images/${name}_ours_${smp}_$v.exr
+        logf=$WORK/logs/${name}_ours_${smp}_$v.log
         log "$name: $label, $SPP spp"
         t0=$(now)
         "$BIN" "$scene" -s "$SPP" -l 1 -m "$MAX_DEPTH" -r $WIDTH $HEIGHT -t "$THREADS" --seed "$SEED" \
-            "${extra[@]}" -f "$img" >"$logf" 2>&1 || { cat "$logf" >&2; exit 1; }
+            --sampler "$smp" "${extra[@]}" -f "$img" >"$logf" 2>&1 || { cat "$logf" >&2; exit 1; }
         t1=$(now)
         render_s=$(sed -n 's/.*render \([0-9.]*\) s.*/\1/p' "$logf" | head -n 1)
         rays=$(sed -n 's/.* \([0-9]*\) rays.*/\1/p' "$logf" | head -n 1)
         record scene="$name" renderer="$label" spp="$SPP" width=$WIDTH height=$HEIGHT threads="$THREADS" \
             wall_s="$(elapsed "$t0" "$t1")" render_s="${render_s:-0}" rays="${rays:-0}" image="$img"
     done
+    done
     for variant in $MITSUBA_VARIANTS; do
-        img=$WORK/images/${name}_mitsuba_$variant.exr
-        logf=$WORK/logs/${name}_mitsuba_$variant.log
-        log "$name: mitsuba $variant, $SPP spp"
+    for msmp in $MITSUBA_SAMPLERS; do
+        img=$WORK/images/${name}_mitsuba_${variant}_$msmp.exr
+        logf=$WORK/logs/${name}_mitsuba_${variant}_$msmp.log
+        warm=()
+        [[ "$WARMUP" == 1 && "$variant" == llvm_* ]] && warm=(--warmup)
+        log "$name: mitsuba $variant $msmp, $SPP spp${warm:+ (after an untimed warm-up render)}"
         t0=$(now)
         "$PY" "$CONVERT" render "$scene" -o "$img" --variant "$variant" -s "$SPP" -m "$MAX_DEPTH" \
-            -r $WIDTH $HEIGHT -t "$THREADS" --seed "$SEED" --mesh-dir "$WORK/meshes/$name" --json \
-            >"$logf.json" 2>"$logf" || { cat "$logf" >&2; exit 1; }
+            -r $WIDTH $HEIGHT -t "$THREADS" --seed "$SEED" --sampler "$msmp" "${warm[@]}" \
+            --mesh-dir "$WORK/meshes/$name" --json >"$logf.json" 2>"$logf" || { cat "$logf" >&2; exit 1; }
         t1=$(now)
         "$PY" -c '
 import json, sys
 o = json.loads(open(sys.argv[1]).read().splitlines()[-1])
 r = {"scene": sys.argv[2], "renderer": sys.argv[3], "spp": int(sys.argv[4]), "width": o["width"],
-     "height": o["height"], "threads": o["threads"], "wall_s": float(sys.argv[5]),
+     "height": o["height"], "threads": o["threads"],
+     "wall_s": float(sys.argv[5]) - o.get("warmup_s", 0.0),
      "render_s": o["render_s"], "load_s": o["load_s"], "image": sys.argv[6]}
 if o.get("jit"):
     r["jit"] = o["jit"]
-print(json.dumps(r))' "$logf.json" "$name" "mitsuba $variant" "$SPP" "$(elapsed "$t0" "$t1")" "$img" >>"$RESULTS"
+print(json.dumps(r))' "$logf.json" "$name" "mitsuba $variant $msmp" "$SPP" "$(elapsed "$t0" "$t1")" "$img" >>"$RESULTS"
+    done
     done
     # The yardstick: the 64-spp Mitsuba render shipped with the references (no timing).
     if [[ -f "$REFS/${name}_m5_64spp.exr" ]]; then
@@ -194,9 +204,9 @@ LOAD_END=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo '?')
 MTS_VERSION=$("$PY" -c 'import mitsuba; print(mitsuba.__version__)')
 CPU=$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo 2>/dev/null | head -n 1)
 HEADER="Run $DATE on $(nproc) cores (${CPU:-unknown CPU}); load average (1, 5, 15 min) $LOAD_START at the start, $LOAD_END at the end.
-Ours: $BIN, built from $BUILT_FROM, -t $THREADS. Mitsuba $MTS_VERSION with $THREADS threads; llvm_ad_rgb: ${LLVM_NOTE:-not run}.
+Ours: $BIN, built from $BUILT_FROM, -t $THREADS, samplers $OURS_SAMPLERS. Mitsuba $MTS_VERSION with $THREADS threads, samplers $MITSUBA_SAMPLERS (JIT variants warmed up: $WARMUP); llvm_ad_rgb: ${LLVM_NOTE:-not run}.
 $SPP spp, CS184 -m $MAX_DEPTH (Mitsuba max_depth $((MAX_DEPTH + 1))), ${WIDTH}x$HEIGHT; errors against $REFS/*_m5.exr.
-time = the whole process (wall clock); render = the render alone (ours: its \"render\" figure; Mitsuba: mi.render); samples/s = W·H·spp / render.
+time = the whole process (wall clock, less Mitsuba's warm-up render); render = the render alone (ours: its \"render\" figure; Mitsuba: mi.render); samples/s = W·H·spp / render; render × relMSE = cost at equal error.
 
 "
 log "comparing"

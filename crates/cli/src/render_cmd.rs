@@ -83,6 +83,13 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub seed: u64,
 
+    /// Where the random numbers come from: `sobol` (Owen-scrambled Sobol per pair of
+    /// dimensions), `zsobol` (Sobol in Z order over the pixels: blue-noise error; its pattern
+    /// depends on -s), `stratified` (jittered strata of the -s samples) or `independent`.
+    #[arg(long, value_name = "NAME", default_value = "sobol",
+          value_parser = clap::builder::PossibleValuesParser::new(pathtracer_render::SamplerKind::ALL.iter().map(|(n, _)| *n)))]
+    pub sampler: String,
+
     /// What to compute: `path` (path tracing to -m bounces), `direct` (emitted light seen
     /// directly plus direct illumination, one bounce) or `normals` (the shading normal as a
     /// colour, n·0.5 + 0.5).
@@ -386,6 +393,8 @@ pub fn run(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<()> {
         bounce_layers: args.bounce_layers,
         adaptive,
         seed,
+        sampler: pathtracer_render::SamplerKind::from_name(&args.sampler).unwrap_or_default(),
+        sample_count: None,
         integrator,
         direct,
         count_traversal: args.stats,

@@ -243,49 +243,33 @@ pub(crate) fn to_unit(bits: u32) -> f32 {
     (bits >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
-/// A 32-bit mixing function (xor-shift-multiply).
-#[inline]
-pub(crate) fn mix32(mut x: u32) -> u32 {
-    x ^= x >> 16;
-    x = x.wrapping_mul(0x7feb_352d);
-    x ^= x >> 15;
-    x = x.wrapping_mul(0x846c_a68b);
-    x ^ (x >> 16)
-}
-
 /// A random bijection of 32-bit words in which bit j of the result is bit j of `x` flipped by
 /// a function of the bits *below* j only (the Laine–Karras construction: adding, multiplying
 /// by odd numbers and xor-ing with a multiple by an even number all have this form). The
 /// addition of the low half of `seed` comes after the multiplication by the (odd) high half,
 /// so for a uniformly random seed the result is uniformly distributed whatever `x`.
 #[inline]
-fn lk_permute(mut x: u32, seed: u64) -> u32 {
+pub(crate) fn lk_permute(mut x: u32, seed: u64) -> u32 {
     x ^= x.wrapping_mul(0x6c50_b47c);
     x = x.wrapping_mul((seed >> 32) as u32 | 1);
-    x ^= x.wrapping_mul(0xb82f_1e52);
-    x ^= x.wrapping_mul(0xc7af_e638);
     x = x.wrapping_add(seed as u32);
-    x ^= x.wrapping_mul(0x8d22_f6e6);
-    x ^ x.wrapping_mul(0x3a1c_95d4)
+    x ^ x.wrapping_mul(0xb82f_1e52)
 }
 
-/// Owen scrambling (nested uniform scrambling in base 2) of a 32-bit fixed-point number in
-/// [0, 1): bit j (counted from the most significant) is flipped by a hash of `seed` and the
-/// bits above it. It maps every elementary interval [k/2^m, (k+1)/2^m) onto one of the same
-/// size, so nets stay nets; each scrambled point is uniform.
-#[inline]
-pub(crate) fn owen_scramble(v: u32, seed: u64) -> u32 {
-    lk_permute(v.reverse_bits(), seed).reverse_bits()
-}
-
-/// Owen scrambling of the van der Corput point of index `i` (= `owen_scramble(i.reverse_bits())`).
+/// Owen scrambling (nested uniform scrambling in base 2) of the van der Corput point of index
+/// `i`: with v = `i.reverse_bits()` the point as a 32-bit binary fraction, bit j of v (from the
+/// most significant) is flipped by a function of `seed` and the bits of v above it. That maps
+/// every elementary interval [k/2^m, (k+1)/2^m) onto one of the same size, so nets stay nets,
+/// and makes each scrambled point uniform. Other coordinates are scrambled the same way:
+/// `lk_permute(v.reverse_bits(), seed).reverse_bits()`.
 #[inline]
 pub(crate) fn owen_van_der_corput(i: u32, seed: u64) -> u32 {
     lk_permute(i, seed).reverse_bits()
 }
 
-/// The generator matrix of the second Sobol dimension as byte tables: `SOBOL1[k][b]` is the
-/// contribution of byte k of the index with value b. Columns: c₀ = 2³¹, c_{j+1} = c_j ⊕ (c_j ≫ 1).
+/// The generator matrix of the second Sobol dimension as byte tables, bit-reversed:
+/// `SOBOL1[k][b]` is the contribution of byte k of the index with value b. Columns: c₀ = 2³¹,
+/// c_{j+1} = c_j ⊕ (c_j ≫ 1).
 static SOBOL1: [[u32; 256]; 4] = sobol1_tables();
 
 const fn sobol1_tables() -> [[u32; 256]; 4] {
@@ -305,7 +289,7 @@ const fn sobol1_tables() -> [[u32; 256]; 4] {
             let mut bit = 0;
             while bit < 8 {
                 if b & (1 << bit) != 0 {
-                    v ^= cols[k * 8 + bit];
+                    v ^= cols[k * 8 + bit].reverse_bits();
                 }
                 bit += 1;
             }
@@ -317,9 +301,9 @@ const fn sobol1_tables() -> [[u32; 256]; 4] {
     t
 }
 
-/// The second coordinate of the Sobol point of index `i` (32-bit fixed point).
+/// The second coordinate of the Sobol point of index `i` (32-bit fixed point), bit-reversed.
 #[inline]
-pub(crate) fn sobol1(i: u32) -> u32 {
+pub(crate) fn sobol1_reversed(i: u32) -> u32 {
     SOBOL1[0][(i & 0xff) as usize]
         ^ SOBOL1[1][((i >> 8) & 0xff) as usize]
         ^ SOBOL1[2][((i >> 16) & 0xff) as usize]
@@ -330,7 +314,7 @@ pub(crate) fn sobol1(i: u32) -> u32 {
 /// coordinates.
 #[inline]
 pub(crate) fn sobol_2d(i: u32, seed_x: u64, seed_y: u64) -> Vec2 {
-    Vec2::new(to_unit(owen_van_der_corput(i, seed_x)), to_unit(owen_scramble(sobol1(i), seed_y)))
+    Vec2::new(to_unit(owen_van_der_corput(i, seed_x)), to_unit(lk_permute(sobol1_reversed(i), seed_y).reverse_bits()))
 }
 
 /// A random permutation of [0, n) chosen by `seed`: the image of `i`. A bijection of the

@@ -1,6 +1,6 @@
 //! The Owen-scrambled, index-shuffled Sobol sampler (pbrt-v4's padded Sobol, with Burley's
 //! hash-based shuffling instead of a permutation of a fixed sample count).
-use super::{Dims, owen_scramble, owen_van_der_corput, sobol_2d, to_unit};
+use super::{Dims, lk_permute, owen_van_der_corput, sobol_2d, to_unit};
 use pathtracer_math::{Vec2, hash_u64};
 
 /// Per pair of dimensions, the 2-D Sobol (0, 2)-sequence; per single dimension, the van der
@@ -16,7 +16,8 @@ pub struct SobolSampler {
     seed: u64,
     /// Hash of (seed, pixel).
     pixel_key: u64,
-    index: u32,
+    /// The sample index, bit-reversed.
+    index_reversed: u32,
     dim: u32,
 }
 
@@ -24,7 +25,7 @@ impl SobolSampler {
     /// A sampler for the render seed `seed`.
     #[must_use]
     pub fn new(seed: u64) -> Self {
-        Self { seed, pixel_key: 0, index: 0, dim: Dims::FIRST }
+        Self { seed, pixel_key: 0, index_reversed: 0, dim: Dims::FIRST }
     }
 
     /// Starts sample `sample_index` of pixel (x, y).
@@ -32,7 +33,7 @@ impl SobolSampler {
     pub fn start_pixel_sample(&mut self, pixel: [u32; 2], sample_index: u64) {
         self.pixel_key =
             hash_u64(self.seed ^ hash_u64((u64::from(pixel[1]) << 32) | u64::from(pixel[0])).rotate_left(17));
-        self.index = sample_index as u32;
+        self.index_reversed = (sample_index as u32).reverse_bits();
         self.dim = Dims::FIRST;
     }
 
@@ -45,9 +46,10 @@ impl SobolSampler {
     /// The index shuffle's seed and the two scrambling seeds of dimension `dim`.
     #[inline]
     fn seeds(&self, dim: u32) -> (u64, u64, u64) {
+        // One hash; the other two seeds by odd multiplications (each seed's two halves stay
+        // uniform and independent of each other, which is all the scrambles need).
         let h = hash_u64(self.pixel_key ^ u64::from(dim).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let h2 = hash_u64(h);
-        (h, h2, hash_u64(h2))
+        (h, h.wrapping_mul(0xD6E8_FEB8_6659_FD93), h.rotate_left(32).wrapping_mul(0xA24B_AED4_963E_E407))
     }
 
     /// The shuffled index: a nested uniform scramble of the index bits, each flipped by the
@@ -55,7 +57,7 @@ impl SobolSampler {
     /// bit first: the reversal of `owen_scramble` applied to the index itself).
     #[inline]
     fn shuffled(&self, seed: u64) -> u32 {
-        owen_scramble(self.index, seed)
+        lk_permute(self.index_reversed, seed).reverse_bits()
     }
 
     #[inline]

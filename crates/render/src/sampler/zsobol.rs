@@ -98,15 +98,17 @@ impl ZSobolSampler {
         while p >= low + 2 {
             p -= 2;
             let digit = (m >> p) & 3;
+            // The digits are permuted independently of each other (the loop runs in parallel).
+            // A full 64-bit hash: a two-multiplication one correlated the permutations enough
+            // to fail the uniformity test.
             let h = hash_u64((m >> (p + 2)) ^ salt);
             let perm = &PERMUTATIONS[((h >> 32) * 24 >> 32) as usize];
             out |= u64::from(perm[digit as usize]) << p;
         }
         if low == 1 {
-            out |= (m & 1) ^ (hash_u64((m >> 1) ^ salt) & 1);
+            out |= (m & 1) ^ (hash_u64((m >> 1) ^ salt) >> 63);
         }
-        let s1 = hash_u64(salt);
-        (out as u32, s1, hash_u64(s1))
+        (out as u32, salt.wrapping_mul(0xD6E8_FEB8_6659_FD93), salt.rotate_left(32).wrapping_mul(0xA24B_AED4_963E_E407))
     }
 
     /// A number in [0, 1).
