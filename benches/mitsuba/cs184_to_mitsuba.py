@@ -494,6 +494,8 @@ def _render(args):
     mts_scene = mi.load_dict(d)
     if is_jit:
         dr.kernel_history()  # drop the loading kernels: the history below is the render's
+    # Samplers may round the count (orthogonal: to the square of a prime, 64 -> 121).
+    spp_effective = int(mts_scene.sensors()[0].sampler().sample_count())
     t_loaded = time.perf_counter()
     if args.warmup:
         # An untimed render first, so that Dr.Jit's kernel cache holds this render's kernels.
@@ -527,6 +529,7 @@ def _render(args):
         "renderer": f"mitsuba {args.variant}",
         "scene": args.scene,
         "spp": args.spp,
+        "spp_effective": spp_effective,
         "sampler": args.sampler,
         "warmup": bool(args.warmup),
         "max_depth_cs184": args.max_depth,

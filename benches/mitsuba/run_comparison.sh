@@ -183,8 +183,10 @@ for scene in $SCENES; do
         t1=$(now)
         "$PY" -c '
 import json, sys
-o = json.loads(open(sys.argv[1]).read().splitlines()[-1])
-r = {"scene": sys.argv[2], "renderer": sys.argv[3], "spp": int(sys.argv[4]), "width": o["width"],
+# The last JSON line (Mitsuba writes its log to stdout too, with colour codes).
+line = [l for l in open(sys.argv[1]).read().splitlines() if "{" in l][-1]
+o = json.loads(line[line.index("{"):])
+r = {"scene": sys.argv[2], "renderer": sys.argv[3], "spp": o.get("spp_effective", int(sys.argv[4])), "width": o["width"],
      "height": o["height"], "threads": o["threads"],
      "wall_s": float(sys.argv[5]) - o.get("warmup_s", 0.0),
      "render_s": o["render_s"], "load_s": o["load_s"], "image": sys.argv[6]}

@@ -248,13 +248,7 @@ impl Integrator<'_> {
     /// specular bounces (as CS184's `at_least_one_bounce_radiance`). With
     /// [`DirectStrategy::Bsdf`] there is no next-event estimation: emission counts in full
     /// wherever a continuation ray finds it.
-    fn li_path(
-        &self,
-        ray: &Ray,
-        sampler: &mut Sampler,
-        counters: &mut RayCounters,
-        out: &mut Contributions,
-    ) {
+    fn li_path(&self, ray: &Ray, sampler: &mut Sampler, counters: &mut RayCounters, out: &mut Contributions) {
         let n_light = self.light_samples.max(1);
         let mis = self.direct == DirectStrategy::Mis;
         let nee = self.direct != DirectStrategy::Bsdf;

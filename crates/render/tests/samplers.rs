@@ -30,7 +30,14 @@ fn crop(img: &Image, [x0, y0, w, h]: [u32; 4]) -> Image {
 }
 
 /// Renders the cell of a CS184 Cornell box at 480×360, `-l 1 -m 5` (the references' settings).
-fn render_cell(scenes: &std::path::Path, name: &str, sampler: SamplerKind, spp: u32, seed: u64, cell: [u32; 4]) -> Image {
+fn render_cell(
+    scenes: &std::path::Path,
+    name: &str,
+    sampler: SamplerKind,
+    spp: u32,
+    seed: u64,
+    cell: [u32; 4],
+) -> Image {
     let loaded = pathtracer_scene::load(&scenes.join(format!("cs184/sky/{name}.dae"))).unwrap();
     let desc = loaded.camera;
     let scene = RenderScene::new(loaded, &Default::default());
@@ -55,11 +62,20 @@ fn every_sampler_converges_to_the_references() {
             let img = render_cell(&scenes, name, kind, spp, 3, cell);
             let (lo, lr) = (mean_luminance(&img), mean_luminance(&converged));
             let (px, block) = (rel_mse(&img, &converged, 1), rel_mse(&img, &converged, 8));
-            eprintln!("{name} / {sname}: mean luminance {:.4} of the reference's, relMSE {px:.3e}, 8×8 blocks {block:.3e} (independent 64-spp yardstick ×{scale}: {:.3e}, {:.3e})", lo / lr, yard * scale, yard_block * scale);
+            eprintln!(
+                "{name} / {sname}: mean luminance {:.4} of the reference's, relMSE {px:.3e}, 8×8 blocks {block:.3e} (independent 64-spp yardstick ×{scale}: {:.3e}, {:.3e})",
+                lo / lr,
+                yard * scale,
+                yard_block * scale
+            );
             // The cell's mean has a relative standard error of about 0.1 % at 16 spp.
             assert!((lo / lr - 1.0).abs() < 0.01, "{name} / {sname}: mean luminance {lo} vs reference {lr}");
             assert!(px < 1.3 * scale * yard, "{name} / {sname}: relMSE {px} vs {scale}× the yardstick {yard}");
-            assert!(block < 1.3 * scale * yard_block, "{name} / {sname}: block relMSE {block} vs {}", scale * yard_block);
+            assert!(
+                block < 1.3 * scale * yard_block,
+                "{name} / {sname}: block relMSE {block} vs {}",
+                scale * yard_block
+            );
         }
     }
 }
@@ -74,7 +90,10 @@ fn the_default_sampler_is_clearly_less_noisy_than_the_independent_one() {
         let e = |kind| rel_mse(&render_cell(&scenes, name, kind, 64, 1, cell), &converged, 1);
         let (default, independent) = (e(SamplerKind::default()), e(SamplerKind::Independent));
         eprintln!("{name}: relMSE at 64 spp: default sampler {default:.3e}, independent {independent:.3e}");
-        assert!(default < RATIO * independent, "{name}: relMSE {default} not below {RATIO}× independent's {independent}");
+        assert!(
+            default < RATIO * independent,
+            "{name}: relMSE {default} not below {RATIO}× independent's {independent}"
+        );
     }
 }
 

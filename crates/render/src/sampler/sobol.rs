@@ -19,20 +19,27 @@ pub struct SobolSampler {
     /// The sample index, bit-reversed.
     index_reversed: u32,
     dim: u32,
+    /// The pixel whose per-dimension hashes `hashes` holds (they do not depend on the sample).
+    pixel: [u32; 2],
+    /// Which of the first 64 dimensions' hashes are in `hashes`.
+    cached: u64,
+    hashes: [u64; 64],
 }
 
 impl SobolSampler {
     /// A sampler for the render seed `seed`.
     #[must_use]
     pub fn new(seed: u64) -> Self {
-        Self { seed, pixel_key: 0, index_reversed: 0, dim: Dims::FIRST }
+        Self { seed, pixel_key: 0, index_reversed: 0, dim: Dims::FIRST, pixel: [0; 2], cached: 0, hashes: [0; 64] }
     }
 
     /// Starts sample `sample_index` of pixel (x, y).
     #[inline]
     pub fn start_pixel_sample(&mut self, pixel: [u32; 2], sample_index: u64) {
-        self.pixel_key =
-            hash_u64(self.seed ^ hash_u64((u64::from(pixel[1]) << 32) | u64::from(pixel[0])).rotate_left(17));
+        let key = hash_u64(self.seed ^ hash_u64((u64::from(pixel[1]) << 32) | u64::from(pixel[0])).rotate_left(17));
+        if key != self.pixel_key || pixel != self.pixel {
+            (self.pixel_key, self.pixel, self.cached) = (key, pixel, 0);
+        }
         self.index_reversed = (sample_index as u32).reverse_bits();
         self.dim = Dims::FIRST;
     }
@@ -43,33 +50,52 @@ impl SobolSampler {
         self.dim = dim;
     }
 
-    /// The index shuffle's seed and the two scrambling seeds of dimension `dim`.
+    /// The hash of (seed, pixel, dimension).
     #[inline]
-    fn seeds(&self, dim: u32) -> (u64, u64, u64) {
-        // One hash; the other two seeds by odd multiplications (each seed's two halves stay
-        // uniform and independent of each other, which is all the scrambles need).
-        let h = hash_u64(self.pixel_key ^ u64::from(dim).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    fn hash(&self, dim: u32) -> u64 {
+        hash_u64(self.pixel_key ^ u64::from(dim).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+    }
+
+    /// [`Self::hash`], kept for the pixel's later samples.
+    #[inline]
+    fn hash_cached(&mut self, dim: u32) -> u64 {
+        if dim >= 64 {
+            return self.hash(dim);
+        }
+        let bit = 1u64 << dim;
+        if self.cached & bit == 0 {
+            self.hashes[dim as usize] = self.hash(dim);
+            self.cached |= bit;
+        }
+        self.hashes[dim as usize]
+    }
+
+    /// The index shuffle's seed and the two scrambling seeds from a dimension's hash `h`.
+    #[inline]
+    fn seeds(h: u64) -> (u64, u64, u64) {
+        // The other two seeds by odd multiplications (each seed's two halves stay uniform and
+        // independent of each other, which is all the scrambles need).
         (h, h.wrapping_mul(0xD6E8_FEB8_6659_FD93), h.rotate_left(32).wrapping_mul(0xA24B_AED4_963E_E407))
     }
 
-    /// The shuffled index: a nested uniform scramble of the index bits, each flipped by the
-    /// bits above it (an Owen scramble of the index read as a binary fraction, most significant
-    /// bit first: the reversal of `owen_scramble` applied to the index itself).
+    /// The shuffled index: a nested uniform scramble of the index bits, each flipped by a
+    /// function of the seed and the bits above it (so aligned blocks of 2^k indices go to
+    /// aligned blocks).
     #[inline]
     fn shuffled(&self, seed: u64) -> u32 {
         lk_permute(self.index_reversed, seed).reverse_bits()
     }
 
     #[inline]
-    fn point_2d(&self, dim: u32) -> Vec2 {
-        let (si, sx, sy) = self.seeds(dim);
+    fn point_2d(&self, h: u64) -> Vec2 {
+        let (si, sx, sy) = Self::seeds(h);
         sobol_2d(self.shuffled(si), sx, sy)
     }
 
     /// A number in [0, 1).
     #[inline]
     pub fn get_1d(&mut self) -> f32 {
-        let (si, sx, _) = self.seeds(self.dim);
+        let (si, sx, _) = Self::seeds(self.hash_cached(self.dim));
         self.dim += 1;
         to_unit(owen_van_der_corput(self.shuffled(si), sx))
     }
@@ -77,7 +103,8 @@ impl SobolSampler {
     /// A point in [0, 1)².
     #[inline]
     pub fn get_2d(&mut self) -> Vec2 {
-        let p = self.point_2d(self.dim);
+        let h = self.hash_cached(self.dim);
+        let p = self.point_2d(h);
         self.dim += 2;
         p
     }
@@ -86,6 +113,6 @@ impl SobolSampler {
     #[inline]
     #[must_use]
     pub fn get_pixel_2d(&self) -> Vec2 {
-        self.point_2d(Dims::PIXEL)
+        self.point_2d(self.hash(Dims::PIXEL))
     }
 }

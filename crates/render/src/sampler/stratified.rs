@@ -55,7 +55,10 @@ impl StratifiedSampler {
     fn stratum(&self, dim: u32, n: u32) -> (u32, u64) {
         let h = hash_u64(self.key ^ u64::from(dim).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let h2 = hash_u64(h);
-        (permutation_element(self.r, n, h, h2 as u32), hash_u64(h2 ^ u64::from(self.r).wrapping_mul(0xD6E8_FEB8_6659_FD93)))
+        (
+            permutation_element(self.r, n, h, h2 as u32),
+            hash_u64(h2 ^ u64::from(self.r).wrapping_mul(0xD6E8_FEB8_6659_FD93)),
+        )
     }
 
     /// A number in [0, 1).

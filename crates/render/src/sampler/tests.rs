@@ -1,7 +1,8 @@
 //! Uniformity (χ²) and stratification of every sampler.
 use super::*;
 
-const KINDS: [SamplerKind; 4] = [SamplerKind::Independent, SamplerKind::Stratified, SamplerKind::Sobol, SamplerKind::ZSobol];
+const KINDS: [SamplerKind; 4] =
+    [SamplerKind::Independent, SamplerKind::Stratified, SamplerKind::Sobol, SamplerKind::ZSobol];
 
 /// The χ² value that a χ² variable with `df` degrees of freedom exceeds with probability 1e-4
 /// (Wilson–Hilferty).
@@ -157,7 +158,8 @@ fn zsobol_pixels_and_2x2_pixel_squares_are_nets() {
 fn stratified_samples_fill_every_stratum_once() {
     for n in [16u32, 12, 7] {
         let mut s = Sampler::new(SamplerKind::Stratified, 9, n, 0, 0);
-        let (mut nx, mut seen1, mut seen2) = ((f64::from(n).sqrt() as u32).max(1), vec![0; n as usize], vec![0; n as usize]);
+        let (mut nx, mut seen1, mut seen2) =
+            ((f64::from(n).sqrt() as u32).max(1), vec![0; n as usize], vec![0; n as usize]);
         while n % nx != 0 {
             nx -= 1;
         }
@@ -207,4 +209,3 @@ fn names_round_trip() {
     }
     assert_eq!(SamplerKind::default(), SamplerKind::Sobol);
 }
-

@@ -102,7 +102,7 @@ impl ZSobolSampler {
             // A full 64-bit hash: a two-multiplication one correlated the permutations enough
             // to fail the uniformity test.
             let h = hash_u64((m >> (p + 2)) ^ salt);
-            let perm = &PERMUTATIONS[((h >> 32) * 24 >> 32) as usize];
+            let perm = &PERMUTATIONS[(((h >> 32) * 24) >> 32) as usize];
             out |= u64::from(perm[digit as usize]) << p;
         }
         if low == 1 {
