@@ -363,6 +363,24 @@ fn hemisphere_flag_is_the_hemisphere_strategy() {
 }
 
 #[test]
+fn every_sampler_renders_and_a_bad_name_is_refused() {
+    let (dir, scene) = valid_scene("sampler");
+    let mut images = Vec::new();
+    for name in ["sobol", "zsobol", "stratified", "independent"] {
+        let f = format!("{name}.exr");
+        let o = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "4", "--sampler", name, "-f", &f]);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        images.push(std::fs::read(dir.join(&f)).unwrap());
+    }
+    let default = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "4", "-f", "default.exr"]);
+    assert_eq!(default.status.code(), Some(0));
+    assert_eq!(std::fs::read(dir.join("default.exr")).unwrap(), images[0], "sobol is the default");
+    assert_ne!(images[0], images[3], "sobol and independent differ");
+    let bad = pathtracer(&dir, &[&scene, "--sampler", "halton", "-f", "x.png"]);
+    assert_fails(&bad, &["halton"]);
+}
+
+#[test]
 fn adaptive_sampling_writes_the_rate_map_beside_the_image() {
     let (dir, scene) = valid_scene("adaptive");
     let out = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "8", "-a", "4", "0.05", "-f", "img.png"]);
