@@ -150,6 +150,9 @@ impl SamplerKind {
 }
 
 /// A sampler of any kind (a closed set, dispatched by `match`).
+// The Sobol sampler carries its per-pixel cache (0.5 KiB) inline: there is one sampler per
+// tile, and boxing it would add an indirection to every draw.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum Sampler {
     /// See [`IndependentSampler`].
