@@ -31,7 +31,7 @@ pub struct RenderArgs {
     pub stats: bool,
 
     /// Camera rays per pixel. With 1 the ray goes through the pixel centre (as CS184); otherwise
-    /// through uniformly random points in the pixel, averaged (box filter).
+    /// through points in the pixel picked by --sampler, averaged (box filter).
     #[arg(short = 's', long = "spp", value_name = "N", default_value_t = 1)]
     pub spp: u32,
 

@@ -30,8 +30,8 @@ pub struct Adaptive {
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
     /// Camera rays per pixel (`-s`), the most a pixel takes with adaptive sampling. With 1, the
-    /// ray goes through the pixel centre (as CS184); otherwise through uniformly random
-    /// positions in the pixel, averaged (box filter).
+    /// ray goes through the pixel centre (as CS184); otherwise through the positions in the
+    /// pixel that the sampler picks, averaged (box filter).
     pub spp: u32,
     /// Samples per area light (`-l`), for the lighting integrators.
     pub light_samples: u32,
