@@ -27,7 +27,7 @@ pub struct RenderArgs {
     pub stats: bool,
 
     /// Camera rays per pixel. With 1 the ray goes through the pixel centre (as CS184); otherwise
-    /// through uniformly random points in the pixel, averaged (box filter).
+    /// through points in the pixel picked by --sampler, averaged (box filter).
     #[arg(short = 's', long = "spp", value_name = "N", default_value_t = 1)]
     pub spp: u32,
 
@@ -78,6 +78,18 @@ pub struct RenderArgs {
     /// Seed of the random streams. The same scene, settings and seed give the same image.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub seed: u64,
+
+    /// Where the random numbers come from: `sobol` (Owen-scrambled Sobol per pair of
+    /// dimensions), `zsobol` (Sobol in Z order over the pixels: blue-noise error; its pattern
+    /// depends on -s), `stratified` (jittered strata of the -s samples) or `independent`.
+    #[arg(long, value_name = "NAME", default_value = "sobol",
+          value_parser = clap::builder::PossibleValuesParser::new(pathtracer_render::SamplerKind::ALL.iter().map(|(n, _)| *n)))]
+    pub sampler: String,
+
+    /// The total samples per pixel of the whole render, for `stratified` and `zsobol`, whose
+    /// pattern depends on it: give it to every part of a split render [default: -s].
+    #[arg(long = "sample-count", value_name = "N")]
+    pub sample_count: Option<u32>,
 
     /// What to compute: `path` (path tracing to -m bounces), `direct` (emitted light seen
     /// directly plus direct illumination, one bounce) or `normals` (the shading normal as a
@@ -291,6 +303,8 @@ fn job_desc(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<JobDesc> 
         adaptive,
         cell: args.cell.as_deref().map(|c| [c[0], c[1], c[2], c[3]]),
         sample_offset: args.sample_offset,
+        sampler: pathtracer_render::SamplerKind::from_name(&args.sampler).unwrap_or_default(),
+        sample_count: args.sample_count,
         count_traversal: args.stats,
         bounce_layers: args.bounce_layers,
         aovs: !args.aovs.is_empty(),

@@ -2,7 +2,7 @@
 use pathtracer_accel::BuildOptions;
 use pathtracer_film::{Denoiser, PostSettings};
 use pathtracer_render::bsdf::BxdfOptions;
-use pathtracer_render::{Adaptive, Aperture, BounceFilter, DirectStrategy, EnvSampling, IntegratorKind};
+use pathtracer_render::{Adaptive, Aperture, BounceFilter, DirectStrategy, EnvSampling, IntegratorKind, SamplerKind};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -52,6 +52,12 @@ pub struct JobDesc {
     pub seed: Option<u64>,
     /// Image size `[width, height]`.
     pub resolution: Option<[u32; 2]>,
+    /// Where the random numbers come from.
+    pub sampler: SamplerKind,
+    /// The total samples per pixel of the whole job, for the samplers whose pattern depends on
+    /// it (`stratified`, `zsobol`): parts rendered apart and resumed films must agree on it.
+    /// `None`: the job's `spp` (with `resume`, the resumed film's).
+    pub sample_count: Option<u32>,
     /// The integrator.
     pub integrator: IntegratorKind,
     /// How direct light is estimated.
@@ -101,6 +107,8 @@ impl Default for JobDesc {
             light_samples: None,
             seed: None,
             resolution: None,
+            sampler: SamplerKind::default(),
+            sample_count: None,
             integrator: IntegratorKind::default(),
             direct: DirectStrategy::default(),
             rr_depth: Some(5),

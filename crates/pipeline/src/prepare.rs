@@ -274,8 +274,16 @@ impl Job {
                 format!("the cell must be non-empty and inside the {width}×{height} image"),
             ));
         }
+        // The samplers whose pattern depends on the job's total keep the resumed film's.
+        let resumed = desc.resume.as_deref().map(FilmState::read_exr).transpose()?;
+        let sample_count = desc
+            .sample_count
+            .or_else(|| resumed.as_ref().and_then(|f| f.meta.job.get("sample_count")).and_then(|v| v.parse().ok()));
+        let sample_count = desc.sampler.uses_sample_count().then(|| sample_count.unwrap_or(spp));
         let settings = RenderSettings {
             spp,
+            sampler: desc.sampler,
+            sample_count,
             light_samples,
             max_depth,
             seed,
@@ -293,9 +301,9 @@ impl Job {
         let mut film = pathtracer_render::new_film(&camera, &settings);
         film.meta.job = job_key(&settings, &camera, &desc);
         film.meta.scene_hash = scene_hash;
-        match &desc.resume {
-            None => film.open_range(desc.sample_offset, desc.sample_offset + spp),
-            Some(path) => film = resume_film(path, film, spp)?,
+        match (resumed, &desc.resume) {
+            (Some(stored), Some(path)) => film = resume_film(path, stored, film, spp)?,
+            _ => film.open_range(desc.sample_offset, desc.sample_offset + spp),
         }
         Ok(Job {
             desc,
@@ -331,6 +339,10 @@ fn job_key(s: &RenderSettings, camera: &Camera, desc: &JobDesc) -> BTreeMap<Stri
         k.insert(name.to_string(), v);
     };
     put("integrator", format!("{:?}", s.integrator));
+    put("sampler", s.sampler.name().to_string());
+    if let Some(n) = s.sample_count {
+        put("sample_count", n.to_string());
+    }
     put("direct", format!("{:?}", s.direct));
     put("max_depth", s.max_depth.to_string());
     put("light_samples", s.light_samples.to_string());
@@ -353,11 +365,11 @@ fn job_key(s: &RenderSettings, camera: &Camera, desc: &JobDesc) -> BTreeMap<Stri
     k
 }
 
-/// The film stored in `path`, checked against the job's fresh `film` (same scene, settings and
+/// The film `stored` (read from `path`), checked against the job's fresh `film` (same scene, settings and
 /// size), with its last sample range extended so that every pixel ends with `spp` samples.
-fn resume_film(path: &Path, fresh: FilmState, spp: u32) -> Result<FilmState, PipelineError> {
+fn resume_film(path: &Path, stored: FilmState, fresh: FilmState, spp: u32) -> Result<FilmState, PipelineError> {
     let incompatible = |message: String| PipelineError::Incompatible { path: path.to_path_buf(), message };
-    let mut film = FilmState::read_exr(path)?;
+    let mut film = stored;
     if film.meta.job.contains_key("crop") {
         return Err(incompatible("a cropped film cannot be resumed (render without the crop to resume)".into()));
     }

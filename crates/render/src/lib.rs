@@ -40,4 +40,4 @@ pub use renderer::{
     Adaptive, AovBuffers, PassStats, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, new_film, render,
     render_pass,
 };
-pub use sampler::IndependentSampler;
+pub use sampler::{Dims, IndependentSampler, Sampler, SamplerKind};

@@ -4,7 +4,7 @@ use crate::camera::Camera;
 use crate::geometry::RayCounters;
 use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 use crate::render_scene::RenderScene;
-use crate::sampler::IndependentSampler;
+use crate::sampler::{Sampler, SamplerKind};
 use glam::DVec3;
 use pathtracer_film::{AovPixel, Film, FilmState, Image, PixelState};
 use pathtracer_math::{Vec2, Vec3, luminance};
@@ -31,8 +31,8 @@ pub struct Adaptive {
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
     /// Camera rays per pixel (`-s`), the most a pixel takes with adaptive sampling. With 1, the
-    /// ray goes through the pixel centre (as CS184); otherwise through uniformly random
-    /// positions in the pixel, averaged (box filter).
+    /// ray goes through the pixel centre (as CS184); otherwise through the positions in the
+    /// pixel that the sampler picks, averaged (box filter).
     pub spp: u32,
     /// Samples per area light (`-l`), for the lighting integrators.
     pub light_samples: u32,
@@ -40,6 +40,11 @@ pub struct RenderSettings {
     pub max_depth: u32,
     /// Seed of every random stream.
     pub seed: u64,
+    /// Where the random numbers come from (`--sampler`).
+    pub sampler: SamplerKind,
+    /// The job's total samples per pixel, for the samplers whose pattern depends on it
+    /// ([`SamplerKind::uses_sample_count`]); `None`: `spp`. Parts of one image must agree on it.
+    pub sample_count: Option<u32>,
     /// The integrator.
     pub integrator: IntegratorKind,
     /// How direct light is estimated.
@@ -72,6 +77,8 @@ impl Default for RenderSettings {
             light_samples: 1,
             max_depth: 1,
             seed: 0,
+            sampler: SamplerKind::default(),
+            sample_count: None,
             integrator: IntegratorKind::default(),
             direct: DirectStrategy::default(),
             rr_depth: Some(5),
@@ -253,16 +260,16 @@ pub fn render_pass(
                 counters: RayCounters { count_traversal: settings.count_traversal, ..Default::default() },
                 samples: 0,
             };
-            let mut sampler = IndependentSampler::new(settings.seed);
+            let sample_count = settings.sample_count.unwrap_or(settings.spp.max(1));
+            let mut sampler = Sampler::new(settings.sampler, settings.seed, sample_count, w, film_ref.height());
             let mut layer_buf = vec![Vec3::ZERO; n_layers];
             for (k, &i) in idx.iter().enumerate() {
                 let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
-                let pixel = u64::from(y) * u64::from(w) + u64::from(x);
                 let mut index = film_ref.next_index(i);
                 let p = &mut t.pixels[k];
                 while p.count < until && !converged(adaptive, p) {
-                    sampler.start_pixel_sample(pixel, u64::from(index));
-                    let offset = if centre { Vec2::splat(0.5) } else { sampler.get_2d() };
+                    sampler.start_pixel_sample([x, y], u64::from(index));
+                    let offset = if centre { Vec2::splat(0.5) } else { sampler.get_pixel_2d() };
                     let film_p = Vec2::new(x as f32, y as f32) + offset;
                     let ray = if camera.lens.radius > 0.0 {
                         camera.generate_ray_lens(film_p, sampler.get_2d())
