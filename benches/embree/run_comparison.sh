@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Compares `pathtracer bench` with Embree 4 (embree_bench.py, through embreex) on the six
-# ray sets of the two benchmark meshes, and prints a Markdown table of the ratios.
+# Compares `pathtracer bench` with Embree 4 (embree_bench.py, through embreex) and, when its
+# header can be found, tinybvh's BVH8_CPU (tinybvh_bench.cpp, compiled here at run time) on
+# the six ray sets of the two benchmark meshes, and prints a Markdown table of the ratios.
 #
 #   benches/embree/run_comparison.sh [WORK_DIR]
 #
@@ -24,6 +25,7 @@ MESHES=${PATHTRACER_BENCH_MESHES:-"$SHARED/scenes/cs184/sky/CBbunny.dae $SHARED/
 OURS_PASSES=${OURS_PASSES:-5}
 EMBREE_PASSES=${EMBREE_PASSES:-3}
 OURS_THREADS=${OURS_THREADS:-2}
+TINYBVH_PASSES=${TINYBVH_PASSES:-$EMBREE_PASSES}
 
 log() { printf '== %s\n' "$*" >&2; }
 
@@ -48,6 +50,36 @@ fi
 [[ -x "$BIN" ]] || { echo "run_comparison.sh: no binary at $BIN" >&2; exit 1; }
 
 mkdir -p "$WORK/logs"
+
+# --- tinybvh (optional third column) ------------------------------------------------
+# tiny_bvh.h is never part of this repository. It is taken from $TINYBVH_DIR (a checkout of
+# github.com/jbikker/tinybvh), else from the git directory $TINYBVH_GIT (`git show
+# HEAD:tiny_bvh.h`, e.g. a bare mirror), else from a shallow clone into $WORK/tinybvh; with
+# none of these (offline, no git) the column is left out. TINYBVH=0 leaves it out too.
+TINY=""
+if [[ "${TINYBVH:-1}" != 0 ]]; then
+    hdr=""
+    if [[ -n "${TINYBVH_DIR:-}" && -f "$TINYBVH_DIR/tiny_bvh.h" ]]; then
+        hdr=$TINYBVH_DIR/tiny_bvh.h
+    elif [[ -n "${TINYBVH_GIT:-}" ]] && mkdir -p "$WORK/tinybvh" &&
+        git --git-dir="$TINYBVH_GIT" show HEAD:tiny_bvh.h >"$WORK/tinybvh/tiny_bvh.h" 2>/dev/null; then
+        hdr=$WORK/tinybvh/tiny_bvh.h
+    elif [[ -f "$WORK/tinybvh/tiny_bvh.h" ]] ||
+        git clone --quiet --depth 1 https://github.com/jbikker/tinybvh "$WORK/tinybvh" 2>/dev/null; then
+        hdr=$WORK/tinybvh/tiny_bvh.h
+    fi
+    if [[ -n "$hdr" ]]; then
+        log "building the tinybvh harness against $hdr"
+        if ${CXX:-c++} -O3 -march=native -std=c++17 -pthread -w -I "$(dirname "$hdr")" \
+            "$HERE/tinybvh_bench.cpp" -o "$WORK/tinybvh_bench" 2>"$WORK/logs/tinybvh-build.log"; then
+            TINY=$WORK/tinybvh_bench
+        else
+            log "tinybvh harness did not compile (see $WORK/logs/tinybvh-build.log); no tinybvh column"
+        fi
+    else
+        log "no tiny_bvh.h (set TINYBVH_DIR or TINYBVH_GIT); no tinybvh column"
+    fi
+fi
 LOAD_START=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo '?')
 RESULTS=$WORK/results.jsonl
 : >"$RESULTS"
@@ -83,6 +115,10 @@ for mesh in $MESHES; do
         bench ours "$name" "$set" "$name-$set-ours-1t" "$BIN" bench "${common[@]}" -t 1 --passes "$OURS_PASSES"
         bench ours "$name" "$set" "$name-$set-ours-${OURS_THREADS}t" "$BIN" bench "${common[@]}" -t "$OURS_THREADS" --passes "$OURS_PASSES"
         bench embree "$name" "$set" "$name-$set-embree-1t" "$EMBREE_PY" "$HERE/embree_bench.py" "${common[@]}" -t 1 --passes "$EMBREE_PASSES"
+        if [[ -n "$TINY" ]]; then
+            bench tinybvh "$name" "$set" "$name-$set-tinybvh-1t" "$TINY" "$tris" "$sets/$set.rays" \
+                --reference "$sets/$set.hits" "${occ[@]}" --passes "$TINYBVH_PASSES"
+        fi
     done
 done
 
@@ -105,6 +141,7 @@ try:
 except (OSError, StopIteration):
     pass
 emb = next((r for r in rows if r["engine"] == "embree"), {})
+tiny = any(r["engine"] == "tinybvh" for r in rows)
 lines = [
     f"Ray-query throughput, `pathtracer bench` vs Embree {emb.get('embree_version', '?')} ({emb.get('binding', '?')}), "
     f"single rays (rtcIntersect1 / rtcOccluded1), {time.strftime('%Y-%m-%d %H:%M')}, commit {commit}",
@@ -112,9 +149,11 @@ lines = [
     f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} at the end; "
     f"median of {ours_passes} passes (ours) and {embree_passes} (Embree). Both builds use every CPU.",
     "",
-    f"| mesh | set | ours Mrays/s (1 t) | Embree Mrays/s (1 t) | ratio ours/Embree | ours ({t2} t) | {t2}t/1t speed-up "
-    "| build ms ours vs Embree | agreement ours / Embree |",
-    "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    f"| mesh | set | ours Mrays/s (1 t) | Embree Mrays/s (1 t) | ratio ours/Embree |"
+    + (" tinybvh Mrays/s (1 t) | ratio ours/tinybvh |" if tiny else "")
+    + f" ours ({t2} t) | {t2}t/1t speed-up | build ms ours vs Embree" + (" vs tinybvh" if tiny else "")
+    + " | agreement ours / Embree" + (" / tinybvh" if tiny else "") + " |",
+    "| --- | --- | ---: | ---: | ---: |" + (" ---: | ---: |" if tiny else "") + " ---: | ---: | ---: | --- |",
 ]
 seen = []
 for r in rows:
@@ -123,16 +162,24 @@ for r in rows:
         seen.append(k)
 for mesh, s in seen:
     o1, o2, e1 = get("ours", mesh, s, 1), get("ours", mesh, s, int(t2)), get("embree", mesh, s, 1)
+    b1 = get("tinybvh", mesh, s, 1) if tiny else None
     kind = "occlusion" if o1["query"] == "occlusion" else "prim"
+    tcols = f"| {b1['mrays_per_s']:.2f} | {o1['mrays_per_s'] / b1['mrays_per_s']:.2f} " if tiny else ""
     lines.append(
         f"| {mesh} ({o1['triangles']} tris) | {s} ({o1['rays']} rays) | {o1['mrays_per_s']:.2f} | {e1['mrays_per_s']:.2f} "
-        f"| {o1['mrays_per_s'] / e1['mrays_per_s']:.2f} | {o2['mrays_per_s']:.2f} | {o2['mrays_per_s'] / o1['mrays_per_s']:.2f} "
-        f"| {o1['build_ms']:.1f} vs {e1['build_ms']:.1f} | {kind} {o1['agreement_pct']:.3f} % / {e1['agreement_pct']:.3f} % |"
+        f"| {o1['mrays_per_s'] / e1['mrays_per_s']:.2f} {tcols}| {o2['mrays_per_s']:.2f} | {o2['mrays_per_s'] / o1['mrays_per_s']:.2f} "
+        f"| {o1['build_ms']:.1f} vs {e1['build_ms']:.1f}" + (f" vs {b1['build_ms']:.1f}" if tiny else "")
+        + f" | {kind} {o1['agreement_pct']:.3f} % / {e1['agreement_pct']:.3f} %"
+        + (f" / {b1['agreement_pct']:.3f} %" if tiny else "") + " |"
     )
 lines += [
     "",
     "Ratio > 1: ours is faster. Agreement is with the reference .hits that `pathtracer rays` wrote (made by our own BVH), "
     "so Embree's figure is the independent check: primitive agreement for closest-hit sets, the occlusion flag for shadow sets.",
+] + ([
+    "tinybvh: BVH8_CPU (AVX2), `Build` (its default binned SAH, threaded by tinybvh above 50k triangles) timed as a whole, "
+    "single rays (`Intersect` / `IsOccluded`), one thread, through benches/embree/tinybvh_bench.cpp compiled with -O3 -march=native.",
+] if tiny else []) + [
     "Embree build ms is rtcCommitScene alone; copying the triangles in through embreex's Python loop is not counted "
     "(upload ms: " + ", ".join(f"{r['mesh_name']} {r['upload_ms']:.0f}" for r in rows if r["engine"] == "embree" and r["set"] == "primary") + ").",
 ]

@@ -1,5 +1,5 @@
 //! The BVH builders (midpoint and binned SAH) and the collapse of the binary tree into the
-//! 4-wide one.
+//! 8-wide one.
 //!
 //! Primitive references are 32 bytes, two rows of four `f32` (`lo`, `hi`; the input index rides
 //! in the fourth lane of `hi`), so that box unions and the bin index of a centroid are a few
@@ -10,7 +10,7 @@
 //! on the two halves of a split, and the root's bins in parallel chunks); below
 //! [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit work stack.
 use crate::bvh::{
-    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node4,
+    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node,
     SplitMethod, WIDTH, pack,
 };
 use crate::shape::Shape;
@@ -42,7 +42,7 @@ const PARALLEL_SPLIT: usize = 4096;
 /// measured speed-up on the ray sets).
 ///
 /// These are costs per node of the binary tree; [`BvhStats::sah_cost`](crate::BvhStats) is
-/// the cost of the collapsed 4-wide tree with unit weights, a different figure.
+/// the cost of the collapsed 8-wide tree with unit weights, a different figure.
 const C_TRAV: f32 = 2.0;
 const C_ISECT: f32 = 1.0;
 
@@ -568,10 +568,10 @@ fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, 
     nodes
 }
 
-/// Collapses the binary tree into 4-wide nodes: each 4-wide node takes a binary node's
+/// Collapses the binary tree into 8-wide nodes: each 8-wide node takes a binary node's
 /// children and keeps replacing its largest-area interior child by that child's two children
-/// until it has four. Nodes are emitted depth-first; an explicit stack again.
-fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node4>, (u32, u32)) {
+/// until it has eight. Nodes are emitted depth-first; an explicit stack again.
+fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node>, (u32, u32)) {
     let slot = |i: usize| -> (u32, u32) {
         let b = &bin[i];
         if b.is_leaf() {
@@ -585,8 +585,8 @@ fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (V
     if bin[0].is_leaf() {
         return (Vec::new(), slot(0));
     }
-    let mut nodes: Vec<Node4> = Vec::with_capacity(bin.len() / 3 + 1);
-    // (binary node, parent 4-wide node and slot to patch)
+    let mut nodes: Vec<Node> = Vec::with_capacity(bin.len() / 3 + 1);
+    // (binary node, parent 8-wide node and slot to patch)
     let mut work: Vec<(usize, Option<(usize, usize)>)> = vec![(0, None)];
     while let Some((b, parent)) = work.pop() {
         let index = nodes.len();
@@ -619,7 +619,7 @@ fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (V
             kids[j + 1] = c + bin[c].offset as usize;
             k += 1;
         }
-        let mut n = Node4::EMPTY;
+        let mut n = Node::EMPTY;
         for (i, &c) in kids[..k].iter().enumerate() {
             n.set_child_bounds(i, &bin[c].bounds());
             (n.child[i], n.meta[i]) = slot(c);
@@ -654,7 +654,7 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         shapes.iter().enumerate().filter_map(make).collect()
     };
     if refs.is_empty() {
-        return Bvh::default();
+        return Bvh { simd: crate::bvh::SimdPath::detect(), ..Bvh::default() };
     }
 
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
@@ -682,5 +682,6 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         },
         prims,
         prim_ids,
+        simd: crate::bvh::SimdPath::detect(),
     }
 }

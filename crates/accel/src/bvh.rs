@@ -78,7 +78,7 @@ pub struct BvhStats {
     pub prims: usize,
     /// All nodes (interior and leaves).
     pub nodes: usize,
-    /// Interior nodes (each a 128-byte 4-wide node; leaves live in their parent's slots).
+    /// Interior nodes (each a 256-byte 8-wide node; leaves live in their parent's slots).
     pub interior_nodes: usize,
     /// Leaf nodes.
     pub leaves: usize,
@@ -86,15 +86,15 @@ pub struct BvhStats {
     pub max_depth: usize,
     /// `leaf_size_histogram[k]` = number of leaves holding `k` primitives (`k <= MAX_LEAF_SIZE`).
     pub leaf_size_histogram: Vec<usize>,
-    /// SAH cost of the 4-wide tree with `C_trav = 1` (one 4-box test) and `C_isect = 1`:
+    /// SAH cost of the 8-wide tree with `C_trav = 1` (one 8-box test) and `C_isect = 1`:
     /// `Σ_interior SA(n)/SA(root) + Σ_leaf SA(n)/SA(root)·count(n)` (0 for an empty tree).
-    /// That is the expected number of 4-wide nodes visited plus primitives tested by a random
+    /// That is the expected number of 8-wide nodes visited plus primitives tested by a random
     /// line through the root's box (no early exit), the figures
     /// [`TraversalCounters`] counts. It is not the cost the SAH builder minimises, which
     /// weighs the nodes of the binary tree before the collapse with its own constants
     /// (`C_trav = 2`, `C_isect = 1`, in `build.rs`).
     pub sah_cost: f32,
-    /// Bytes of the node array (128 per interior node).
+    /// Bytes of the node array (256 per interior node).
     pub node_bytes: usize,
     /// Bytes of the primitive storage (36-byte packed primitives plus the 4-byte index map).
     pub prim_bytes: usize,
@@ -134,7 +134,7 @@ impl BinaryNode {
 }
 
 /// Branching factor of the traversed tree.
-pub(crate) const WIDTH: usize = 4;
+pub(crate) const WIDTH: usize = 8;
 
 /// `meta` of an interior child.
 pub(crate) const META_INTERIOR: u32 = 0;
@@ -145,26 +145,26 @@ pub(crate) const META_SPHERES: u32 = 1 << 8;
 /// Mask of the primitive count in a leaf's `meta`.
 pub(crate) const META_COUNT: u32 = 0xff;
 
-/// One 128-byte node of the 4-wide BVH (two cache lines, 64-byte aligned).
+/// One 256-byte node of the 8-wide BVH (four cache lines, 64-byte aligned).
 ///
-/// The boxes of the four children are stored as structure of arrays, so one SIMD lane tests
+/// The boxes of the eight children are stored as structure of arrays, so one SIMD lane tests
 /// one child: `bounds[a]` is the lower and `bounds[3 + a]` the upper bound on axis `a` of
-/// the four children. Child `i` is an interior node (`meta[i] == 0`, node index `child[i]`),
+/// the eight children. Child `i` is an interior node (`meta[i] == 0`, node index `child[i]`),
 /// a leaf (`meta[i]` = primitive count `1..=16`, plus [`META_SPHERES`]; primitives
 /// `child[i] .. child[i] + count` of the leaf order), or unused ([`META_EMPTY`], with an
 /// inverted box `+∞ .. −∞`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
-pub(crate) struct Node4 {
+pub(crate) struct Node {
     pub(crate) bounds: [[f32; WIDTH]; 6],
     pub(crate) child: [u32; WIDTH],
     pub(crate) meta: [u32; WIDTH],
 }
 
-const _: () = assert!(std::mem::size_of::<Node4>() == 128);
+const _: () = assert!(std::mem::size_of::<Node>() == 256);
 
-impl Node4 {
-    pub(crate) const EMPTY: Node4 = Node4 {
+impl Node {
+    pub(crate) const EMPTY: Node = Node {
         bounds: [
             [f32::INFINITY; WIDTH],
             [f32::INFINITY; WIDTH],
@@ -240,15 +240,15 @@ pub(crate) fn unpack(p: &Prim) -> Shape {
 
 /// A bounding volume hierarchy over triangles and spheres.
 ///
-/// A 4-wide tree of 128-byte `Node4`s in one flat array (see the crate docs for the
+/// An 8-wide tree of 256-byte `Node`s in one flat array (see the crate docs for the
 /// layout); the primitives are packed in leaf order (36 bytes each) so every leaf is one
 /// contiguous range, next to a map back to the caller's indices. Invalid shapes (see
 /// [`Shape::is_valid`]) are left out: they can never be hit.
 #[derive(Clone, Debug, Default)]
 pub struct Bvh {
     /// Interior nodes, depth-first; the root is `nodes[0]` unless the root is a leaf.
-    pub(crate) nodes: Vec<Node4>,
-    /// The root: `(child, meta)` as in a [`Node4`] slot (a leaf when the tree has one leaf).
+    pub(crate) nodes: Vec<Node>,
+    /// The root: `(child, meta)` as in a [`Node`] slot (a leaf when the tree has one leaf).
     pub(crate) root: (u32, u32),
     /// Bounds of everything stored.
     pub(crate) bounds: Bounds3,
@@ -256,19 +256,55 @@ pub struct Bvh {
     pub(crate) prims: Vec<Prim>,
     /// `prim_ids[i]` is the input index of `prims[i]`.
     pub(crate) prim_ids: Vec<u32>,
+    /// The traversal kernel queries use (the best this CPU has, from [`SimdPath::detect`]).
+    pub(crate) simd: SimdPath,
 }
 
-/// The builder bounds the depth of the binary tree (and so of the 4-wide tree) by this.
+/// The SIMD kernels a [`Bvh`] query can run on. All of them return bit-identical hits (same
+/// `t`, `u`, `v` and primitive): they do the same floating-point operations in the same order,
+/// only more lanes at a time, and visit the nodes in the same order.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SimdPath {
+    /// The baseline: on x86-64 the eight child boxes of a node in two 4-lane SSE passes (SSE2
+    /// is part of x86-64), a 4-lane SSE leaf test; elsewhere the portable scalar code.
+    #[default]
+    Baseline,
+    /// x86-64 with AVX2: the eight child boxes in one 8-lane AVX pass; the leaf test as in
+    /// [`SimdPath::Baseline`] (VEX-encoded, no FMA).
+    Avx2,
+}
+
+impl SimdPath {
+    /// The best path this CPU supports (`is_x86_feature_detected!` at run time).
+    #[must_use]
+    pub fn detect() -> SimdPath {
+        if Self::Avx2.is_supported() { Self::Avx2 } else { Self::Baseline }
+    }
+
+    /// Whether this CPU can run the path.
+    #[must_use]
+    pub fn is_supported(self) -> bool {
+        match self {
+            Self::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx2 => std::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Self::Avx2 => false,
+        }
+    }
+}
+
+/// The builder bounds the depth of the binary tree (and so of the 8-wide tree) by this.
 pub(crate) const MAX_DEPTH: usize = 64;
 
-/// Traversal stack size: at most three siblings are pushed per level.
+/// Traversal stack size: at most seven siblings are pushed per level.
 pub(crate) const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH + 1;
 
 impl Bvh {
     /// Builds a BVH over `shapes` (any number, including none).
     ///
     /// A binary tree is built first with the chosen split method, then collapsed into the
-    /// 4-wide tree that is traversed. Large ranges are split on the calling thread and their
+    /// 8-wide tree that is traversed. Large ranges are split on the calling thread and their
     /// two halves built in parallel with `rayon::join`; each range below a few thousand
     /// primitives is built on one thread with an explicit work stack, so arbitrarily unbalanced
     /// inputs cannot overflow the call stack. Once a branch gets deep the builder falls back to
@@ -279,6 +315,23 @@ impl Bvh {
     #[must_use]
     pub fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         build::build(shapes, opts)
+    }
+
+    /// The SIMD path the queries of this tree run on (set by [`Bvh::build`] to
+    /// [`SimdPath::detect`]).
+    #[must_use]
+    pub fn simd_path(&self) -> SimdPath {
+        self.simd
+    }
+
+    /// Makes the queries run on `path`, if this CPU supports it (returns whether it does; if
+    /// not, nothing changes). For tests and benchmarks: every path returns the same hits.
+    pub fn set_simd_path(&mut self, path: SimdPath) -> bool {
+        let ok = path.is_supported();
+        if ok {
+            self.simd = path;
+        }
+        ok
     }
 
     /// The closest hit with `t` in `(ray.t_min, ray.t_max)`, if any.
@@ -359,10 +412,41 @@ impl Bvh {
         s
     }
 
-    /// The traversal loop. `ANY`: stop at the first hit (occlusion). `COUNT`: fill `counters`
-    /// (compiled out otherwise).
+    /// Runs the traversal on the tree's [`SimdPath`].
     #[inline(always)]
     fn traverse<const ANY: bool, const COUNT: bool>(&self, ray: &Ray, counters: &mut TraversalCounters) -> Option<Hit> {
+        #[cfg(target_arch = "x86_64")]
+        if self.simd == SimdPath::Avx2 {
+            // SAFETY: `simd` is `Avx2` only when the CPU supports AVX2 (see `set_simd_path`
+            // and `SimdPath::detect`).
+            return unsafe { self.traverse_avx2::<ANY, COUNT>(ray, counters) };
+        }
+        self.traverse_impl::<ANY, COUNT, false>(ray, counters)
+    }
+
+    /// The traversal compiled with AVX2 enabled, so that the 8-lane box test inlines.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn traverse_avx2<const ANY: bool, const COUNT: bool>(
+        &self,
+        ray: &Ray,
+        counters: &mut TraversalCounters,
+    ) -> Option<Hit> {
+        self.traverse_impl::<ANY, COUNT, true>(ray, counters)
+    }
+
+    /// The traversal loop. `ANY`: stop at the first hit (occlusion). `COUNT`: fill `counters`
+    /// (compiled out otherwise). `AVX2`: the 8-lane box test (only called from
+    /// [`Bvh::traverse_avx2`]).
+    #[inline(always)]
+    fn traverse_impl<const ANY: bool, const COUNT: bool, const AVX2: bool>(
+        &self,
+        ray: &Ray,
+        counters: &mut TraversalCounters,
+    ) -> Option<Hit> {
         if self.prims.is_empty() {
             return None;
         }
@@ -388,7 +472,16 @@ impl Bvh {
             }
             if meta == META_INTERIOR {
                 let n = &self.nodes[child as usize];
-                let (mask, t) = slab.hit4(n, t_min, t_max);
+                #[cfg(target_arch = "x86_64")]
+                let (mask, t) = if AVX2 {
+                    // SAFETY: `AVX2` is set only on the path of `traverse_avx2`, which the
+                    // caller runs only on CPUs with AVX2.
+                    unsafe { slab.hit8_avx2(n, t_min, t_max) }
+                } else {
+                    slab.hit8(n, t_min, t_max)
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let (mask, t) = slab.hit8(n, t_min, t_max);
                 if mask != 0 {
                     let first = mask.trailing_zeros() as usize;
                     let rest = mask & (mask - 1);
@@ -413,7 +506,7 @@ impl Bvh {
                         meta = n.meta[first];
                         continue;
                     }
-                    // Two to four hit: sort them by entry distance, push all but the nearest
+                    // Two to eight hit: sort them by entry distance, push all but the nearest
                     // (farthest first), descend into the nearest.
                     let mut order = [(0f32, 0usize); WIDTH];
                     let mut k = 0;

@@ -3,10 +3,11 @@
 //! - [`intersect_triangle`]: the watertight test of Woop, Benthin and Wald (JCGT 2013); both
 //!   faces, no gaps along shared edges, degenerate triangles never hit.
 //! - [`intersect_sphere`]: the cancellation-free quadratic of pbrt-v4 / *Ray Tracing Gems* ch. 7.
-//! - [`Bvh`]: a 4-wide BVH over [`Shape`]s (triangles and spheres mixed), built as a binary
-//!   tree with a binned SAH or midpoint splits and collapsed to four children per node,
-//!   traversed iteratively with a 4-wide SIMD box test and a 4-wide SIMD watertight test over
-//!   the triangles of a leaf. [`BruteForce`] is the reference.
+//! - [`Bvh`]: an 8-wide BVH over [`Shape`]s (triangles and spheres mixed), built as a binary
+//!   tree with a binned SAH or midpoint splits and collapsed to eight children per node,
+//!   traversed iteratively with an 8-wide SIMD box test (AVX2 where the CPU has it, two SSE
+//!   passes otherwise: [`SimdPath`]) and a 4-wide SIMD watertight test over the triangles of a
+//!   leaf. [`BruteForce`] is the reference.
 //!
 //! # Conventions
 //! - A [`Ray`](pathtracer_math::Ray) covers `t_min < t < t_max` (both exclusive); every query
@@ -19,10 +20,10 @@
 //!   see [`Shape::is_valid`]) are never hit; the BVH leaves them out.
 //!
 //! # Layout
-//! - **Nodes**: 128 bytes each (`#[repr(C, align(64))]`, two cache lines), one flat
-//!   depth-first `Vec` of interior nodes. A node holds the boxes of its up to four children as
-//!   structure of arrays (`bounds: [[f32; 4]; 6]`: min x, y, z then max x, y, z, one lane per
-//!   child; 96 bytes), then `child: [u32; 4]` and `meta: [u32; 4]`. `meta = 0`: the child is
+//! - **Nodes**: 256 bytes each (`#[repr(C, align(64))]`, four cache lines), one flat
+//!   depth-first `Vec` of interior nodes. A node holds the boxes of its up to eight children as
+//!   structure of arrays (`bounds: [[f32; 8]; 6]`: min x, y, z then max x, y, z, one lane per
+//!   child; 192 bytes), then `child: [u32; 8]` and `meta: [u32; 8]`. `meta = 0`: the child is
 //!   the interior node `child`; `meta = count (1..=16) | spheres flag`: the child is a leaf of
 //!   the primitives `child .. child + count`; `meta = u32::MAX`: unused slot, with an inverted
 //!   box that no ray enters. A tree of a single leaf has no node at all (the root is kept as
@@ -32,13 +33,20 @@
 //!   bit-identical hits), or a sphere as centre, radius and a NaN marker (looked for only in
 //!   leaves flagged as holding spheres). A `u32` map back to the input indices is read once
 //!   per query, for the final hit. With the default options the dragon (100k triangles) takes
-//!   about 60 bytes per triangle in all: ~20 for nodes, 36 + 4 for primitives and ids.
+//!   about 67 bytes per triangle in all: ~27 for nodes, 36 + 4 for primitives and ids (the
+//!   4-wide tree of earlier versions took ~60: the 8-wide nodes near the leaves are about half
+//!   empty).
 //!
 //! # Traversal
-//! A fixed stack of `(child, meta, entry distance)` (three entries per level). At an interior
-//! node the ray is tested against the four child boxes at once (SSE on x86-64, where SSE2 is
-//! always available; an equivalent scalar loop elsewhere, checked bit for bit against it in the
-//! tests). Closest-hit queries visit the children entered nearest entry distance first and
+//! A fixed stack of `(child, meta, entry distance)` (seven entries per level). At an interior
+//! node the ray is tested against the eight child boxes at once: one 8-lane AVX pass on x86-64
+//! CPUs with AVX2 (detected at run time with `is_x86_feature_detected!`; the whole traversal
+//! loop is compiled a second time with `#[target_feature(enable = "avx2")]`), two 4-lane SSE
+//! passes on other x86-64 CPUs (SSE2 is always there), an equivalent scalar loop elsewhere. The
+//! three do the same operations in the same order (no FMA), so they return the same bits;
+//! the tests check the kernels against each other and every path of whole trees against brute
+//! force, and the AVX2 and baseline traversals return bit-identical hits (primitive, `t`, `u`,
+//! `v`) on every test ray: the image does not depend on the path. Closest-hit queries visit the children entered nearest entry distance first and
 //! push the others farthest first; `t_max` shrinks as hits are found and popped nodes entered
 //! beyond it are skipped. Occlusion queries do no sorting at all (descend into the first child
 //! entered, push the others, no distance check on pop) and stop at the first hit.
@@ -66,7 +74,7 @@
 //! parallel chunks when it holds at least 16k) and its two halves built in parallel with
 //! `rayon::join`, bounded by the tree depth; smaller ranges are built on one thread with an
 //! explicit work stack. Subtree node arrays use relative child offsets, so the halves are simply
-//! concatenated. The binary tree is then collapsed into 4-wide nodes (each node repeatedly
+//! concatenated. The binary tree is then collapsed into 8-wide nodes (each node repeatedly
 //! opens its largest-area interior child) with another explicit stack.
 //!
 //! # Example
@@ -99,7 +107,7 @@ mod sphere;
 mod triangle;
 
 pub use brute::BruteForce;
-pub use bvh::{BuildOptions, Bvh, BvhStats, Hit, MAX_LEAF_SIZE, SplitMethod, TraversalCounters};
+pub use bvh::{BuildOptions, Bvh, BvhStats, Hit, MAX_LEAF_SIZE, SimdPath, SplitMethod, TraversalCounters};
 pub use shape::Shape;
 pub use sphere::intersect_sphere;
 pub use triangle::intersect_triangle;

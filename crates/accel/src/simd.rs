@@ -1,7 +1,9 @@
-//! The ray–box slab test, one box ([`SlabRay::entry`]) or the four children of a [`Node4`]
-//! at once ([`SlabRay::hit4`]: SSE on x86-64, where SSE2 is always present; a scalar loop
-//! with the same results elsewhere).
-use crate::bvh::{Node4, WIDTH};
+//! The ray–box slab test, one box ([`SlabRay::entry`]) or the eight children of a [`Node`]
+//! at once: [`SlabRay::hit8_avx2`] (one 8-lane AVX pass, x86-64 CPUs with AVX2),
+//! [`SlabRay::hit8`] (two 4-lane SSE passes on x86-64, where SSE2 is always present; a scalar
+//! loop elsewhere). All of them do the same operations in the same order (no FMA), so they
+//! return bit-identical masks and distances; the tests check it.
+use crate::bvh::{Node, WIDTH};
 use pathtracer_math::{Bounds3, Ray};
 
 /// `1 + 2·γ(3)` (pbrt-v4): the far slab distances are scaled by this so that rounding never
@@ -20,7 +22,7 @@ pub(crate) struct SlabRay {
     inv_d: [f32; 3],
     /// `inv_d · (1 + 2·γ(3))`, for the far planes.
     inv_far: [f32; 3],
-    /// Row of [`Node4::bounds`] holding the near plane on each axis (`a`, or `3 + a` when the
+    /// Row of [`Node::bounds`] holding the near plane on each axis (`a`, or `3 + a` when the
     /// direction is negative); the far plane is the other one.
     near: [usize; 3],
 }
@@ -63,58 +65,96 @@ impl SlabRay {
         if t0 <= t1 { t0 } else { f32::INFINITY }
     }
 
-    /// The slab test against the four child boxes of `n`: a mask of the children entered
-    /// (bit `i` for child `i`) and their entry distances (meaningful for set bits only).
-    /// Same arithmetic, `NaN` rules and results as [`SlabRay::entry`], lane by lane; unused
-    /// slots have inverted boxes and are never entered.
+    /// The slab test against the eight child boxes of `n` on the baseline path: a mask of the
+    /// children entered (bit `i` for child `i`) and their entry distances (meaningful for set
+    /// bits only). Same arithmetic, `NaN` rules and results as [`SlabRay::entry`], lane by
+    /// lane; unused slots have inverted boxes and are never entered.
     #[inline(always)]
-    pub(crate) fn hit4(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+    pub(crate) fn hit8(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
         #[cfg(target_arch = "x86_64")]
         {
-            // SAFETY: SSE and SSE2 are part of the x86-64 baseline; `Node4` is 64-byte aligned,
-            // so its rows of four `f32` are 16-byte aligned.
-            unsafe { self.hit4_sse(n, t_min, t_max) }
+            // SAFETY: SSE and SSE2 are part of the x86-64 baseline; `Node` is 64-byte aligned,
+            // so its rows of eight `f32` and their halves are 16-byte aligned.
+            unsafe { self.hit8_sse(n, t_min, t_max) }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            self.hit4_scalar(n, t_min, t_max)
+            self.hit8_scalar(n, t_min, t_max)
         }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn hit4_sse(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+    unsafe fn hit8_sse(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
         use std::arch::x86_64::*;
         // SAFETY (whole body): aligned loads of the node's rows; SSE2 is baseline on x86-64.
         unsafe {
-            let mut t0 = _mm_set1_ps(t_min);
-            let mut t1 = _mm_set1_ps(t_max);
-            for a in 0..3 {
-                let near = self.near[a];
-                let far = if near == a { 3 + a } else { a };
-                let o = _mm_set1_ps(self.o[a]);
-                let inv = _mm_set1_ps(self.inv_d[a]);
-                let inv_far = _mm_set1_ps(self.inv_far[a]);
-                let lo = _mm_load_ps(n.bounds[near].as_ptr());
-                let hi = _mm_load_ps(n.bounds[far].as_ptr());
-                let tn = _mm_mul_ps(_mm_sub_ps(lo, o), inv);
-                let tf = _mm_mul_ps(_mm_sub_ps(hi, o), inv_far);
-                // `maxps`/`minps` return the second operand when either is NaN: a NaN
-                // distance leaves the running bound as it is, like `entry`'s comparisons.
-                t0 = _mm_max_ps(tn, t0);
-                t1 = _mm_min_ps(tf, t1);
-            }
-            let mask = _mm_movemask_ps(_mm_cmple_ps(t0, t1)) as u32;
             let mut out = [0f32; WIDTH];
-            _mm_storeu_ps(out.as_mut_ptr(), t0);
+            let mut mask = 0;
+            for half in 0..2 {
+                let mut t0 = _mm_set1_ps(t_min);
+                let mut t1 = _mm_set1_ps(t_max);
+                for a in 0..3 {
+                    let near = self.near[a];
+                    let far = if near == a { 3 + a } else { a };
+                    let o = _mm_set1_ps(self.o[a]);
+                    let inv = _mm_set1_ps(self.inv_d[a]);
+                    let inv_far = _mm_set1_ps(self.inv_far[a]);
+                    let lo = _mm_load_ps(n.bounds[near].as_ptr().add(4 * half));
+                    let hi = _mm_load_ps(n.bounds[far].as_ptr().add(4 * half));
+                    let tn = _mm_mul_ps(_mm_sub_ps(lo, o), inv);
+                    let tf = _mm_mul_ps(_mm_sub_ps(hi, o), inv_far);
+                    // `maxps`/`minps` return the second operand when either is NaN: a NaN
+                    // distance leaves the running bound as it is, like `entry`'s comparisons.
+                    t0 = _mm_max_ps(tn, t0);
+                    t1 = _mm_min_ps(tf, t1);
+                }
+                mask |= (_mm_movemask_ps(_mm_cmple_ps(t0, t1)) as u32) << (4 * half);
+                _mm_storeu_ps(out.as_mut_ptr().add(4 * half), t0);
+            }
             (mask, out)
         }
     }
 
-    /// The portable version of [`SlabRay::hit4`] (also checked against it in the tests).
+    /// [`SlabRay::hit8`] in one pass of 8-lane AVX operations (the same operations, so the
+    /// same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 (checked once by the caller).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(crate) unsafe fn hit8_avx2(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+        use std::arch::x86_64::*;
+        // SAFETY (whole body): `Node` is 64-byte aligned, so its rows of eight `f32` are
+        // 32-byte aligned; AVX is enabled on this function.
+        unsafe {
+            let mut t0 = _mm256_set1_ps(t_min);
+            let mut t1 = _mm256_set1_ps(t_max);
+            for a in 0..3 {
+                let near = self.near[a];
+                let far = if near == a { 3 + a } else { a };
+                let o = _mm256_set1_ps(self.o[a]);
+                let inv = _mm256_set1_ps(self.inv_d[a]);
+                let inv_far = _mm256_set1_ps(self.inv_far[a]);
+                let lo = _mm256_load_ps(n.bounds[near].as_ptr());
+                let hi = _mm256_load_ps(n.bounds[far].as_ptr());
+                let tn = _mm256_mul_ps(_mm256_sub_ps(lo, o), inv);
+                let tf = _mm256_mul_ps(_mm256_sub_ps(hi, o), inv_far);
+                t0 = _mm256_max_ps(tn, t0);
+                t1 = _mm256_min_ps(tf, t1);
+            }
+            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
+            let mut out = [0f32; WIDTH];
+            _mm256_storeu_ps(out.as_mut_ptr(), t0);
+            (mask, out)
+        }
+    }
+
+    /// The portable version of [`SlabRay::hit8`] (also checked against it in the tests).
     #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     #[inline(always)]
-    pub(crate) fn hit4_scalar(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+    pub(crate) fn hit8_scalar(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
         let mut mask = 0;
         let mut out = [0f32; WIDTH];
         for (i, t) in out.iter_mut().enumerate() {

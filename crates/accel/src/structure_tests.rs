@@ -1,5 +1,5 @@
 //! Structural invariants of built trees (white-box: they read the node array).
-use crate::bvh::{MAX_DEPTH, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node4, WIDTH, unpack};
+use crate::bvh::{MAX_DEPTH, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node, WIDTH, unpack};
 use crate::simd::SlabRay;
 use crate::{BuildOptions, Bvh, Shape, SplitMethod};
 use pathtracer_math::{Bounds3, Pcg32, Vec3};
@@ -34,8 +34,8 @@ fn contains(outer: &Bounds3, inner: &Bounds3) -> bool {
 
 /// Checks every invariant and returns the maximum depth.
 fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
-    assert_eq!(std::mem::size_of::<Node4>(), 128);
-    assert_eq!(std::mem::align_of::<Node4>(), 64);
+    assert_eq!(std::mem::size_of::<Node>(), 256);
+    assert_eq!(std::mem::align_of::<Node>(), 64);
     // Every valid primitive exactly once, invalid ones never.
     let mut seen = vec![0u32; shapes.len()];
     assert_eq!(bvh.prims.len(), bvh.prim_ids.len());
@@ -112,7 +112,7 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
     assert_eq!(s.leaf_size_histogram.iter().sum::<usize>(), s.leaves);
     let total: usize = s.leaf_size_histogram.iter().enumerate().map(|(k, n)| k * n).sum();
     assert_eq!(total, s.prims);
-    assert_eq!(s.node_bytes, 128 * s.interior_nodes);
+    assert_eq!(s.node_bytes, 256 * s.interior_nodes);
     assert_eq!(s.prim_bytes, 40 * s.prims);
     assert!(s.sah_cost.is_finite() && s.sah_cost >= 1.0);
     max_depth
@@ -260,7 +260,11 @@ fn sah_beats_midpoint_on_a_mesh_in_a_room() {
     let (s_cost, m_cost) = (sah.stats().sah_cost, mid.stats().sah_cost);
     let (s_prims, m_prims) = (prims_per_ray(&sah, 20_000), prims_per_ray(&mid, 20_000));
     eprintln!("SAH cost {s_cost} vs midpoint {m_cost}; prims per ray {s_prims} vs {m_prims}");
-    assert!(s_cost < 0.97 * m_cost, "SAH cost {s_cost} vs midpoint {m_cost}");
+    // In the 8-wide tree the collapse absorbs most of the binary tree's interior structure,
+    // so the node term of the unit-weight cost is about the same for both builders (4-wide:
+    // SAH 3 % lower; 8-wide: 0.4 %); the leaf term, which `prims_per_ray` measures directly,
+    // carries the difference.
+    assert!(s_cost < m_cost, "SAH cost {s_cost} vs midpoint {m_cost}");
     assert!(s_prims < 0.95 * m_prims, "primitives per ray {s_prims} vs midpoint {m_prims}");
     // No leaf of the SAH tree holds more than one face of the room.
     let root = sah.bounds.surface_area();
@@ -281,15 +285,16 @@ fn sah_beats_midpoint_on_a_mesh_in_a_room() {
     }
 }
 
-/// The SSE box test and the portable one agree bit for bit, including on slab planes, with
-/// zero direction components and on unused (inverted) slots.
+/// The SSE box test, the AVX2 one (where the CPU has it) and the portable one agree bit for
+/// bit, including on slab planes, with zero direction components and on unused (inverted)
+/// slots.
 #[test]
 fn simd_box_test_matches_scalar() {
     let mut rng = Pcg32::new(5, 5);
     let lattice = |rng: &mut Pcg32| (rng.next_f32() * 8.0).floor() * 0.25 - 1.0;
     for _ in 0..20_000 {
-        let mut n = Node4::EMPTY;
-        let used = 1 + (rng.next_u32() % 4) as usize;
+        let mut n = Node::EMPTY;
+        let used = 1 + (rng.next_u32() % WIDTH as u32) as usize;
         for i in 0..used {
             let a = Vec3::new(lattice(&mut rng), lattice(&mut rng), lattice(&mut rng));
             let b = Vec3::new(lattice(&mut rng), lattice(&mut rng), lattice(&mut rng));
@@ -300,14 +305,25 @@ fn simd_box_test_matches_scalar() {
         let d = Vec3::new(lattice(&mut rng), lattice(&mut rng), lattice(&mut rng));
         let ray = pathtracer_math::Ray::new(o, d);
         let slab = SlabRay::new(&ray);
-        let (m, t) = slab.hit4(&n, 0.0, 10.0);
-        let (ms, ts) = slab.hit4_scalar(&n, 0.0, 10.0);
+        let (m, t) = slab.hit8(&n, 0.0, 10.0);
+        let (ms, ts) = slab.hit8_scalar(&n, 0.0, 10.0);
         assert_eq!(m, ms, "{ray:?} {n:?}");
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 was just detected.
+            let (ma, ta) = unsafe { slab.hit8_avx2(&n, 0.0, 10.0) };
+            assert_eq!(ma, m, "{ray:?} {n:?}");
+            for i in 0..WIDTH {
+                if m & (1 << i) != 0 {
+                    assert_eq!(ta[i].to_bits(), t[i].to_bits());
+                }
+            }
+        }
         for i in 0..WIDTH {
             if m & (1 << i) != 0 {
                 assert_eq!(t[i].to_bits(), ts[i].to_bits());
                 let e = slab.entry(&n.child_bounds(i), 0.0, 10.0);
-                assert_eq!(e.to_bits(), t[i].to_bits(), "one box and four agree");
+                assert_eq!(e.to_bits(), t[i].to_bits(), "one box and eight agree");
             } else {
                 assert!(i < used || slab.entry(&n.child_bounds(i), 0.0, 10.0) == f32::INFINITY);
             }

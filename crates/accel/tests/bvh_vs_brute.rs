@@ -2,7 +2,7 @@
 mod common;
 
 use common::{closed_blob, grid, ray_mix, sphere_set, triangle_soup};
-use pathtracer_accel::{BruteForce, BuildOptions, Bvh, Hit, Shape, SplitMethod, TraversalCounters};
+use pathtracer_accel::{BruteForce, BuildOptions, Bvh, Hit, Shape, SimdPath, SplitMethod, TraversalCounters};
 use pathtracer_math::{Bounds3, Pcg32, Ray, Vec3};
 use proptest::prelude::*;
 
@@ -38,13 +38,25 @@ fn compare(name: &str, shapes: &[Shape], rays: &[Ray]) {
     let hits = want.iter().filter(|w| w.0.is_some()).count();
     assert!(shapes.is_empty() || hits > 0, "{name}: the rays must hit something");
     for opts in configs() {
-        let bvh = Bvh::build(shapes, &opts);
+        let mut bvh = Bvh::build(shapes, &opts);
+        assert_eq!(bvh.simd_path(), SimdPath::detect());
         let mut counters = TraversalCounters::default();
-        for (ray, &(hit, occ)) in rays.iter().zip(&want) {
-            let got = bvh.intersect(ray);
+        assert!(bvh.set_simd_path(SimdPath::Baseline));
+        let baseline: Vec<Option<Hit>> = rays.iter().map(|r| bvh.intersect(r)).collect();
+        for (ray, (&(hit, occ), &got)) in rays.iter().zip(want.iter().zip(&baseline)) {
             assert!(same_hit(got, hit), "{name} {opts:?} {ray:?}: BVH {got:?} vs brute {hit:?}");
             assert_eq!(bvh.occluded(ray), occ, "{name} {opts:?} {ray:?}: occluded");
             assert_eq!(bvh.intersect_counted(ray, &mut counters), got, "{name}: counted == plain");
+        }
+        // Every other SIMD path this CPU has: the very same hits (bits and primitive, ties
+        // included) and occlusion answers as the baseline.
+        if bvh.set_simd_path(SimdPath::Avx2) {
+            for (ray, (&(_, occ), &base)) in rays.iter().zip(want.iter().zip(&baseline)) {
+                let got = bvh.intersect(ray);
+                let bits = |h: Option<Hit>| h.map(|h| (h.prim, h.t.to_bits(), h.u.to_bits(), h.v.to_bits()));
+                assert_eq!(bits(got), bits(base), "{name} {opts:?} {ray:?}: AVX2 vs baseline");
+                assert_eq!(bvh.occluded(ray), occ, "{name} {opts:?} {ray:?}: AVX2 occluded");
+            }
         }
         if !shapes.is_empty() {
             assert!(counters.nodes > 0 && counters.prims > 0);

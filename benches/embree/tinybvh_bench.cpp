@@ -1,0 +1,119 @@
+// tinybvh's BVH8_CPU (AVX2) on the ray sets of shared/formats/rays.md, printed like
+// `pathtracer bench --json` (the same keys on the last line).
+//
+// This file is the project's own harness; tinybvh itself (tiny_bvh.h) is NOT part of the
+// repository: run_comparison.sh compiles this file against a tiny_bvh.h it finds at run
+// time ($TINYBVH_DIR, a git mirror, or a clone of github.com/jbikker/tinybvh).
+//
+//   c++ -O3 -march=native -std=c++17 -pthread -I TINYBVH_DIR tinybvh_bench.cpp -o tinybvh_bench
+//   tinybvh_bench MESH.tris SET.rays [--reference SET.hits] [--occlusion] [--passes N]
+//
+// One tracing thread, single rays (BVH8_CPU::Intersect / IsOccluded). The build is
+// BVH8_CPU::Build (tinybvh's default binned SAH, threaded by tinybvh itself above 50k
+// triangles, then the conversion to its 8-wide layout); its time is the whole call.
+#define TINYBVH_IMPLEMENTATION
+#include "tiny_bvh.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+static std::vector<char> read_file(const char* path, const char* magic, size_t rec, uint64_t& n) {
+    FILE* f = std::fopen(path, "rb");
+    if (!f) { std::fprintf(stderr, "%s: cannot open\n", path); std::exit(1); }
+    std::fseek(f, 0, SEEK_END);
+    long len = std::ftell(f);
+    std::fseek(f, 0, SEEK_SET);
+    std::vector<char> data(len > 0 ? (size_t)len : 0);
+    if (len > 0 && std::fread(data.data(), 1, data.size(), f) != data.size()) { std::fprintf(stderr, "%s: read error\n", path); std::exit(1); }
+    std::fclose(f);
+    if (data.size() < 16 || std::memcmp(data.data(), magic, 8) != 0) { std::fprintf(stderr, "%s: bad magic, expected %s\n", path, magic); std::exit(1); }
+    std::memcpy(&n, data.data() + 8, 8);
+    if (data.size() != 16 + n * rec) { std::fprintf(stderr, "%s: length %zu, expected %llu\n", path, data.size(), (unsigned long long)(16 + n * rec)); std::exit(1); }
+    return data;
+}
+
+int main(int argc, char** argv) {
+    if (argc < 3) { std::fprintf(stderr, "usage: %s MESH.tris SET.rays [--reference HITS] [--occlusion] [--passes N]\n", argv[0]); return 2; }
+    const char* mesh = argv[1];
+    const char* rays_path = argv[2];
+    const char* ref = nullptr;
+    bool occlusion = false;
+    int passes = 3;
+    for (int i = 3; i < argc; i++) {
+        std::string a = argv[i];
+        if (a == "--reference" && i + 1 < argc) ref = argv[++i];
+        else if (a == "--occlusion") occlusion = true;
+        else if (a == "--passes" && i + 1 < argc) passes = std::max(1, std::atoi(argv[++i]));
+        else { std::fprintf(stderr, "unknown argument %s\n", a.c_str()); return 2; }
+    }
+    uint64_t nt = 0, nr = 0, nh = 0;
+    std::vector<char> td = read_file(mesh, "PTTRIS01", 36, nt);
+    std::vector<char> rd = read_file(rays_path, "PTRAYS01", 32, nr);
+    const float* tf = reinterpret_cast<const float*>(td.data() + 16);
+    const float* rf = reinterpret_cast<const float*>(rd.data() + 16);
+    std::vector<tinybvh::bvhvec4> verts(nt * 3);
+    for (uint64_t i = 0; i < nt * 3; i++) verts[i] = tinybvh::bvhvec4(tf[3 * i], tf[3 * i + 1], tf[3 * i + 2], 0);
+
+    tinybvh::BVH8_CPU bvh;
+    auto b0 = std::chrono::steady_clock::now();
+    bvh.Build(verts.data(), (uint32_t)nt);
+    double build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - b0).count();
+
+    std::vector<tinybvh::Ray> rays(nr);
+    for (uint64_t i = 0; i < nr; i++) {
+        const float* r = rf + 8 * i;
+        if (r[3] != 0.0f) { std::fprintf(stderr, "%s: ray %llu has tnear != 0, not supported\n", rays_path, (unsigned long long)i); return 1; }
+        float tfar = std::min(r[7], 1e30f);
+        rays[i] = tinybvh::Ray(tinybvh::bvhvec3(r[0], r[1], r[2]), tinybvh::bvhvec3(r[4], r[5], r[6]), tfar);
+    }
+    std::vector<tinybvh::Ray> work(nr);
+    std::vector<uint8_t> occ(nr);
+    std::vector<double> times;
+    for (int p = 0; p < passes; p++) {
+        std::memcpy((void*)work.data(), rays.data(), nr * sizeof(tinybvh::Ray));  // fresh tfar (untimed)
+        auto t0 = std::chrono::steady_clock::now();
+        if (occlusion) {
+            for (uint64_t i = 0; i < nr; i++) occ[i] = bvh.IsOccluded(work[i]);
+        } else {
+            for (uint64_t i = 0; i < nr; i++) bvh.Intersect(work[i]);
+        }
+        times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::sort(times.begin(), times.end());
+    double median = times[times.size() / 2];
+    double mrays = nr / median / 1e6;
+    uint64_t hit = 0;
+    std::vector<uint32_t> prim(nr);
+    for (uint64_t i = 0; i < nr; i++) {
+        bool h = occlusion ? occ[i] != 0 : work[i].hit.t < std::min(rf[8 * i + 7], 1e30f);
+        prim[i] = h ? (occlusion ? 0u : work[i].hit.prim) : 0xFFFFFFFFu;
+        hit += h;
+    }
+    std::printf("%s: %llu triangles, tinybvh BVH8_CPU built in %.1f ms; %llu %s rays (%llu hit), 1 thread: %.2f Mrays/s (median of %d passes, %.1f ms)\n",
+                mesh, (unsigned long long)nt, build_ms, (unsigned long long)nr, occlusion ? "occlusion" : "closest",
+                (unsigned long long)hit, mrays, passes, median * 1e3);
+    double agreement = -1;
+    if (ref) {
+        std::vector<char> hd = read_file(ref, "PTHITS01", 8, nh);
+        if (nh != nr) { std::fprintf(stderr, "%s: %llu records for %llu rays\n", ref, (unsigned long long)nh, (unsigned long long)nr); return 1; }
+        uint64_t ok = 0;
+        for (uint64_t i = 0; i < nr; i++) {
+            uint32_t want;
+            std::memcpy(&want, hd.data() + 16 + 8 * i + 4, 4);
+            ok += occlusion ? ((want != 0xFFFFFFFFu) == (prim[i] != 0xFFFFFFFFu)) : (want == prim[i]);
+        }
+        agreement = 100.0 * ok / std::max<uint64_t>(nr, 1);
+        std::printf("agreement with %s: %s %.3f %%\n", ref, occlusion ? "occlusion" : "primitive", agreement);
+    }
+    std::printf("{\"mesh\":\"%s\",\"triangles\":%llu,\"build_ms\":%.3f,\"rays\":%llu,\"query\":\"%s\",\"threads\":1,\"mrays_per_s\":%.4f",
+                mesh, (unsigned long long)nt, build_ms, (unsigned long long)nr, occlusion ? "occlusion" : "closest", mrays);
+    if (ref) std::printf(",\"agreement_pct\":%.4f", agreement);
+    std::printf(",\"engine\":\"tinybvh\",\"layout\":\"BVH8_CPU\"}\n");
+    return 0;
+}
