@@ -6,6 +6,8 @@
 //! ```
 //! `pathtracer bench` is the benchmark the README quotes; this is the accelerator-only tool
 //! for comparing the SIMD paths (it builds in seconds, without the rest of the workspace).
+//! Besides wall time it reports the tracing thread's CPU time (Linux
+//! `/proc/thread-self/schedstat`), which a busy machine disturbs much less.
 use pathtracer_accel::{BuildOptions, Bvh, Shape, SimdPath};
 use pathtracer_math::{Ray, Vec3};
 use std::time::Instant;
@@ -20,6 +22,22 @@ fn read(path: &str, magic: &[u8; 8], rec: usize) -> Vec<u8> {
 
 fn f32s(b: &[u8]) -> Vec<f32> {
     b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
+}
+
+/// Nanoseconds this thread has run on a CPU (Linux), if known.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// Nanoseconds all threads of this process have run on a CPU (Linux), if known.
+fn process_cpu_ns() -> Option<u64> {
+    let mut total = 0;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let s = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        total += s.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
 }
 
 fn main() {
@@ -43,20 +61,27 @@ fn main() {
         .map(|v| Ray::with_interval(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[4], v[5], v[6]), v[3], v[7]))
         .collect();
     let mut builds = Vec::new();
+    let mut build_cpu = Vec::new();
     let mut bvh = Bvh::default();
     for _ in 0..passes {
+        let c0 = process_cpu_ns();
         let t0 = Instant::now();
         bvh = Bvh::build(&shapes, &BuildOptions::default());
         builds.push(t0.elapsed().as_secs_f64() * 1e3);
+        if let (Some(a), Some(b)) = (c0, process_cpu_ns()) {
+            build_cpu.push((b - a) as f64 * 1e-6);
+        }
     }
     builds.sort_by(f64::total_cmp);
+    build_cpu.sort_by(f64::total_cmp);
     let s = bvh.stats();
     println!(
-        "{}: {} triangles, build {:.1} ms (median of {passes}, min {:.1}), {:.1} bytes/triangle, SAH cost {:.2}",
+        "{}: {} triangles, build {:.1} ms wall (median of {passes}, min {:.1}), {:.1} ms CPU time (all threads), {:.1} bytes/triangle, SAH cost {:.2}",
         args[1],
         shapes.len(),
         builds[passes / 2],
         builds[0],
+        build_cpu.get(passes / 2).copied().unwrap_or(f64::NAN),
         (s.node_bytes + s.prim_bytes) as f64 / shapes.len() as f64,
         s.sah_cost
     );
@@ -67,8 +92,10 @@ fn main() {
             continue;
         }
         let mut times = Vec::new();
+        let mut cpu = Vec::new();
         let mut out = Vec::new();
         for _ in 0..passes {
+            let c0 = thread_cpu_ns();
             let t0 = Instant::now();
             out = if occlusion {
                 rays.iter().map(|r| (u32::from(bvh.occluded(r)), 0)).collect::<Vec<_>>()
@@ -76,10 +103,21 @@ fn main() {
                 rays.iter().map(|r| bvh.intersect(r).map_or((u32::MAX, 0), |h| (h.prim, h.t.to_bits()))).collect()
             };
             times.push(t0.elapsed().as_secs_f64());
+            if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
+                cpu.push((b - a) as f64 * 1e-9);
+            }
         }
         times.sort_by(f64::total_cmp);
+        cpu.sort_by(f64::total_cmp);
         let m = times[passes / 2];
-        println!("{path:?}: {:.2} Mrays/s (median of {passes} passes, {:.1} ms)", rays.len() as f64 / m / 1e6, m * 1e3);
+        let c = cpu.get(passes / 2).copied().unwrap_or(f64::NAN);
+        println!(
+            "{path:?}: {:.2} Mrays/s wall, {:.2} Mrays/s CPU time (medians of {passes} passes: {:.1} ms, {:.1} ms)",
+            rays.len() as f64 / m / 1e6,
+            rays.len() as f64 / c / 1e6,
+            m * 1e3,
+            c * 1e3
+        );
         results.push((path, out));
     }
     if let [(_, a), (_, b)] = &results[..] {

@@ -259,6 +259,9 @@ impl Binning {
     }
 }
 
+/// Ranges of at least this many primitives are binned into two sets of bins ([`Bins::fill`]).
+const TWO_SETS: usize = 32;
+
 /// SAH bins: `3 × bins` boxes and counts (axis-major).
 #[derive(Clone)]
 struct Bins {
@@ -277,15 +280,44 @@ impl Bins {
         self.counts[..3 * nb].fill(0);
     }
 
-    fn fill(&mut self, range: &[PrimRef], binning: &Binning) {
+    #[inline(always)]
+    fn add(&mut self, p: &PrimRef, binning: &Binning) {
         let nb = binning.n;
-        for p in range {
-            let b = binning.bins(p).0;
-            for (axis, &bf) in b.iter().take(3).enumerate() {
-                let k = axis * nb + bf as usize;
-                self.boxes[k].grow(p.lo, p.hi);
-                self.counts[k] += 1;
+        let b = binning.bins(p).0;
+        for (axis, &bf) in b.iter().take(3).enumerate() {
+            let k = axis * nb + bf as usize;
+            self.boxes[k].grow(p.lo, p.hi);
+            self.counts[k] += 1;
+        }
+    }
+
+    /// Bins `range` into these (cleared) bins.
+    ///
+    /// Neighbouring primitives tend to fall into the same bin (a range is spatially coherent
+    /// after the partitions above it), and then each update of a bin waits for the previous
+    /// one to be stored. So ranges of at least [`TWO_SETS`] primitives alternate between these
+    /// bins and `alt`, two independent chains, merged at the end. Unions and counts are exact,
+    /// so the bins, and the tree, are the same.
+    fn fill(&mut self, range: &[PrimRef], binning: &Binning, alt: &mut Bins) {
+        if range.len() < TWO_SETS {
+            for p in range {
+                self.add(p, binning);
             }
+            return;
+        }
+        let nb = binning.n;
+        alt.clear(nb);
+        let pairs = range.chunks_exact(2);
+        if let [last] = pairs.remainder() {
+            self.add(last, binning);
+        }
+        for pair in pairs {
+            self.add(&pair[0], binning);
+            alt.add(&pair[1], binning);
+        }
+        for k in 0..3 * nb {
+            self.boxes[k] = self.boxes[k].union(&alt.boxes[k]);
+            self.counts[k] += alt.counts[k];
         }
     }
 
@@ -340,6 +372,8 @@ struct Builder {
     bins: usize,
     /// Scratch for the SAH bins, and the right-to-left sweep costs.
     scratch: Bins,
+    /// The second set of bins of [`Bins::fill`].
+    scratch_alt: Bins,
     right_cost: Vec<f32>,
 }
 
@@ -374,6 +408,7 @@ impl Builder {
             split: self.split,
             bins: self.bins,
             scratch: Bins::new(self.bins),
+            scratch_alt: Bins::new(self.bins),
             right_cost: vec![0.0; self.bins],
         }
     }
@@ -445,7 +480,7 @@ impl Builder {
             Some(b) => b,
             None => {
                 self.scratch.clear(nb);
-                self.scratch.fill(range, binning);
+                self.scratch.fill(range, binning, &mut self.scratch_alt);
                 &self.scratch
             }
         };
@@ -505,7 +540,7 @@ fn par_bins(cfg: &Builder, range: &[PrimRef], info: &Info) -> Option<Bins> {
             .par_chunks(PARALLEL_THRESHOLD / 2)
             .map(|c| {
                 let mut b = Bins::new(nb);
-                b.fill(c, &binning);
+                b.fill(c, &binning, &mut Bins::new(nb));
                 b
             })
             .reduce(|| Bins::new(nb), |a, b| a.merge(&b)),
@@ -659,7 +694,14 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
 
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
     let bins = opts.buckets.clamp(2, 256);
-    let cfg = Builder { max_leaf, split: opts.split, bins, scratch: Bins::new(0), right_cost: Vec::new() };
+    let cfg = Builder {
+        max_leaf,
+        split: opts.split,
+        bins,
+        scratch: Bins::new(0),
+        scratch_alt: Bins::new(0),
+        right_cost: Vec::new(),
+    };
     let info = par_range_info(&refs);
     let bin = build_range(&cfg, &mut refs, 0, 0, info);
     let is_sphere = |r: &PrimRef| matches!(shapes[r.index() as usize], Shape::Sphere { .. });
