@@ -183,14 +183,21 @@ def main(argv: list[str] | None = None) -> int:
         return outs
 
     times = []
+    cpu_times = []  # one thread: that thread's CPU time (steadier than wall time on a shared machine)
     outs: list[dict] = []
     for _ in range(args.passes):
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         outs = trace_all()
+        c1 = time.thread_time()
         times.append(time.perf_counter() - t0)
+        cpu_times.append(c1 - c0)
     times.sort()
+    cpu_times.sort()
     median = times[len(times) // 2]
     mrays = n / median / 1e6 if median > 0 else 0.0
+    cpu_median = cpu_times[len(cpu_times) // 2]
+    cpu_mrays = n / cpu_median / 1e6 if args.threads == 1 and cpu_median > 0 else None
 
     hits = np.empty(n, dtype=hit_t)
     if args.occlusion:
@@ -261,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
             "threads": args.threads,
             "mrays_per_s": round(mrays, 4),
         }
+        if cpu_mrays is not None:
+            obj["cpu_mrays_per_s"] = round(cpu_mrays, 4)
         if agreement is not None:
             obj["agreement_pct"] = round(agreement, 4)
         obj.update(extra)

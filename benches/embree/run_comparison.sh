@@ -142,6 +142,8 @@ except (OSError, StopIteration):
     pass
 emb = next((r for r in rows if r["engine"] == "embree"), {})
 tiny = any(r["engine"] == "tinybvh" for r in rows)
+# CPU time of the one tracing thread, where every engine reported it (Linux).
+cpu = all("cpu_mrays_per_s" in r for r in rows if r["threads"] == 1)
 lines = [
     f"Ray-query throughput, `pathtracer bench` vs Embree {emb.get('embree_version', '?')} ({emb.get('binding', '?')}), "
     f"single rays (rtcIntersect1 / rtcOccluded1), {time.strftime('%Y-%m-%d %H:%M')}, commit {commit}",
@@ -151,9 +153,11 @@ lines = [
     "",
     f"| mesh | set | ours Mrays/s (1 t) | Embree Mrays/s (1 t) | ratio ours/Embree |"
     + (" tinybvh Mrays/s (1 t) | ratio ours/tinybvh |" if tiny else "")
+    + (" CPU-time ratio ours/Embree" + (" / ours/tinybvh" if tiny else "") + " |" if cpu else "")
     + f" ours ({t2} t) | {t2}t/1t speed-up | build ms ours vs Embree" + (" vs tinybvh" if tiny else "")
     + " | agreement ours / Embree" + (" / tinybvh" if tiny else "") + " |",
-    "| --- | --- | ---: | ---: | ---: |" + (" ---: | ---: |" if tiny else "") + " ---: | ---: | ---: | --- |",
+    "| --- | --- | ---: | ---: | ---: |" + (" ---: | ---: |" if tiny else "") + (" ---: |" if cpu else "")
+    + " ---: | ---: | ---: | --- |",
 ]
 seen = []
 for r in rows:
@@ -165,6 +169,9 @@ for mesh, s in seen:
     b1 = get("tinybvh", mesh, s, 1) if tiny else None
     kind = "occlusion" if o1["query"] == "occlusion" else "prim"
     tcols = f"| {b1['mrays_per_s']:.2f} | {o1['mrays_per_s'] / b1['mrays_per_s']:.2f} " if tiny else ""
+    if cpu:
+        tcols += f"| {o1['cpu_mrays_per_s'] / e1['cpu_mrays_per_s']:.2f}"
+        tcols += (f" / {o1['cpu_mrays_per_s'] / b1['cpu_mrays_per_s']:.2f} " if tiny else " ")
     lines.append(
         f"| {mesh} ({o1['triangles']} tris) | {s} ({o1['rays']} rays) | {o1['mrays_per_s']:.2f} | {e1['mrays_per_s']:.2f} "
         f"| {o1['mrays_per_s'] / e1['mrays_per_s']:.2f} {tcols}| {o2['mrays_per_s']:.2f} | {o2['mrays_per_s'] / o1['mrays_per_s']:.2f} "
@@ -174,7 +181,10 @@ for mesh, s in seen:
     )
 lines += [
     "",
-    "Ratio > 1: ours is faster. Agreement is with the reference .hits that `pathtracer rays` wrote (made by our own BVH), "
+    "Ratio > 1: ours is faster. "
+    + ("The CPU-time ratios divide rays per second of CPU time of the one tracing thread (Linux schedstat / "
+       "CLOCK_THREAD_CPUTIME_ID / Python's thread_time): on a shared machine they are steadier than the wall-time ratios. " if cpu else "")
+    + "Agreement is with the reference .hits that `pathtracer rays` wrote (made by our own BVH), "
     "so Embree's figure is the independent check: primitive agreement for closest-hit sets, the occlusion flag for shadow sets.",
 ] + ([
     "tinybvh: BVH8_CPU (AVX2), `Build` (its default binned SAH, threaded by tinybvh above 50k triangles) timed as a whole, "

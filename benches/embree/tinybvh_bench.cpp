@@ -21,7 +21,15 @@
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <time.h>
 #include <vector>
+
+// This thread's CPU time in seconds (steadier than wall time on a shared machine).
+static double thread_cpu_s() {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
 
 static std::vector<char> read_file(const char* path, const char* magic, size_t rec, uint64_t& n) {
     FILE* f = std::fopen(path, "rb");
@@ -74,9 +82,10 @@ int main(int argc, char** argv) {
     }
     std::vector<tinybvh::Ray> work(nr);
     std::vector<uint8_t> occ(nr);
-    std::vector<double> times;
+    std::vector<double> times, cpu_times;
     for (int p = 0; p < passes; p++) {
         std::memcpy((void*)work.data(), rays.data(), nr * sizeof(tinybvh::Ray));  // fresh tfar (untimed)
+        double c0 = thread_cpu_s();
         auto t0 = std::chrono::steady_clock::now();
         if (occlusion) {
             for (uint64_t i = 0; i < nr; i++) occ[i] = bvh.IsOccluded(work[i]);
@@ -84,10 +93,13 @@ int main(int argc, char** argv) {
             for (uint64_t i = 0; i < nr; i++) bvh.Intersect(work[i]);
         }
         times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        cpu_times.push_back(thread_cpu_s() - c0);
     }
     std::sort(times.begin(), times.end());
+    std::sort(cpu_times.begin(), cpu_times.end());
     double median = times[times.size() / 2];
     double mrays = nr / median / 1e6;
+    double cpu_mrays = nr / cpu_times[cpu_times.size() / 2] / 1e6;
     uint64_t hit = 0;
     std::vector<uint32_t> prim(nr);
     for (uint64_t i = 0; i < nr; i++) {
@@ -111,8 +123,8 @@ int main(int argc, char** argv) {
         agreement = 100.0 * ok / std::max<uint64_t>(nr, 1);
         std::printf("agreement with %s: %s %.3f %%\n", ref, occlusion ? "occlusion" : "primitive", agreement);
     }
-    std::printf("{\"mesh\":\"%s\",\"triangles\":%llu,\"build_ms\":%.3f,\"rays\":%llu,\"query\":\"%s\",\"threads\":1,\"mrays_per_s\":%.4f",
-                mesh, (unsigned long long)nt, build_ms, (unsigned long long)nr, occlusion ? "occlusion" : "closest", mrays);
+    std::printf("{\"mesh\":\"%s\",\"triangles\":%llu,\"build_ms\":%.3f,\"rays\":%llu,\"query\":\"%s\",\"threads\":1,\"mrays_per_s\":%.4f,\"cpu_mrays_per_s\":%.4f",
+                mesh, (unsigned long long)nt, build_ms, (unsigned long long)nr, occlusion ? "occlusion" : "closest", mrays, cpu_mrays);
     if (ref) std::printf(",\"agreement_pct\":%.4f", agreement);
     std::printf(",\"engine\":\"tinybvh\",\"layout\":\"BVH8_CPU\"}\n");
     return 0;

@@ -63,6 +63,13 @@ fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool) -> Vec<HitRecord> {
         .collect()
 }
 
+/// Nanoseconds the calling thread has run on a CPU (Linux: `/proc/thread-self/schedstat`);
+/// `None` elsewhere. On a shared machine this is much steadier than wall time.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
 /// Agreement of `got` with `want` in the sense of rays.md.
 pub struct Agreement {
     /// Rays compared.
@@ -101,15 +108,31 @@ pub fn run(args: &BenchArgs) -> Result<()> {
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("cannot start threads")?;
     let mut times = Vec::with_capacity(args.passes);
+    let mut cpu_times = Vec::with_capacity(args.passes);
     let mut hits = Vec::new();
     for _ in 0..args.passes {
         let t = Instant::now();
-        hits = pool.install(|| trace(&bvh, &rays, args.occlusion));
+        let (h, cpu) = pool.install(|| {
+            // With one thread every chunk runs on this worker, so its CPU time is the pass's.
+            let c0 = thread_cpu_ns();
+            let h = trace(&bvh, &rays, args.occlusion);
+            (h, c0.zip(thread_cpu_ns()).map(|(a, b)| b.saturating_sub(a) as f64 * 1e-9))
+        });
         times.push(t.elapsed().as_secs_f64());
+        hits = h;
+        if let (1, Some(c)) = (args.threads, cpu) {
+            cpu_times.push(c);
+        }
     }
     times.sort_by(f64::total_cmp);
+    cpu_times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let mrays = rays.len() as f64 / median / 1e6;
+    // One thread only: the tracing thread's CPU time (steadier than wall time when other work
+    // shares the cores).
+    let cpu_mrays = (cpu_times.len() == args.passes)
+        .then(|| rays.len() as f64 / cpu_times[cpu_times.len() / 2] / 1e6)
+        .filter(|m| m.is_finite());
     let query = if args.occlusion { "occlusion" } else { "closest" };
     let hit_count = hits.iter().filter(|h| h.prim != NO_HIT).count();
     println!(
@@ -123,6 +146,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         args.passes,
         median * 1e3
     );
+    if let Some(c) = cpu_mrays {
+        println!("CPU time of the tracing thread: {c:.2} Mrays/s (median of {} passes)", args.passes);
+    }
     if let Some(out) = &args.hits {
         rayfile::write_hits(out, &hits)?;
     }
@@ -150,12 +176,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.json {
         let esc = |s: String| s.replace('\\', "\\\\").replace('"', "\\\"");
         println!(
-            "{{\"mesh\":\"{}\",\"triangles\":{},\"build_ms\":{build_ms:.3},\"rays\":{},\"query\":\"{query}\",\"threads\":{},\"mrays_per_s\":{mrays:.4}{}}}",
+            "{{\"mesh\":\"{}\",\"triangles\":{},\"build_ms\":{build_ms:.3},\"rays\":{},\"query\":\"{query}\",\"threads\":{},\"mrays_per_s\":{mrays:.4}{}{}}}",
             esc(args.mesh.display().to_string()),
             mesh.tris.len(),
             rays.len(),
             args.threads,
-            agreement.map_or(String::new(), |a| format!(",\"agreement_pct\":{a:.4}"))
+            agreement.map_or(String::new(), |a| format!(",\"agreement_pct\":{a:.4}")),
+            cpu_mrays.map_or(String::new(), |c| format!(",\"cpu_mrays_per_s\":{c:.4}"))
         );
     }
     Ok(())
