@@ -68,7 +68,11 @@ if [[ "${TINYBVH:-1}" != 0 ]]; then
         git clone --quiet --depth 1 https://github.com/jbikker/tinybvh "$WORK/tinybvh" 2>/dev/null; then
         hdr=$WORK/tinybvh/tiny_bvh.h
     fi
-    if [[ -n "$hdr" ]]; then
+    if [[ -n "$hdr" && -x "$WORK/tinybvh_bench" && "$WORK/tinybvh_bench" -nt "$hdr" &&
+        "$WORK/tinybvh_bench" -nt "$HERE/tinybvh_bench.cpp" ]]; then
+        log "reusing $WORK/tinybvh_bench (newer than $hdr and the harness)"
+        TINY=$WORK/tinybvh_bench
+    elif [[ -n "$hdr" ]]; then
         log "building the tinybvh harness against $hdr"
         if ${CXX:-c++} -O3 -march=native -std=c++17 -pthread -w -I "$(dirname "$hdr")" \
             "$HERE/tinybvh_bench.cpp" -o "$WORK/tinybvh_bench" 2>"$WORK/logs/tinybvh-build.log"; then
@@ -143,7 +147,7 @@ except (OSError, StopIteration):
 emb = next((r for r in rows if r["engine"] == "embree"), {})
 tiny = any(r["engine"] == "tinybvh" for r in rows)
 # CPU time of the one tracing thread, where every engine reported it (Linux).
-cpu = all("cpu_mrays_per_s" in r for r in rows if r["threads"] == 1)
+cpu_cols = all("cpu_mrays_per_s" in r for r in rows if r["threads"] == 1)
 lines = [
     f"Ray-query throughput, `pathtracer bench` vs Embree {emb.get('embree_version', '?')} ({emb.get('binding', '?')}), "
     f"single rays (rtcIntersect1 / rtcOccluded1), {time.strftime('%Y-%m-%d %H:%M')}, commit {commit}",
@@ -153,10 +157,10 @@ lines = [
     "",
     f"| mesh | set | ours Mrays/s (1 t) | Embree Mrays/s (1 t) | ratio ours/Embree |"
     + (" tinybvh Mrays/s (1 t) | ratio ours/tinybvh |" if tiny else "")
-    + (" CPU-time ratio ours/Embree" + (" / ours/tinybvh" if tiny else "") + " |" if cpu else "")
+    + (" CPU-time ratio ours/Embree" + (" / ours/tinybvh" if tiny else "") + " |" if cpu_cols else "")
     + f" ours ({t2} t) | {t2}t/1t speed-up | build ms ours vs Embree" + (" vs tinybvh" if tiny else "")
     + " | agreement ours / Embree" + (" / tinybvh" if tiny else "") + " |",
-    "| --- | --- | ---: | ---: | ---: |" + (" ---: | ---: |" if tiny else "") + (" ---: |" if cpu else "")
+    "| --- | --- | ---: | ---: | ---: |" + (" ---: | ---: |" if tiny else "") + (" ---: |" if cpu_cols else "")
     + " ---: | ---: | ---: | --- |",
 ]
 seen = []
@@ -169,7 +173,7 @@ for mesh, s in seen:
     b1 = get("tinybvh", mesh, s, 1) if tiny else None
     kind = "occlusion" if o1["query"] == "occlusion" else "prim"
     tcols = f"| {b1['mrays_per_s']:.2f} | {o1['mrays_per_s'] / b1['mrays_per_s']:.2f} " if tiny else ""
-    if cpu:
+    if cpu_cols:
         tcols += f"| {o1['cpu_mrays_per_s'] / e1['cpu_mrays_per_s']:.2f}"
         tcols += (f" / {o1['cpu_mrays_per_s'] / b1['cpu_mrays_per_s']:.2f} " if tiny else " ")
     lines.append(
@@ -183,7 +187,7 @@ lines += [
     "",
     "Ratio > 1: ours is faster. "
     + ("The CPU-time ratios divide rays per second of CPU time of the one tracing thread (Linux schedstat / "
-       "CLOCK_THREAD_CPUTIME_ID / Python's thread_time): on a shared machine they are steadier than the wall-time ratios. " if cpu else "")
+       "CLOCK_THREAD_CPUTIME_ID / Python's thread_time): on a shared machine they are steadier than the wall-time ratios. " if cpu_cols else "")
     + "Agreement is with the reference .hits that `pathtracer rays` wrote (made by our own BVH), "
     "so Embree's figure is the independent check: primitive agreement for closest-hit sets, the occlusion flag for shadow sets.",
 ] + ([

@@ -38,8 +38,8 @@ const PARALLEL_SPLIT: usize = 4096;
 /// the SAH tree was worse than the midpoint one on the CS184 scenes (bunny: 5.7 primitive
 /// tests per diffuse ray against 2.4). At 2, a typical four-triangle range of a fine mesh
 /// (children of about 0.6 of its area: `2 + 2.4 > 4`) still stays one leaf, so leaves keep
-/// 2–4 primitives and the tree about 62 bytes per triangle (`C_TRAV = 1`: 75–77 bytes, for no
-/// measured speed-up on the ray sets).
+/// 2–4 primitives and the 4-wide tree about 62 bytes per triangle (`C_TRAV = 1`: 75–77 bytes,
+/// for no measured speed-up on the ray sets; the 8-wide tree takes 67–69 with `C_TRAV = 2`).
 ///
 /// These are costs per node of the binary tree; [`BvhStats::sah_cost`](crate::BvhStats) is
 /// the cost of the collapsed 8-wide tree with unit weights, a different figure.
