@@ -1,5 +1,5 @@
 //! The BVH builders (midpoint and binned SAH) and the collapse of the binary tree into the
-//! 4-wide one.
+//! 8-wide one.
 //!
 //! Primitive references are 32 bytes, two rows of four `f32` (`lo`, `hi`; the input index rides
 //! in the fourth lane of `hi`), so that box unions and the bin index of a centroid are a few
@@ -10,7 +10,7 @@
 //! on the two halves of a split, and the root's bins in parallel chunks); below
 //! [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit work stack.
 use crate::bvh::{
-    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node4,
+    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node,
     SplitMethod, WIDTH, pack,
 };
 use crate::shape::Shape;
@@ -38,11 +38,11 @@ const PARALLEL_SPLIT: usize = 4096;
 /// the SAH tree was worse than the midpoint one on the CS184 scenes (bunny: 5.7 primitive
 /// tests per diffuse ray against 2.4). At 2, a typical four-triangle range of a fine mesh
 /// (children of about 0.6 of its area: `2 + 2.4 > 4`) still stays one leaf, so leaves keep
-/// 2–4 primitives and the tree about 62 bytes per triangle (`C_TRAV = 1`: 75–77 bytes, for no
-/// measured speed-up on the ray sets).
+/// 2–4 primitives and the 4-wide tree about 62 bytes per triangle (`C_TRAV = 1`: 75–77 bytes,
+/// for no measured speed-up on the ray sets; the 8-wide tree takes 67–69 with `C_TRAV = 2`).
 ///
 /// These are costs per node of the binary tree; [`BvhStats::sah_cost`](crate::BvhStats) is
-/// the cost of the collapsed 4-wide tree with unit weights, a different figure.
+/// the cost of the collapsed 8-wide tree with unit weights, a different figure.
 const C_TRAV: f32 = 2.0;
 const C_ISECT: f32 = 1.0;
 
@@ -259,6 +259,9 @@ impl Binning {
     }
 }
 
+/// Ranges of at least this many primitives are binned into two sets of bins ([`Bins::fill`]).
+const TWO_SETS: usize = 32;
+
 /// SAH bins: `3 × bins` boxes and counts (axis-major).
 #[derive(Clone)]
 struct Bins {
@@ -277,15 +280,44 @@ impl Bins {
         self.counts[..3 * nb].fill(0);
     }
 
-    fn fill(&mut self, range: &[PrimRef], binning: &Binning) {
+    #[inline(always)]
+    fn add(&mut self, p: &PrimRef, binning: &Binning) {
         let nb = binning.n;
-        for p in range {
-            let b = binning.bins(p).0;
-            for (axis, &bf) in b.iter().take(3).enumerate() {
-                let k = axis * nb + bf as usize;
-                self.boxes[k].grow(p.lo, p.hi);
-                self.counts[k] += 1;
+        let b = binning.bins(p).0;
+        for (axis, &bf) in b.iter().take(3).enumerate() {
+            let k = axis * nb + bf as usize;
+            self.boxes[k].grow(p.lo, p.hi);
+            self.counts[k] += 1;
+        }
+    }
+
+    /// Bins `range` into these (cleared) bins.
+    ///
+    /// Neighbouring primitives tend to fall into the same bin (a range is spatially coherent
+    /// after the partitions above it), and then each update of a bin waits for the previous
+    /// one to be stored. So ranges of at least [`TWO_SETS`] primitives alternate between these
+    /// bins and `alt`, two independent chains, merged at the end. Unions and counts are exact,
+    /// so the bins, and the tree, are the same.
+    fn fill(&mut self, range: &[PrimRef], binning: &Binning, alt: &mut Bins) {
+        if range.len() < TWO_SETS {
+            for p in range {
+                self.add(p, binning);
             }
+            return;
+        }
+        let nb = binning.n;
+        alt.clear(nb);
+        let pairs = range.chunks_exact(2);
+        if let [last] = pairs.remainder() {
+            self.add(last, binning);
+        }
+        for pair in pairs {
+            self.add(&pair[0], binning);
+            alt.add(&pair[1], binning);
+        }
+        for k in 0..3 * nb {
+            self.boxes[k] = self.boxes[k].union(&alt.boxes[k]);
+            self.counts[k] += alt.counts[k];
         }
     }
 
@@ -340,6 +372,8 @@ struct Builder {
     bins: usize,
     /// Scratch for the SAH bins, and the right-to-left sweep costs.
     scratch: Bins,
+    /// The second set of bins of [`Bins::fill`].
+    scratch_alt: Bins,
     right_cost: Vec<f32>,
 }
 
@@ -374,6 +408,7 @@ impl Builder {
             split: self.split,
             bins: self.bins,
             scratch: Bins::new(self.bins),
+            scratch_alt: Bins::new(self.bins),
             right_cost: vec![0.0; self.bins],
         }
     }
@@ -445,7 +480,7 @@ impl Builder {
             Some(b) => b,
             None => {
                 self.scratch.clear(nb);
-                self.scratch.fill(range, binning);
+                self.scratch.fill(range, binning, &mut self.scratch_alt);
                 &self.scratch
             }
         };
@@ -505,7 +540,7 @@ fn par_bins(cfg: &Builder, range: &[PrimRef], info: &Info) -> Option<Bins> {
             .par_chunks(PARALLEL_THRESHOLD / 2)
             .map(|c| {
                 let mut b = Bins::new(nb);
-                b.fill(c, &binning);
+                b.fill(c, &binning, &mut Bins::new(nb));
                 b
             })
             .reduce(|| Bins::new(nb), |a, b| a.merge(&b)),
@@ -568,10 +603,10 @@ fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, 
     nodes
 }
 
-/// Collapses the binary tree into 4-wide nodes: each 4-wide node takes a binary node's
+/// Collapses the binary tree into 8-wide nodes: each 8-wide node takes a binary node's
 /// children and keeps replacing its largest-area interior child by that child's two children
-/// until it has four. Nodes are emitted depth-first; an explicit stack again.
-fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node4>, (u32, u32)) {
+/// until it has eight. Nodes are emitted depth-first; an explicit stack again.
+fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node>, (u32, u32)) {
     let slot = |i: usize| -> (u32, u32) {
         let b = &bin[i];
         if b.is_leaf() {
@@ -585,8 +620,8 @@ fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (V
     if bin[0].is_leaf() {
         return (Vec::new(), slot(0));
     }
-    let mut nodes: Vec<Node4> = Vec::with_capacity(bin.len() / 3 + 1);
-    // (binary node, parent 4-wide node and slot to patch)
+    let mut nodes: Vec<Node> = Vec::with_capacity(bin.len() / 3 + 1);
+    // (binary node, parent 8-wide node and slot to patch)
     let mut work: Vec<(usize, Option<(usize, usize)>)> = vec![(0, None)];
     while let Some((b, parent)) = work.pop() {
         let index = nodes.len();
@@ -619,7 +654,7 @@ fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (V
             kids[j + 1] = c + bin[c].offset as usize;
             k += 1;
         }
-        let mut n = Node4::EMPTY;
+        let mut n = Node::EMPTY;
         for (i, &c) in kids[..k].iter().enumerate() {
             n.set_child_bounds(i, &bin[c].bounds());
             (n.child[i], n.meta[i]) = slot(c);
@@ -654,12 +689,19 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         shapes.iter().enumerate().filter_map(make).collect()
     };
     if refs.is_empty() {
-        return Bvh::default();
+        return Bvh { simd: crate::bvh::SimdPath::detect(), ..Bvh::default() };
     }
 
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
     let bins = opts.buckets.clamp(2, 256);
-    let cfg = Builder { max_leaf, split: opts.split, bins, scratch: Bins::new(0), right_cost: Vec::new() };
+    let cfg = Builder {
+        max_leaf,
+        split: opts.split,
+        bins,
+        scratch: Bins::new(0),
+        scratch_alt: Bins::new(0),
+        right_cost: Vec::new(),
+    };
     let info = par_range_info(&refs);
     let bin = build_range(&cfg, &mut refs, 0, 0, info);
     let is_sphere = |r: &PrimRef| matches!(shapes[r.index() as usize], Shape::Sphere { .. });
@@ -682,5 +724,6 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         },
         prims,
         prim_ids,
+        simd: crate::bvh::SimdPath::detect(),
     }
 }
