@@ -9,8 +9,12 @@ the recipe in shared/refs/README.md, by which the converged references were made
 * Meshes: the polylist's VERTEX input, fan-triangulated, in world space, written as binary PLY
   files with per-vertex normals recomputed area-weighted (sum of the faces' cross products).
 * Spheres: the CGL <sphere><radius> at the node's translation.
-* Materials: Lambertian with the phong/diffuse colour (diffuse 0.5 when none is bound); the
-  CGL kinds (mirror, glass, ...) are not translated (an error: only diffuse scenes are compared).
+* Materials: Lambertian with the phong/diffuse colour (diffuse 0.5 when none is bound); CGL
+  `glass` with roughness 0 becomes a smooth `dielectric` (int_ior = ior, ext_ior = 1,
+  specular_reflectance / specular_transmittance = the CGL colours; exact Fresnel, as ours by
+  default). The other CGL kinds (mirror, rough glass, ...) are not translated (an error).
+  Glass meshes keep their file winding (outward on CS184's gems), so the area-weighted vertex
+  normals agree with the triangles' geometric normals and point out of the glass.
 * The CGL area light: a one-sided rectangle at T.(0,0,0), normal normalize(L.(0,0,-1)), full
   edges L.(-1,0,0) and L.(0,1,0), radiance = the colour, with a black (non-reflecting) BSDF.
 * Camera: the camera node's position is ignored; c = normalize((T.(0,0,-1,1)).xyz), the eye is
@@ -195,7 +199,8 @@ class Cs184Scene:
             self._walk(child, world)
 
     def _reflectance(self, instance_geometry):
-        """Diffuse reflectance of the bound material (0.5 when none is bound)."""
+        """Diffuse reflectance of the bound material (0.5 when none is bound), or a dict
+        {"glass": ...} for a smooth CGL glass."""
         target = None
         for im in instance_geometry.iter("instance_material"):
             target = _url_id(im.get("target"))
@@ -209,6 +214,18 @@ class Cs184Scene:
         cgl = _cgl_technique(effect)
         if cgl is not None and len(cgl):
             kind = cgl[-1].tag
+            if kind == "glass":
+                g = cgl[-1]
+
+                def num(tag, default):
+                    e = g.find(tag)
+                    return _floats(e.text) if e is not None and e.text else default
+
+                rough = num("roughness", [0.0])[0]
+                if rough == 0.0:
+                    return {"glass": {"reflectance": (num("reflectance", [1.0] * 3) * 3)[:3],
+                                      "transmittance": (num("transmittance", [1.0] * 3) * 3)[:3],
+                                      "ior": num("ior", [1.5])[0]}}
             if kind in CGL_KINDS:
                 raise SceneError(
                     f"{self.path}: material {target} is CGL '{kind}'; only diffuse scenes are translated"
@@ -378,7 +395,7 @@ class Cs184Scene:
             f"{len(self.area_lights)} area lights"
         ]
         for m in self.meshes:
-            lines.append(f"  mesh {m['name']}: {len(m['faces'])} triangles, diffuse {m['reflectance']}")
+            lines.append(f"  mesh {m['name']}: {len(m['faces'])} triangles, material {m['reflectance']}")
         for s in self.spheres:
             lines.append(f"  sphere {s['name']}: centre {np.round(s['center'], 6).tolist()} radius {s['radius']}, diffuse {s['reflectance']}")
         for l in self.area_lights:
@@ -428,6 +445,11 @@ def mitsuba_scene_dict(scene, mi, mesh_dir, width, height, spp, max_depth, rr_de
     }
 
     def diffuse(refl):
+        if isinstance(refl, dict):
+            g = refl["glass"]
+            return {"type": "dielectric", "int_ior": float(g["ior"]), "ext_ior": 1.0,
+                    "specular_reflectance": {"type": "rgb", "value": [float(x) for x in g["reflectance"]]},
+                    "specular_transmittance": {"type": "rgb", "value": [float(x) for x in g["transmittance"]]}}
         bsdf = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [float(x) for x in refl]}}
         # The walls are wound outward (CS184's own normals end up inward): two-sided diffuse
         # shades them from inside the box, as CS184 does.

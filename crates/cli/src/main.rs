@@ -58,8 +58,9 @@ fn main() -> ExitCode {
         Err(e) => e.exit(),
     };
     let given = |id: &str| matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine);
+    let mut cli = cli;
     let result = match &cli.command {
-        None => render_cmd::run(&cli.render, &given),
+        None => render_cmd::prepare(&mut cli.render).and_then(|()| render_cmd::run(&cli.render, &given)),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Rays(a)) => rays_cmd::run(a),

@@ -55,18 +55,13 @@ pub fn primary_rays(bounds: &Bounds3, w: Vec3) -> Vec<Ray> {
         .collect()
 }
 
-fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool) -> Vec<HitRecord> {
+/// The closest hit of every ray (shadow rays too: the ray-set format records the first hit of
+/// every ray, not only whether there is one).
+fn trace(bvh: &Bvh, rays: &[Ray]) -> Vec<HitRecord> {
     rays.par_iter()
         .map(|r| {
-            if occlusion {
-                match bvh.intersect(r) {
-                    Some(h) => HitRecord { t: h.t, prim: h.prim },
-                    None => HitRecord { t: f32::INFINITY, prim: NO_HIT },
-                }
-            } else {
-                bvh.intersect(r)
-                    .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
-            }
+            bvh.intersect(r)
+                .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
         })
         .collect()
 }
@@ -90,7 +85,7 @@ pub fn run(args: &RaysArgs) -> Result<()> {
     let bvh = Bvh::build(&shapes, &BuildOptions::default());
 
     let primary = primary_rays(&bounds, mesh.view_axis);
-    let primary_hits = trace(&bvh, &primary, false);
+    let primary_hits = trace(&bvh, &primary);
 
     // Offset origins and normals of the primary hits, in primary order.
     let mut rng = Pcg32::new(args.seed, 0x5eed);
@@ -122,8 +117,8 @@ pub fn run(args: &RaysArgs) -> Result<()> {
             shadow.push(Ray::with_interval(origin, to_l / dist, 0.0, 0.999 * dist));
         }
     }
-    let diffuse_hits = trace(&bvh, &diffuse, false);
-    let shadow_hits = trace(&bvh, &shadow, true);
+    let diffuse_hits = trace(&bvh, &diffuse);
+    let shadow_hits = trace(&bvh, &shadow);
 
     rayfile::write_tris(&args.out.join(format!("{name}.tris")), &mesh.tris)?;
     for (set, rays, hits) in

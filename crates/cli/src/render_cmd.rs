@@ -19,9 +19,15 @@ const MAX_PIXELS: u64 = 1 << 28;
 /// Rendering options (the default command).
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// The scene file (`.dae`, `.ply`).
+    /// The scene file: CS184 COLLADA (`.dae`), PLY (`.ply`), Wavefront OBJ (`.obj`), glTF 2.0
+    /// (`.gltf`, `.glb`) or the native TOML format (`.toml`).
     #[arg(required = true)]
     pub scene: Option<PathBuf>,
+
+    /// More positional arguments: refused by [`prepare`] (one scene per run), so that a second
+    /// scene file gets that message rather than clap's about subcommands.
+    #[arg(hide = true, value_name = "MORE")]
+    pub extra: Vec<PathBuf>,
 
     #[command(flatten)]
     pub bvh: BvhArgs,
@@ -32,21 +38,21 @@ pub struct RenderArgs {
 
     /// Camera rays per pixel. With 1 the ray goes through the pixel centre (as CS184); otherwise
     /// through uniformly random points in the pixel, averaged (box filter).
-    #[arg(short = 's', long = "spp", value_name = "N", default_value_t = 1)]
+    #[arg(short = 's', long = "spp", value_name = "N", default_value_t = 1, allow_negative_numbers = true, value_parser = count)]
     pub spp: u32,
 
     /// Samples per area light (used by the lighting integrators).
-    #[arg(short = 'l', long = "light-samples", value_name = "N", default_value_t = 1)]
+    #[arg(short = 'l', long = "light-samples", value_name = "N", default_value_t = 1, allow_negative_numbers = true, value_parser = count)]
     pub light_samples: u32,
 
     /// Maximum ray depth: 0 = emitted light only, 1 = direct light, each more one more bounce
     /// (CS184's convention; Mitsuba's max_depth is this + 1). CS184's default is 1.
-    #[arg(short = 'm', long = "max-depth", value_name = "N", default_value_t = 5)]
+    #[arg(short = 'm', long = "max-depth", value_name = "N", default_value_t = 5, allow_negative_numbers = true, value_parser = count)]
     pub max_depth: u32,
 
     /// Russian roulette from this many bounces on: a path continues with probability
     /// min(1, max component of its throughput) and is re-weighted by its inverse.
-    #[arg(long = "rr-depth", value_name = "N", default_value_t = 5)]
+    #[arg(long = "rr-depth", value_name = "N", default_value_t = 5, allow_negative_numbers = true, value_parser = count)]
     pub rr_depth: u32,
 
     /// Turn Russian roulette off (paths always run to the maximum depth).
@@ -55,32 +61,33 @@ pub struct RenderArgs {
 
     /// Keep only the light that took exactly K bounces (0 = emission seen directly, 1 = direct
     /// light, …); K must not exceed -m.
-    #[arg(long = "only-bounce", value_name = "K", conflicts_with = "max_bounce")]
+    #[arg(long = "only-bounce", value_name = "K", conflicts_with = "max_bounce", allow_negative_numbers = true, value_parser = count)]
     pub only_bounce: Option<u32>,
 
     /// Keep the light that took at most K bounces (cumulative); K must not exceed -m.
-    #[arg(long = "max-bounce", value_name = "K")]
+    #[arg(long = "max-bounce", value_name = "K", allow_negative_numbers = true, value_parser = count)]
     pub max_bounce: Option<u32>,
 
     /// Also write each bounce count 0..=-m as its own layer (`bounce0.R`, …) of the EXR output.
     #[arg(long = "bounce-layers")]
     pub bounce_layers: bool,
 
-    /// Render threads [default: all cores]. The image does not depend on it.
-    #[arg(short = 't', long = "threads", value_name = "N")]
+    /// Render threads [default: all cores]; more than 4 per core (at least 8) are capped there,
+    /// with a warning. The image does not depend on it.
+    #[arg(short = 't', long = "threads", visible_alias = "nthreads", value_name = "N", allow_negative_numbers = true, value_parser = count_usize)]
     pub threads: Option<usize>,
 
     /// Output size. CS184 fits the field of view to 800×600 and keeps the pixel focal length,
     /// so a smaller size renders the central crop of that view.
-    #[arg(short = 'r', long = "resolution", num_args = 2, value_names = ["W", "H"], default_values_t = [800, 600])]
+    #[arg(short = 'r', long = "resolution", num_args = 2, value_names = ["W", "H"], default_values_t = [800, 600], allow_negative_numbers = true, value_parser = count)]
     pub resolution: Vec<u32>,
 
-    /// Output image (`.png` or `.exr`) [default: `<scene name>.png`].
-    #[arg(short = 'f', long = "output", value_name = "FILE")]
+    /// Output image (`.png` or `.exr`) [default: `<scene name>.png`]. `-o`/`--outfile` as in pbrt.
+    #[arg(short = 'f', long = "output", visible_short_alias = 'o', visible_alias = "outfile", value_name = "FILE")]
     pub output: Option<PathBuf>,
 
     /// Seed of the random streams. The same scene, settings and seed give the same image.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, allow_negative_numbers = true, value_parser = count_u64)]
     pub seed: u64,
 
     /// What to compute: `path` (path tracing to -m bounces), `direct` (emitted light seen
@@ -99,7 +106,7 @@ pub struct RenderArgs {
     /// Adaptive sampling (CS184's): every BATCH samples a pixel stops once the 95 % confidence
     /// interval of its illuminance, 1.96·σ/√n, is within TOL·μ (TOL 0: never stop early).
     /// Also writes the sample-rate map `<output>_rate.png` (blue = few, red = all -s samples).
-    #[arg(short = 'a', num_args = 2, value_names = ["BATCH", "TOL"])]
+    #[arg(short = 'a', num_args = 2, value_names = ["BATCH", "TOL"], allow_negative_numbers = true)]
     pub adaptive: Option<Vec<f32>>,
 
     /// Uniform hemisphere sampling for direct light (the same as `--direct hemisphere`).
@@ -120,12 +127,12 @@ pub struct RenderArgs {
     pub env_sampling: String,
 
     /// Thin-lens aperture radius (0: a pinhole, everything sharp).
-    #[arg(short = 'b', long = "lens-radius", value_name = "R")]
+    #[arg(short = 'b', long = "lens-radius", value_name = "R", allow_negative_numbers = true)]
     pub lens_radius: Option<f32>,
 
     /// Thin-lens focal distance, along the view axis [default: the distance from the eye to
     /// the camera's target point, where CS184 places the camera (CS184's own default is 4.7)].
-    #[arg(short = 'd', long = "focal-distance", value_name = "D")]
+    #[arg(short = 'd', long = "focal-distance", value_name = "D", allow_negative_numbers = true)]
     pub focal_distance: Option<f32>,
 
     /// Aperture shape: `circle`, `square` or `polygon:N[:ROTATION]` (a regular N-gon, rotated
@@ -151,11 +158,23 @@ pub struct RenderArgs {
 
     /// Render only the cell X Y DX DY (pixels, y from the top); the rest of the image stays
     /// black unless --crop-output is given.
-    #[arg(short = 'p', long = "cell", num_args = 4, value_names = ["X", "Y", "DX", "DY"])]
+    #[arg(short = 'p', long = "cell", num_args = 4, value_names = ["X", "Y", "DX", "DY"], allow_negative_numbers = true, value_parser = count)]
     pub cell: Option<Vec<u32>>,
 
-    /// With -p, write only the cell (a DX × DY image, as CS184 does) instead of the full frame.
-    #[arg(long = "crop-output", requires = "cell")]
+    /// pbrt's crop window: render only x in [X0, X1) and y in [Y0, Y1) of the image, as
+    /// fractions 0..1 of its width and height (y from the top); becomes the -p cell of pixels
+    /// ceil(X0·W)..ceil(X1·W) × ceil(Y0·H)..ceil(Y1·H).
+    #[arg(long = "cropwindow", num_args = 4, value_names = ["X0", "X1", "Y0", "Y1"], allow_negative_numbers = true, conflicts_with_all = ["cell", "pixelbounds"])]
+    pub cropwindow: Option<Vec<f64>>,
+
+    /// pbrt's pixel bounds: render only pixels x in [X0, X1) and y in [Y0, Y1) (y from the
+    /// top); the same as -p X0 Y0 X1−X0 Y1−Y0.
+    #[arg(long = "pixelbounds", num_args = 4, value_names = ["X0", "X1", "Y0", "Y1"], allow_negative_numbers = true, value_parser = count, conflicts_with = "cell")]
+    pub pixelbounds: Option<Vec<u32>>,
+
+    /// With -p (or --cropwindow/--pixelbounds), write only the cell (a DX × DY image, as CS184
+    /// and pbrt do) instead of the full frame.
+    #[arg(long = "crop-output")]
     pub crop_output: bool,
 
     /// Exposure in stops (×2^EV), the first post-processing step.
@@ -198,9 +217,118 @@ pub struct RenderArgs {
     pub aovs: Vec<String>,
 }
 
+/// A count or index: a whole number ≥ 0 (clap's message names the flag and the value).
+fn count(s: &str) -> Result<u32, String> {
+    s.trim().parse().map_err(|_| count_message(s, u64::from(u32::MAX)))
+}
+
+fn count_usize(s: &str) -> Result<usize, String> {
+    s.trim().parse().map_err(|_| count_message(s, usize::MAX as u64))
+}
+
+fn count_u64(s: &str) -> Result<u64, String> {
+    s.trim().parse().map_err(|_| count_message(s, u64::MAX))
+}
+
+fn count_message(s: &str, max: u64) -> String {
+    if s.trim().starts_with('-') {
+        format!("it must be a whole number >= 0, not negative (0 to {max})")
+    } else {
+        format!("it must be a whole number from 0 to {max}")
+    }
+}
+
+/// At most this many render threads: 4 per core, and at least 8 (more only cost time to start:
+/// `-t 100000` spent over 20 s creating threads).
+#[must_use]
+pub fn max_threads(cores: usize) -> usize {
+    (4 * cores).max(8)
+}
+
+/// What `-t N` runs with on a machine of `cores` cores: `N` capped at [`max_threads`], and the
+/// warning to print when it was capped.
+#[must_use]
+pub fn capped_threads(requested: usize, cores: usize) -> (usize, Option<String>) {
+    let max = max_threads(cores);
+    if requested > max {
+        let w = format!("-t {requested}: capped at {max} threads (4 per core on this {cores}-core machine, at least 8)");
+        (max, Some(w))
+    } else {
+        (requested, None)
+    }
+}
+
+/// pbrt's `--cropwindow X0 X1 Y0 Y1` (fractions of a `width`×`height` image) as the `-p` cell
+/// `[x, y, dx, dy]`: pixels `ceil(X0·W) .. ceil(X1·W)` by `ceil(Y0·H) .. ceil(Y1·H)`, y from the
+/// top, as pbrt-v4 rounds them.
+///
+/// # Errors
+/// When a fraction is outside 0..1, a range is empty or reversed, or it covers no pixel.
+pub fn crop_window_cell(c: [f64; 4], width: u32, height: u32) -> Result<[u32; 4]> {
+    let [x0, x1, y0, y1] = c;
+    if !c.iter().all(|v| (0.0..=1.0).contains(v)) || !(x0 < x1 && y0 < y1) {
+        bail!("--cropwindow {x0} {x1} {y0} {y1}: the window must satisfy 0 <= X0 < X1 <= 1 and 0 <= Y0 < Y1 <= 1");
+    }
+    let px = |f: f64, n: u32| ((f * f64::from(n)).ceil() as u32).min(n);
+    let (ax, bx, ay, by) = (px(x0, width), px(x1, width), px(y0, height), px(y1, height));
+    if bx <= ax || by <= ay {
+        bail!("--cropwindow {x0} {x1} {y0} {y1}: the window covers no pixel of the {width}×{height} image");
+    }
+    Ok([ax, ay, bx - ax, by - ay])
+}
+
+/// pbrt's `--pixelbounds X0 X1 Y0 Y1` (half-open pixel ranges) as the `-p` cell.
+///
+/// # Errors
+/// When a range is empty or reversed.
+pub fn pixel_bounds_cell(b: [u32; 4]) -> Result<[u32; 4]> {
+    let [x0, x1, y0, y1] = b;
+    if !(x0 < x1 && y0 < y1) {
+        bail!("--pixelbounds {x0} {x1} {y0} {y1}: the bounds must satisfy X0 < X1 and Y0 < Y1");
+    }
+    Ok([x0, y0, x1 - x0, y1 - y0])
+}
+
+/// Turns the pbrt-style region flags into `-p`, checks that `--crop-output` has a region, and
+/// caps `-t`; prints the warnings. Runs before [`run`].
+///
+/// # Errors
+/// A malformed region, or `--crop-output` without one.
+pub fn prepare(args: &mut RenderArgs) -> Result<()> {
+    if let Some(more) = args.extra.first() {
+        let scene = args.scene.as_deref().unwrap_or(Path::new("?")).display().to_string();
+        bail!(
+            "one scene per run: '{}' is a second scene file (or a stray argument) after '{scene}'; render them one at a time",
+            more.display()
+        );
+    }
+    let (width, height) = (args.resolution[0], args.resolution[1]);
+    if let Some(c) = args.cropwindow.as_deref() {
+        args.cell = Some(crop_window_cell([c[0], c[1], c[2], c[3]], width, height)?.to_vec());
+    }
+    if let Some(b) = args.pixelbounds.as_deref() {
+        args.cell = Some(pixel_bounds_cell([b[0], b[1], b[2], b[3]])?.to_vec());
+    }
+    if args.crop_output && args.cell.is_none() {
+        bail!("--crop-output needs a region: -p, --cropwindow or --pixelbounds");
+    }
+    if let Some(n) = args.threads {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let (n, warning) = capped_threads(n, cores);
+        if let Some(w) = warning {
+            eprintln!("warning: {w}");
+        }
+        args.threads = Some(n);
+    }
+    Ok(())
+}
+
 pub const AFTER_HELP: &str = "Examples:
   pathtracer scenes/cornell.dae -f cornell.png
-  pathtracer --integrator normals -s 4 -r 480 360 -f gems.png CBgems.dae";
+  pathtracer --integrator normals -s 4 -r 480 360 -f gems.png CBgems.dae
+  pathtracer scene.gltf --cropwindow 0.25 0.75 0.25 0.75 --crop-output -o crop.exr   (pbrt's flags)
+
+Scene formats: .dae (CS184 COLLADA), .ply, .obj (+ .mtl), .gltf/.glb (glTF 2.0), .toml (native).";
 
 fn direct_names() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(DirectStrategy::ALL.iter().map(|(n, _)| *n))

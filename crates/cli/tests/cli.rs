@@ -440,3 +440,69 @@ fn ctrl_c_stops_the_render_and_still_writes_what_is_finished() {
     let img = image::open(dir.join("partial.png")).unwrap().to_rgb8();
     assert_eq!((img.width(), img.height()), (512, 32));
 }
+
+// ---------------------------------------------------------------------------------------------
+// Issue 14: messages and pbrt's flags.
+
+#[test]
+fn negative_numbers_reach_the_checks_and_get_their_messages() {
+    let (dir, scene) = valid_scene("negative");
+    let cases: &[(&[&str], &str)] = &[
+        (&["-b", "-0.1"], "lens radius"),
+        (&["-s", "-1"], "'-1' for '--spp <N>': it must be a whole number >= 0"),
+        (&["-m", "-1"], "'-1' for '--max-depth <N>': it must be a whole number >= 0"),
+        (&["-t", "-2"], "'-2' for '--threads <N>': it must be a whole number >= 0"),
+        (&["-a", "64", "-0.05"], "-a 64 -0.05"),
+    ];
+    for (flags, msg) in cases {
+        let mut args = vec![scene.as_str(), "-r", "8", "6", "-f", "out.png"];
+        args.extend_from_slice(flags);
+        let stderr = assert_fails(&pathtracer(&dir, &args), &[msg]);
+        assert!(!stderr.contains("unexpected argument"), "{flags:?}: {stderr}");
+    }
+}
+
+#[test]
+fn wrong_environment_maps_and_scene_arguments_are_named() {
+    let (dir, scene) = valid_scene("names");
+    std::fs::write(dir.join("sky.png"), b"\x89PNG\r\n\x1a\n").unwrap();
+    let stderr = assert_fails(&pathtracer(&dir, &[&scene, "-e", "sky.png", "-f", "x.png"]), &["environment map"]);
+    assert!(!stderr.contains("scene format"), "{stderr}");
+    let d = dir.to_str().unwrap();
+    assert_fails(&pathtracer(&dir, &[&scene, "-e", d, "-f", "x.png"]), &["is a directory, not an environment map"]);
+    assert_fails(&pathtracer(&dir, &[d, "-f", "x.png"]), &["is a directory, not a scene file"]);
+    let stderr = assert_fails(&pathtracer(&dir, &[&scene, &scene, "-f", "x.png"]), &["one scene per run"]);
+    assert!(!stderr.contains("subcommand"), "{stderr}");
+}
+
+#[test]
+fn pbrt_style_flags_are_aliases() {
+    let (dir, scene) = valid_scene("pbrt");
+    let r = ["-r", "20", "16"];
+    let ok = |args: &[&str]| {
+        let mut a = vec![scene.as_str()];
+        a.extend_from_slice(&r);
+        a.extend_from_slice(args);
+        let out = pathtracer(&dir, &a);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        out
+    };
+    ok(&["-p", "5", "4", "10", "8", "--crop-output", "-f", "cell.exr"]);
+    // --pixelbounds X0 X1 Y0 Y1 and --cropwindow 0.25 0.75 0.25 0.75 are that same cell.
+    ok(&["--pixelbounds", "5", "15", "4", "12", "--crop-output", "-o", "bounds.exr"]);
+    ok(&["--cropwindow", "0.25", "0.75", "0.25", "0.75", "--crop-output", "--outfile", "window.exr", "--nthreads", "1"]);
+    let cell = std::fs::read(dir.join("cell.exr")).unwrap();
+    assert_eq!(cell, std::fs::read(dir.join("bounds.exr")).unwrap());
+    assert_eq!(cell, std::fs::read(dir.join("window.exr")).unwrap());
+    assert_fails(&pathtracer(&dir, &[&scene, "--cropwindow", "0.5", "0.2", "0", "1", "-f", "x.png"]), &["--cropwindow"]);
+    assert_fails(&pathtracer(&dir, &[&scene, "--crop-output", "-f", "x.png"]), &["--crop-output needs a region"]);
+    // An absurd thread count is capped, with a warning, not spent creating threads.
+    let t0 = std::time::Instant::now();
+    let out = ok(&["-t", "100000", "-f", "t.png"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("-t 100000: capped at"));
+    assert!(t0.elapsed() < std::time::Duration::from_secs(10), "{:?}", t0.elapsed());
+    let help = String::from_utf8_lossy(&pathtracer(&dir, &["--help"]).stdout).into_owned();
+    for part in ["--outfile", "--nthreads", "--cropwindow", "--pixelbounds", ".gltf", ".obj", ".toml"] {
+        assert!(help.contains(part), "--help should mention {part}");
+    }
+}

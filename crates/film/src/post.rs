@@ -65,14 +65,8 @@ use crate::blur::{Sat, gaussian_blur_in_place};
 use crate::tonemap::Tonemap;
 
 /// Rec.709 luminance weights.
-const LUMA: Vec3 = Vec3::new(0.2126, 0.7152, 0.0722);
-
-/// Rec.709 luminance of a linear RGB value.
-#[must_use]
-#[inline]
-pub fn luminance(c: Vec3) -> f32 {
-    LUMA.dot(c)
-}
+/// Rec.709 luminance of a linear RGB value (the one definition, in `pathtracer-math`).
+pub use pathtracer_math::luminance;
 
 /// The largest bloom radius (Gaussian σ in pixels) [`parse_bloom`] accepts: the blur costs
 /// `2 · (6σ + 1)` taps per pixel.

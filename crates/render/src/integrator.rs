@@ -198,7 +198,7 @@ impl Integrator<'_> {
     /// Radiance emitted by the surface at `si` toward `wo`.
     #[must_use]
     pub fn emitted(&self, si: &SurfaceInteraction, wo: Vec3) -> Vec3 {
-        si.light.map_or(Vec3::ZERO, |l| self.scene.lights[l as usize].le(si.n, wo))
+        si.light.map_or(Vec3::ZERO, |l| self.scene.lights[l as usize].le(wo))
     }
 
     /// The radiance arriving along `ray` (toward its origin), restricted to the bounces the
@@ -286,11 +286,7 @@ impl Integrator<'_> {
             let bsdf = self.bsdf(&si);
             if nee && !bsdf.is_delta() {
                 let direct = if mis {
-                    let mut sum = Vec3::ZERO;
-                    for _ in 0..n_light {
-                        sum += self.sample_light_weighted(&si, &bsdf, wo, sampler, counters, Some(n_light as f32));
-                    }
-                    sum / n_light as f32
+                    self.light_samples_mis(&si, &bsdf, wo, sampler, counters)
                 } else {
                     self.estimate_direct(&si, &bsdf, wo, sampler, counters)
                 };
@@ -340,11 +336,8 @@ impl Integrator<'_> {
         if self.direct == DirectStrategy::Mis {
             // Veach's multi-sample model: n light samples and one BSDF sample, each weighted
             // by the power heuristic with those counts.
-            let mut sum = Vec3::ZERO;
-            for _ in 0..n {
-                sum += self.sample_light_weighted(si, bsdf, wo, sampler, counters, Some(n as f32));
-            }
-            return sum / n as f32 + self.sample_bsdf(si, bsdf, wo, sampler, counters, Some(n as f32));
+            return self.light_samples_mis(si, bsdf, wo, sampler, counters)
+                + self.sample_bsdf(si, bsdf, wo, sampler, counters, Some(n as f32));
         }
         let mut sum = Vec3::ZERO;
         for _ in 0..n {
@@ -354,6 +347,25 @@ impl Integrator<'_> {
                 DirectStrategy::Bsdf => self.sample_bsdf(si, bsdf, wo, sampler, counters, None),
                 DirectStrategy::Mis => unreachable!("handled above"),
             };
+        }
+        sum / n as f32
+    }
+
+    /// The light-sampling half of the MIS estimator: the mean of `light_samples` light samples,
+    /// each weighted by the power heuristic against one BSDF sample (which the caller takes:
+    /// [`Integrator::estimate_direct`] at once, the path tracer as its continuation ray).
+    fn light_samples_mis(
+        &self,
+        si: &SurfaceInteraction,
+        bsdf: &Bsdf,
+        wo: Vec3,
+        sampler: &mut IndependentSampler,
+        counters: &mut RayCounters,
+    ) -> Vec3 {
+        let n = self.light_samples.max(1);
+        let mut sum = Vec3::ZERO;
+        for _ in 0..n {
+            sum += self.sample_light_weighted(si, bsdf, wo, sampler, counters, Some(n as f32));
         }
         sum / n as f32
     }
@@ -397,7 +409,7 @@ impl Integrator<'_> {
             Some(hit) => match hit.light {
                 Some(li) => {
                     let light = &self.scene.lights[li as usize];
-                    let le = light.le(hit.n, -wi);
+                    let le = light.le(-wi);
                     let pdf = from.map_or(0.0, |p| dist.pmf(li as usize) * light.pdf_li(p, wi, hit.p, hit.n));
                     (le, pdf)
                 }

@@ -218,10 +218,10 @@ impl Light {
         luminance(phi).max(0.0)
     }
 
-    /// Radiance emitted from a point with geometric normal `_n` on this light toward `w`
-    /// (pointing away from the light).
+    /// Radiance emitted from a point on this light toward `w` (pointing away from the light);
+    /// which side emits is the light's own (an area light's normal), not the hit's.
     #[must_use]
-    pub fn le(&self, _n: Vec3, w: Vec3) -> Vec3 {
+    pub fn le(&self, w: Vec3) -> Vec3 {
         match *self {
             Self::Rect { n: ln, radiance, .. } => {
                 if ln.dot(w) > 0.0 {

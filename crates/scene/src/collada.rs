@@ -230,7 +230,17 @@ impl<'a, 'input> Parser<'a, 'input> {
         let text = n.text().unwrap_or("");
         let mut out = Vec::new();
         for (i, tok) in text.split_ascii_whitespace().enumerate() {
-            let v: f64 = tok.parse().map_err(|_| self.err(n, format!("value {} ('{tok}') is not a number", i + 1)))?;
+            let v: f64 = tok.parse().map_err(|_| {
+                // Some exporters (assimp's earthCylindrical.DAE, teapots.DAE) wrote numbers with
+                // the locale's decimal comma: refused, naming the value, since "1,5" could as
+                // well be a list written with commas.
+                let hint = if tok.contains(',') && tok.replacen(',', ".", 1).parse::<f64>().is_ok() {
+                    "; it has a decimal comma, but COLLADA (xs:float) numbers use a decimal point: re-export the file with '.' decimals"
+                } else {
+                    ""
+                };
+                self.err(n, format!("value {} ('{tok}') is not a number{hint}", i + 1))
+            })?;
             if !v.is_finite() {
                 return Err(self.err(n, format!("value {} ('{tok}') is not finite", i + 1)));
             }
@@ -345,6 +355,12 @@ impl<'a, 'input> Parser<'a, 'input> {
                 .warnings
                 .push(format!("{}: {n} cameras are instanced; the first one is used", self.path.display()));
         }
+        if !self.scene.is_lit() {
+            self.scene.warnings.push(format!(
+                "{}: the scene has no light, emitter or environment; it renders black (COLLADA scenes get no default light, as in CS184; add a light or use -e)",
+                self.path.display()
+            ));
+        }
         Ok(self.scene)
     }
 
@@ -437,6 +453,10 @@ impl<'a, 'input> Parser<'a, 'input> {
         let p = world.transform_point3(DVec3::ZERO).as_vec3();
         let dir = |v: DVec3| world.transform_vector3(v).as_vec3();
         let color = self.color_of(kind, "color", Vec3::ONE)?;
+        if color.min_element() < 0.0 {
+            let at = child(kind, "color").unwrap_or(kind);
+            return Err(self.err(at, format!("light colour {color} has a negative component; it must be >= 0")));
+        }
         let attenuation = Attenuation {
             constant: self.scalar_of(kind, "constant_attenuation", 1.0)?,
             linear: self.scalar_of(kind, "linear_attenuation", 0.0)?,
@@ -543,7 +563,15 @@ impl<'a, 'input> Parser<'a, 'input> {
             && let Some(last) = cgl.children().rfind(Node::is_element)
         {
             let kind = match last.tag_name().name() {
-                "emission" => MaterialKind::Emission { radiance: self.color_of(last, "radiance", Vec3::ONE)? },
+                "emission" => {
+                    let radiance = self.color_of(last, "radiance", Vec3::ONE)?;
+                    if radiance.min_element() < 0.0 {
+                        let at = child(last, "radiance").unwrap_or(last);
+                        let msg = format!("emitted radiance {radiance} has a negative component; it must be >= 0");
+                        return Err(self.err(at, msg));
+                    }
+                    MaterialKind::Emission { radiance }
+                }
                 "mirror" => MaterialKind::Mirror { reflectance: self.color_of(last, "reflectance", Vec3::ONE)? },
                 "glass" => MaterialKind::Glass {
                     reflectance: self.color_of(last, "reflectance", Vec3::ONE)?,

@@ -97,7 +97,11 @@ pub fn load(path: &Path) -> Result<EnvironmentMap, LoadError> {
         element: "image".into(),
         message,
     };
-    std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+    let meta = std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+    let malformed = |message: String| LoadError::Malformed { path: path.to_path_buf(), message };
+    if meta.is_dir() {
+        return Err(malformed("is a directory, not an environment map (give an .exr or .hdr file)".into()));
+    }
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let map = match ext.as_deref() {
         Some("exr") => {
@@ -128,6 +132,24 @@ pub fn load(path: &Path) -> Result<EnvironmentMap, LoadError> {
             EnvironmentMap::new(size.width() as u32, size.height() as u32, img.layer_data.channel_data.pixels.1)
         }
         Some("hdr") => {
+            // A Radiance file starts with "#?" (`#?RADIANCE`, `#?RGBE`); the decoder would
+            // otherwise guess the format from the content and accept a renamed PNG or JPEG.
+            let mut magic = [0u8; 2];
+            let n = std::io::Read::read(
+                &mut std::fs::File::open(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?,
+                &mut magic,
+            )
+            .map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+            if n < 2 || &magic != b"#?" {
+                let what = match &magic[..n] {
+                    [0x89, b'P'] => " (it looks like a PNG image)",
+                    [0xff, 0xd8] => " (it looks like a JPEG image)",
+                    _ => "",
+                };
+                return Err(invalid(format!(
+                    "not a Radiance HDR file: it does not start with the signature '#?'{what}"
+                )));
+            }
             let img = image::ImageReader::open(path)
                 .map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?
                 .with_guessed_format()
@@ -140,7 +162,10 @@ pub fn load(path: &Path) -> Result<EnvironmentMap, LoadError> {
             EnvironmentMap::new(w, h, texels)
         }
         _ => {
-            return Err(LoadError::UnsupportedFormat { path: path.to_path_buf(), ext: ext.unwrap_or_default() });
+            let ext = ext.map_or_else(|| "no extension".to_string(), |e| format!("'.{e}'"));
+            return Err(malformed(format!(
+                "unsupported environment map format ({ext}); environment maps are OpenEXR (.exr) or Radiance (.hdr) files"
+            )));
         }
     };
     // Real maps carry a few slightly negative texels (lossy or half-float encodings): radiance

@@ -24,7 +24,7 @@
 //!   (transmittance = baseColor, reflectance 1, roughness, ior from `KHR_materials_ior`,
 //!   default 1.5); else metallic ≥ 0.5 → [`MaterialKind::Microfacet`] with α = roughness² and
 //!   the conductor whose normal-incidence reflectance is baseColor (eta = 1,
-//!   k = 2√F0/√(1 − F0), [`crate::obj::conductor_from_f0`]); else [`MaterialKind::Diffuse`]
+//!   k = 2√F0/√(1 − F0), [`crate::conductor_from_f0`]); else [`MaterialKind::Diffuse`]
 //!   with baseColor. `baseColorTexture` (PNG or JPEG, from a file, a `data:` URI or a buffer
 //!   view) → [`Material::base_color_texture`], with the sampler's wrap modes. Primitives with
 //!   no material get diffuse 0.5 (not glTF's default metal).
@@ -71,6 +71,19 @@ pub fn parse(bytes: &[u8], path: &Path) -> Res<Scene> {
 pub fn parse_with(bytes: &[u8], path: &Path, open: &dyn Fn(&Path) -> std::io::Result<Vec<u8>>) -> Res<Scene> {
     let malformed = |message: String| LoadError::Malformed { path: path.to_path_buf(), message };
     precheck(bytes).map_err(|m| malformed(format!("invalid glTF: {m}")))?;
+    let patched;
+    let mut bytes = bytes;
+    if let Err(gltf::Error::Deserialize(_)) = gltf::Gltf::from_slice(bytes) {
+        if let Some(v) = gltf1_version(bytes) {
+            return Err(malformed(format!(
+                "glTF 1.0 is not supported (asset.version \"{v}\"); only glTF 2.0 is read: convert the file to glTF 2.0 first"
+            )));
+        }
+        if let Some(p) = with_scene_nodes(bytes) {
+            patched = p;
+            bytes = &patched;
+        }
+    }
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| match e {
         gltf::Error::Deserialize(j) => {
             let loc = Location { line: j.line() as u32, col: j.column() as u32 };
@@ -158,6 +171,50 @@ fn precheck(bytes: &[u8]) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// The JSON text of a `.gltf` document (not a `.glb`) as a value, if it parses.
+fn json_value(bytes: &[u8]) -> Option<gltf::json::Value> {
+    if bytes.starts_with(b"glTF") {
+        let glb = gltf::Glb::from_slice(bytes).ok()?;
+        return gltf::json::deserialize::from_slice(&glb.json).ok();
+    }
+    gltf::json::deserialize::from_slice(bytes).ok()
+}
+
+/// `Some(version)` when the document is glTF 1.0: its `asset.version` starts with "1", or (for
+/// files without one) its `scenes` or `meshes` are objects keyed by id, as 1.0 wrote them.
+fn gltf1_version(bytes: &[u8]) -> Option<String> {
+    let v = json_value(bytes)?;
+    let version = v.get("asset").and_then(|a| a.get("version")).and_then(|x| x.as_str());
+    match version {
+        Some(s) if s.starts_with('1') => Some(s.to_string()),
+        Some(_) => None,
+        None => ["scenes", "meshes", "nodes"]
+            .iter()
+            .any(|k| v.get(*k).is_some_and(gltf::json::Value::is_object))
+            .then(|| "none; 1.0 layout".to_string()),
+    }
+}
+
+/// glTF 2.0 makes a scene's `nodes` optional (a scene without nodes is empty), but the `gltf`
+/// crate requires it: the JSON with `"nodes": []` added to such scenes, or `None` when no scene
+/// lacks it (or the document is binary).
+fn with_scene_nodes(bytes: &[u8]) -> Option<Vec<u8>> {
+    if bytes.starts_with(b"glTF") {
+        return None;
+    }
+    let mut v = json_value(bytes)?;
+    let mut changed = false;
+    for scene in v.get_mut("scenes")?.as_array_mut()? {
+        if let Some(obj) = scene.as_object_mut()
+            && !obj.contains_key("nodes")
+        {
+            obj.insert("nodes".into(), gltf::json::Value::Array(Vec::new()));
+            changed = true;
+        }
+    }
+    changed.then(|| gltf::json::serialize::to_vec(&v).ok()).flatten()
 }
 
 /// Reads a `data:` URI or a file relative to `dir`.
@@ -315,7 +372,7 @@ impl Loader<'_> {
         }
         if self.scene.camera.is_none() {
             self.scene.warnings.push(format!(
-                "{}: the file has no perspective camera; the default camera framing the scene is used",
+                "{}: the file has no perspective camera; the default camera is used (viewing the scene from +z, framing its bounding box)",
                 self.path.display()
             ));
         }
@@ -545,7 +602,7 @@ impl Loader<'_> {
             let ior = m.ior().filter(|&i| i.is_finite() && i > 0.0).unwrap_or(1.5);
             MaterialKind::Glass { reflectance: Vec3::ONE, transmittance: base, roughness, ior }
         } else if pbr.metallic_factor() >= 0.5 {
-            let (eta, k) = crate::obj::conductor_from_f0(base);
+            let (eta, k) = crate::conductor_from_f0(base);
             MaterialKind::Microfacet { alpha: (roughness * roughness).max(1e-4), eta, k }
         } else {
             MaterialKind::Diffuse { reflectance: base }

@@ -57,11 +57,14 @@ use std::path::Path;
 pub fn load(path: &Path) -> Result<Scene, LoadError> {
     let ext = extension(path);
     let mut scene = match ext.as_deref() {
-        Some("dae") => return collada::load(path),
+        Some("dae") => collada::load(path)?,
         Some("toml") => native::load(path)?,
         _ => load_geometry(path)?,
     };
-    scene.add_default_light_if_unlit(path);
+    if ext.as_deref() != Some("dae") {
+        scene.add_default_light_if_unlit(path);
+    }
+    scene.warn_if_empty(path);
     Ok(scene)
 }
 
@@ -83,7 +86,14 @@ pub fn load_geometry(path: &Path) -> Result<Scene, LoadError> {
         Some("gltf" | "glb") => gltf::load(path),
         _ => {
             // Check readability first so that a missing file is reported as such.
-            std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+            let meta = std::fs::metadata(path).map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+            if meta.is_dir() {
+                return Err(LoadError::Malformed {
+                    path: path.to_path_buf(),
+                    message: "is a directory, not a scene file (supported: .dae, .ply, .obj, .gltf, .glb, .toml)"
+                        .into(),
+                });
+            }
             Err(LoadError::UnsupportedFormat { path: path.to_path_buf(), ext: ext.unwrap_or_default() })
         }
     }

@@ -77,6 +77,25 @@ impl Scene {
             || self.spheres.iter().any(|s| used(s.material))
     }
 
+    /// If the scene has no triangle of non-zero area and no sphere (an empty file, or one whose
+    /// faces are all degenerate), says so in [`Scene::warnings`]: it would render only the lights and the
+    /// environment. Returns whether it warned.
+    pub fn warn_if_empty(&mut self, file: &std::path::Path) -> bool {
+        let area = |m: &Mesh, t: &[u32; 3]| {
+            let [a, b, c] = t.map(|i| m.positions.get(i as usize).copied().unwrap_or(Vec3::ZERO));
+            (b - a).cross(c - a).length_squared() > 0.0
+        };
+        let has_area = self.meshes.iter().any(|m| m.indices.iter().any(|t| area(m, t)));
+        if has_area || self.spheres.iter().any(|s| s.radius > 0.0) {
+            return false;
+        }
+        self.warnings.push(format!(
+            "{}: the scene is empty (no triangles or spheres); only lights and the environment will show",
+            file.display()
+        ));
+        true
+    }
+
     /// If nothing lights the scene ([`Scene::is_lit`]), adds [`Light::Ambient`] of radiance 1
     /// (a white furnace "sky") and says so in [`Scene::warnings`]. `file` names the file in
     /// the warning. Returns whether a light was added.
@@ -91,6 +110,16 @@ impl Scene {
         ));
         true
     }
+}
+
+/// The conductor of normal-incidence reflectance `f0` (per channel, clamped to 0..0.999):
+/// eta = 1, k = 2√F0 / √(1 − F0), whose normal-incidence Fresnel reflectance is F0. The OBJ,
+/// glTF and native loaders all turn a colour into a metal with it.
+#[must_use]
+pub fn conductor_from_f0(f0: Vec3) -> (Vec3, Vec3) {
+    let f0 = f0.clamp(Vec3::ZERO, Vec3::splat(0.999));
+    let k = f0.to_array().map(|f| 2.0 * f.sqrt() / (1.0 - f).sqrt());
+    (Vec3::ONE, Vec3::from_array(k))
 }
 
 /// A triangle mesh in world space with one material.

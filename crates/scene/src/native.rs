@@ -16,7 +16,7 @@
 //! resolution = [640, 480]
 //! seed = 1
 //!
-//! [camera]                          # optional (absent: the renderer frames the scene)
+//! [camera]                          # optional (absent: viewed from +z, framing the scene)
 //! position = [0, 1, 4]
 //! target = [0, 1, 0]
 //! up = [0, 1, 0]                    # default +Y
@@ -328,6 +328,15 @@ impl Builder<'_> {
                         ));
                     }
                     let p = self.dir.join(f);
+                    if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml")) {
+                        return Err(self.err(
+                            sp,
+                            "mesh",
+                            format!(
+                                "'{f}' is a native .toml scene; a [[mesh]] file must be geometry (.dae, .ply, .obj, .gltf, .glb): native scenes do not include one another"
+                            ),
+                        ));
+                    }
                     crate::load_geometry(&p).map_err(|e| match e {
                         LoadError::Io { source, .. } => {
                             self.err(sp, "mesh", format!("cannot read {}: {source}", p.display()))
@@ -464,7 +473,7 @@ impl Builder<'_> {
         match &file.camera {
             Some(c) => scene.camera = Some(self.camera(c, aspect_from_resolution, &scene.bounds())?),
             None => scene.warnings.push(format!(
-                "{}: the file has no [camera]; the default camera framing the scene is used",
+                "{}: the file has no [camera]; the default camera is used (viewing the scene from +z, framing its bounding box)",
                 self.path.display()
             )),
         }
@@ -515,7 +524,7 @@ impl Builder<'_> {
             "refraction" => MaterialKind::Refraction { transmittance: c(m.transmittance, 1.0), roughness, ior },
             "microfacet" => {
                 let (eta, k) = match (m.f0, m.eta, m.k) {
-                    (Some(f0), None, None) => crate::obj::conductor_from_f0(f0.get()),
+                    (Some(f0), None, None) => crate::conductor_from_f0(f0.get()),
                     (None, eta, k) => (c(eta, 1.0), c(k, 0.0)),
                     _ => return Err(self.err(sp, "material", "give either `f0` or `eta` and `k`, not both")),
                 };

@@ -79,11 +79,17 @@ pub fn parse_with(
         element: element.to_string(),
         message,
     };
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
-        err(line, "obj", "the file is not UTF-8 text".into())
+    // Bytes that are not UTF-8 (a Latin-1 comment or object name from an old exporter) are
+    // replaced by U+FFFD, with one warning naming the first such line.
+    let (owned, lossy_line) = lossy_utf8(bytes);
+    let bytes: &[u8] = owned.as_deref().map_or(bytes, str::as_bytes);
+    let text = std::str::from_utf8(bytes).expect("lossy_utf8 returns UTF-8");
+    let skipped = precheck_obj(text).map_err(|(line, col, element, message)| LoadError::Invalid {
+        path: path.to_path_buf(),
+        loc: Location { line: u32::try_from(line).unwrap_or(u32::MAX), col },
+        element,
+        message,
     })?;
-    let skipped = precheck_obj(text).map_err(|(line, element, message)| err(line, &element, message))?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
 
     let pos = Rc::new(Cell::new(0usize));
@@ -118,9 +124,12 @@ pub fn parse_with(
             }
         };
         match parse_mtl(&data, &mtl_path) {
-            Ok((mats, map)) => {
+            Ok((mut mats, map)) => {
                 let mtl_dir = mtl_path.parent().map(Path::to_path_buf).unwrap_or_default();
-                for m in &mats {
+                for m in &mut mats {
+                    if let Some(w) = m.unknown_param.remove(NOT_UTF8_KEY) {
+                        warnings.borrow_mut().push(w);
+                    }
                     mtl_dirs.borrow_mut().insert(m.name.clone(), mtl_dir.clone());
                 }
                 Ok((mats, map))
@@ -142,6 +151,9 @@ pub fn parse_with(
     let materials = materials.unwrap_or_default();
 
     let mut scene = Scene { warnings: warnings.into_inner(), ..Default::default() };
+    if let Some(line) = lossy_line {
+        scene.warnings.insert(0, not_utf8_warning(path, line));
+    }
     if skipped > 0 {
         scene.warnings.push(format!("{}: {skipped} point(s) and line(s) are skipped", path.display()));
     }
@@ -254,13 +266,7 @@ fn param(m: &tobj::Material, key: &str) -> Option<f32> {
     m.unknown_param.get(key).and_then(|v| v.split_whitespace().next()?.parse::<f32>().ok()).filter(|v| v.is_finite())
 }
 
-/// The conductor of normal-incidence reflectance `f0`: eta = 1, k = 2√F0 / √(1 − F0).
-#[must_use]
-pub fn conductor_from_f0(f0: Vec3) -> (Vec3, Vec3) {
-    let f0 = f0.clamp(Vec3::ZERO, Vec3::splat(0.999));
-    let k = f0.to_array().map(|f| 2.0 * f.sqrt() / (1.0 - f).sqrt());
-    (Vec3::ONE, Vec3::from_array(k))
-}
+pub use crate::conductor_from_f0;
 
 /// The MTL → [`MaterialKind`] mapping of the module doc.
 fn convert_material(m: &tobj::Material) -> Material {
@@ -314,19 +320,29 @@ fn parse_mtl(bytes: &[u8], path: &Path) -> Result<(Vec<tobj::Material>, HashMap<
         element: element.to_string(),
         message,
     };
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
-        err(line, "mtl", "the file is not UTF-8 text".into())
-    })?;
+    let (owned, lossy_line) = lossy_utf8(bytes);
+    let text = owned.as_deref().unwrap_or_else(|| std::str::from_utf8(bytes).expect("checked by lossy_utf8"));
+    // A colour given as one number is a grey (`Ks 0`, as many exporters write): it is spread to
+    // three before tobj, which needs r g b, sees it.
+    let mut rewritten = String::with_capacity(text.len() + 16);
     for (i, line) in text.lines().enumerate() {
         let mut words = line.split_whitespace();
         if let Some(k @ ("Ka" | "Kd" | "Ks" | "Ke")) = words.next() {
-            let n = words.take(3).filter(|w| w.parse::<f32>().is_ok()).count();
-            if n < 3 {
-                return Err(err(i + 1, k, format!("'{k}' needs three numbers (r g b)")));
+            let nums: Vec<&str> = words.take(3).filter(|w| w.parse::<f32>().is_ok()).collect();
+            match nums.len() {
+                3 => {}
+                1 => {
+                    let g = nums[0];
+                    rewritten.push_str(&format!("{k} {g} {g} {g}\n"));
+                    continue;
+                }
+                _ => return Err(err(i + 1, k, format!("'{k}' needs three numbers (r g b) or one (a grey)"))),
             }
         }
+        rewritten.push_str(line);
+        rewritten.push('\n');
     }
+    let bytes = rewritten.as_bytes();
     let pos = Rc::new(Cell::new(0usize));
     let mut reader = CountingReader { data: bytes, pos: pos.clone() };
     tobj::load_mtl_buf(&mut reader).map_err(|e| {
@@ -335,21 +351,69 @@ fn parse_mtl(bytes: &[u8], path: &Path) -> Result<(Vec<tobj::Material>, HashMap<
         let word = text.lines().nth(line - 1).and_then(|l| l.split_whitespace().next()).unwrap_or("mtl");
         err(line, word, e.to_string())
     })
+    .map(|(mut mats, map)| {
+        if let Some(line) = lossy_line
+            && let Some(m) = mats.first_mut()
+        {
+            // tobj's material has no warning list: the note travels in an unknown parameter
+            // that `parse_with` turns into a scene warning.
+            m.unknown_param.insert(NOT_UTF8_KEY.into(), not_utf8_warning(path, line));
+        }
+        (mats, map)
+    })
+}
+
+/// The key under which [`parse_mtl`] leaves its "not UTF-8" warning in the first material.
+const NOT_UTF8_KEY: &str = "\u{0}pathtracer-not-utf8";
+
+fn not_utf8_warning(path: &Path, line: usize) -> String {
+    format!(
+        "{}:{line}: bytes that are not UTF-8 (from line {line} on) are replaced by U+FFFD; names and comments there may read wrong",
+        path.display()
+    )
+}
+
+/// The text of `bytes`: `(None, None)` when they are UTF-8 already, else the lossy decoding and
+/// the 1-based line of the first invalid byte.
+fn lossy_utf8(bytes: &[u8]) -> (Option<String>, Option<usize>) {
+    match std::str::from_utf8(bytes) {
+        Ok(_) => (None, None),
+        Err(e) => {
+            let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+            (Some(String::from_utf8_lossy(bytes).into_owned()), Some(line))
+        }
+    }
 }
 
 /// Checks every face corner against the elements defined before it (so that tobj never sees
 /// an index out of range, which it would report only at the end of the object, with no line).
 /// Returns the number of points and lines (skipped).
-fn precheck_obj(text: &str) -> Result<usize, (usize, String, String)> {
+fn precheck_obj(text: &str) -> Result<usize, (usize, u32, String, String)> {
     let (mut nv, mut nt, mut nn) = (0i64, 0i64, 0i64);
     let mut skipped = 0usize;
     for (i, line) in text.lines().enumerate() {
         let line_no = i + 1;
         let mut words = line.split_whitespace();
         match words.next() {
-            Some("v") => nv += 1,
-            Some("vt") => nt += 1,
-            Some("vn") => nn += 1,
+            Some(kw @ ("v" | "vn" | "vt")) => {
+                match kw {
+                    "v" => nv += 1,
+                    "vn" => nn += 1,
+                    _ => nt += 1,
+                }
+                // A number that is not finite (`nan`, `inf`) is refused where it stands.
+                let mut at = 0usize;
+                for w in line.split_whitespace() {
+                    let start = at + line[at..].find(w).unwrap_or(0);
+                    at = start + w.len();
+                    if let Ok(x) = w.parse::<f64>()
+                        && !x.is_finite()
+                    {
+                        let col = u32::try_from(line[..start].chars().count() + 1).unwrap_or(u32::MAX);
+                        return Err((line_no, col, kw.into(), format!("'{w}' is not a finite number")));
+                    }
+                }
+            }
             Some(kw @ ("f" | "l")) => {
                 let corners: Vec<&str> = words.collect();
                 if kw == "l" || corners.len() < 3 {
@@ -360,6 +424,7 @@ fn precheck_obj(text: &str) -> Result<usize, (usize, String, String)> {
                     if parts.len() > 3 {
                         return Err((
                             line_no,
+                            1,
                             kw.into(),
                             format!("corner {} ('{corner}') has more than three indices", c + 1),
                         ));
@@ -370,6 +435,7 @@ fn precheck_obj(text: &str) -> Result<usize, (usize, String, String)> {
                             if k == 0 {
                                 return Err((
                                     line_no,
+                                    1,
                                     kw.into(),
                                     format!("corner {} ('{corner}') has no vertex index", c + 1),
                                 ));
@@ -379,6 +445,7 @@ fn precheck_obj(text: &str) -> Result<usize, (usize, String, String)> {
                         let Ok(x) = part.parse::<i64>() else {
                             return Err((
                                 line_no,
+                                1,
                                 kw.into(),
                                 format!("corner {} ('{corner}'): '{part}' is not an index", c + 1),
                             ));
@@ -386,11 +453,19 @@ fn precheck_obj(text: &str) -> Result<usize, (usize, String, String)> {
                         if x == 0 || x > n || x < -n {
                             return Err((
                                 line_no,
+                                1,
                                 kw.into(),
-                                format!(
-                                    "corner {} refers to {what} {x}, but {n} {what}(s) are defined before this line",
-                                    c + 1
-                                ),
+                                {
+                                    let (are, whats) = match (n, what) {
+                                        (1, _) => ("is", what.to_string()),
+                                        (_, "vertex") => ("are", "vertices".to_string()),
+                                        _ => ("are", format!("{what}s")),
+                                    };
+                                    format!(
+                                        "corner {} refers to {what} {x}, but {n} {whats} {are} defined before this line",
+                                        c + 1
+                                    )
+                                },
                             ));
                         }
                     }

@@ -158,6 +158,9 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
     let mut elements: Vec<Element> = Vec::new();
     let mut pos = 0usize;
     let mut line_no = 0u32;
+    let mut unknown_header: Option<(u32, String)> = None;
+    let mut unknown_lines = 0usize;
+    let mut header_warnings = Vec::new();
     loop {
         let Some(end) = bytes[pos..].iter().position(|&b| b == b'\n') else {
             return Err(invalid(line_no + 1, "header", "the header has no 'end_header' line".into()));
@@ -217,13 +220,21 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
             }
             Some("end_header") => break,
             Some(other) => {
-                return Err(invalid(
-                    line_no,
-                    "header",
-                    format!("unknown header keyword '{other}' (is the 'end_header' line missing?)"),
-                ));
+                // Other writers put free text in the header (Blender 2.47: "Created by
+                // Blender3D 247 - www.blender3d.org"): skip such lines, with one warning.
+                if unknown_header.is_none() {
+                    unknown_header = Some((line_no, other.to_string()));
+                }
+                unknown_lines += 1;
             }
         }
+    }
+    if let Some((first, word)) = unknown_header {
+        let more = if unknown_lines > 1 { format!(" and {} more", unknown_lines - 1) } else { String::new() };
+        header_warnings.push(format!(
+            "{}:{first}: unknown header line starting with '{word}'{more} skipped (PLY headers know ply, format, comment, obj_info, element, property, end_header)",
+            path.display()
+        ));
     }
     let Some(format) = format else {
         return Err(invalid(line_no, "header", "the header has no 'format' line".into()));
@@ -385,6 +396,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Scene, LoadError> {
     };
     mesh.compute_vertex_normals();
     scene.meshes.push(mesh);
+    scene.warnings.append(&mut header_warnings);
     if skipped_faces > 0 {
         scene
             .warnings

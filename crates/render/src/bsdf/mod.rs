@@ -216,6 +216,13 @@ impl Bxdf {
         self
     }
 
+    /// Whether the model transmits light (the dielectrics), so that both sides of the surface
+    /// are valid for `wi`.
+    #[must_use]
+    pub fn transmits(&self) -> bool {
+        matches!(self, Self::Dielectric { .. } | Self::Refraction { .. } | Self::RoughDielectric { .. })
+    }
+
     /// Whether every lobe is a Dirac delta (no light sampling can help).
     #[must_use]
     pub fn is_delta(&self) -> bool {
@@ -321,38 +328,58 @@ impl Bsdf {
         self.bxdf.is_delta()
     }
 
-    /// f(wo, wi) for world-space directions, without the cosine. Reflection and transmission
-    /// are told apart by the geometric normal, so shading normals cannot leak light through a
-    /// surface.
+    /// Whether the pair (`wo`, `wi`) is one the BSDF may scatter: always for models that
+    /// transmit; for reflection-only models, only when the geometric normal agrees with the
+    /// shading frame on whether `wi` is reflected or transmitted.
+    ///
+    /// Where shading and geometric normals disagree (along the silhouettes of coarse
+    /// smooth-shaded meshes), a reflection-only surface would otherwise leak light through
+    /// itself. A dielectric has light on both sides anyway: its side (index 1 or `eta`) and
+    /// its lobes are decided in the shading frame alone, and the continuation ray leaves on
+    /// whichever geometric side its direction points to ([`crate::geometry`]'s ray spawning).
+    /// This is what pbrt-v4 and Mitsuba 3 do; dropping such glass paths, as the geometric
+    /// check did, lost 25–40 % of the light along the lower silhouettes of CBgems' gems.
+    #[inline]
+    fn admits(&self, wo: Vec3, wi: Vec3, lo: Vec3, li: Vec3) -> bool {
+        if self.bxdf.transmits() {
+            return true;
+        }
+        let reflect = wo.dot(self.ng) * wi.dot(self.ng) > 0.0;
+        reflect == (lo.z * li.z > 0.0)
+    }
+
+    /// f(wo, wi) for world-space directions, without the cosine (zero for pairs that
+    /// [`Bsdf::admits`] refuses).
     #[must_use]
     pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
         let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
-        let reflect = wo.dot(self.ng) * wi.dot(self.ng) > 0.0;
-        let same_side_shading = lo.z * li.z > 0.0;
-        if reflect != same_side_shading {
+        if !self.admits(wo, wi, lo, li) {
             return Vec3::ZERO;
         }
         self.bxdf.f(lo, li)
     }
 
-    /// Density of sampling `wi` (world space) given `wo`, per solid angle.
+    /// Density of sampling `wi` (world space) given `wo`, per solid angle: zero where
+    /// [`Bsdf::sample_f`] never returns `wi` (the pairs [`Bsdf::admits`] refuses), so that it
+    /// agrees with what sampling does and with [`Bsdf::f`].
     #[must_use]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
-        self.bxdf.pdf(self.frame.to_local(wo), self.frame.to_local(wi))
+        let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
+        if !self.admits(wo, wi, lo, li) {
+            return 0.0;
+        }
+        self.bxdf.pdf(lo, li)
     }
 
     /// Samples an incident direction (world space) given `wo`; `uc` chooses among lobes, `u`
-    /// places the direction.
+    /// places the direction. Samples that [`Bsdf::admits`] refuses are `None`.
     #[must_use]
     pub fn sample_f(&self, wo: Vec3, uc: f32, u: Vec2) -> Option<BsdfSample> {
         let lo = self.frame.to_local(wo);
         let mut s = self.bxdf.sample_f(lo, uc, u)?;
-        let local_reflect = lo.z * s.wi.z > 0.0;
-        s.wi = self.frame.to_world(s.wi);
-        // A sample that crosses the geometric surface while the shading frame says reflection
-        // (or the reverse) would leak light: refuse it.
-        let reflect = wo.dot(self.ng) * s.wi.dot(self.ng) > 0.0;
-        (reflect == local_reflect).then_some(s)
+        let li = s.wi;
+        s.wi = self.frame.to_world(li);
+        self.admits(wo, s.wi, lo, li).then_some(s)
     }
 
     /// cos θ of a world direction with the shading normal.
