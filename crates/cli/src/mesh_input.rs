@@ -3,7 +3,7 @@
 use crate::rayfile;
 use anyhow::Result;
 use pathtracer_math::{DMat4, DVec3, Vec3};
-use pathtracer_scene::Scene;
+use pathtracer_scene::{Scene, UpAxis};
 use std::path::Path;
 
 /// A mesh for ray-query benchmarks.
@@ -21,12 +21,6 @@ fn cs184_to_rays_frame(v: Vec3) -> Vec3 {
     Vec3::new(-v.x, v.y, -v.z)
 }
 
-fn is_z_up(path: &Path) -> Result<bool> {
-    // The turn only applies to Z-up COLLADA; CS184's files all are. Read the asset's up axis.
-    let text = std::fs::read_to_string(path)?;
-    Ok(text.contains("<up_axis>Z_UP</up_axis>"))
-}
-
 /// Loads `path` as a triangle list in canonical order.
 pub fn load(path: &Path) -> Result<BenchMesh> {
     let default_axis = Vec3::new(0.1, 0.15, 1.0).normalize();
@@ -35,7 +29,8 @@ pub fn load(path: &Path) -> Result<BenchMesh> {
         return Ok(BenchMesh { tris: rayfile::read_tris(path)?, view_axis: default_axis });
     }
     let scene = pathtracer_scene::load(path)?;
-    let turn = ext.as_deref() == Some("dae") && is_z_up(path)?;
+    // The turn only applies to Z-up files (COLLADA; CS184's files all are).
+    let turn = scene.up_axis == UpAxis::Z;
     Ok(from_scene(&scene, turn, default_axis))
 }
 

@@ -251,7 +251,8 @@ pub fn max_threads(cores: usize) -> usize {
 pub fn capped_threads(requested: usize, cores: usize) -> (usize, Option<String>) {
     let max = max_threads(cores);
     if requested > max {
-        let w = format!("-t {requested}: capped at {max} threads (4 per core on this {cores}-core machine, at least 8)");
+        let w =
+            format!("-t {requested}: capped at {max} threads (4 per core on this {cores}-core machine, at least 8)");
         (max, Some(w))
     } else {
         (requested, None)

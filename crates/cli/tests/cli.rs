@@ -490,11 +490,25 @@ fn pbrt_style_flags_are_aliases() {
     ok(&["-p", "5", "4", "10", "8", "--crop-output", "-f", "cell.exr"]);
     // --pixelbounds X0 X1 Y0 Y1 and --cropwindow 0.25 0.75 0.25 0.75 are that same cell.
     ok(&["--pixelbounds", "5", "15", "4", "12", "--crop-output", "-o", "bounds.exr"]);
-    ok(&["--cropwindow", "0.25", "0.75", "0.25", "0.75", "--crop-output", "--outfile", "window.exr", "--nthreads", "1"]);
+    ok(&[
+        "--cropwindow",
+        "0.25",
+        "0.75",
+        "0.25",
+        "0.75",
+        "--crop-output",
+        "--outfile",
+        "window.exr",
+        "--nthreads",
+        "1",
+    ]);
     let cell = std::fs::read(dir.join("cell.exr")).unwrap();
     assert_eq!(cell, std::fs::read(dir.join("bounds.exr")).unwrap());
     assert_eq!(cell, std::fs::read(dir.join("window.exr")).unwrap());
-    assert_fails(&pathtracer(&dir, &[&scene, "--cropwindow", "0.5", "0.2", "0", "1", "-f", "x.png"]), &["--cropwindow"]);
+    assert_fails(
+        &pathtracer(&dir, &[&scene, "--cropwindow", "0.5", "0.2", "0", "1", "-f", "x.png"]),
+        &["--cropwindow"],
+    );
     assert_fails(&pathtracer(&dir, &[&scene, "--crop-output", "-f", "x.png"]), &["--crop-output needs a region"]);
     // An absurd thread count is capped, with a warning, not spent creating threads.
     let t0 = std::time::Instant::now();

@@ -135,7 +135,13 @@ fn furnace_scene(geometry: impl FnOnce(&mut Scene)) -> Scene {
 fn a_smooth_shaded_coarse_glass_sphere_keeps_its_light_at_the_silhouettes() {
     // White lossless glass in a white furnace: the analytic sphere is invisible (radiance 1).
     let (w, h, spp) = (48, 48, 32);
-    let (ma, sa) = mean_over_sphere(furnace_scene(|s| s.spheres.push(Sphere { center: Vec3::ZERO, radius: 1.0, material: 0 })), w, h, spp, 1);
+    let (ma, sa) = mean_over_sphere(
+        furnace_scene(|s| s.spheres.push(Sphere { center: Vec3::ZERO, radius: 1.0, material: 0 })),
+        w,
+        h,
+        spp,
+        1,
+    );
     assert!((ma - 1.0).abs() < 4.5 * sa + 1e-3, "analytic sphere: {ma} ± {sa}");
     // The 80-triangle icosphere of CBgems with smooth normals: dropping the paths whose refracted
     // or reflected direction lies on the other side of the triangle than the shading normal says

@@ -34,6 +34,7 @@
 //! this loader does not understand produce one warning per kind in [`Scene::warnings`].
 use crate::{
     Attenuation, CameraDesc, Light, LoadError, Location, Material, MaterialId, MaterialKind, Mesh, Scene, Sphere,
+    UpAxis,
 };
 use pathtracer_math::{DMat4, DVec3, DVec4, Vec2, Vec3};
 use roxmltree::{Document, Node};
@@ -88,26 +89,16 @@ fn end_of(text: &str) -> Location {
     Location { line: u32::try_from(line).unwrap_or(u32::MAX), col: u32::try_from(col).unwrap_or(u32::MAX) }
 }
 
-/// The up axis a file declares.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum UpAxis {
-    X,
-    Y,
-    Z,
-}
-
-impl UpAxis {
-    /// The rotation that turns the file's frame Y up (CS184's convention).
-    fn to_y_up(self) -> DMat4 {
-        let rows = match self {
-            Self::Y => return DMat4::IDENTITY,
-            // (x, y, z) -> (-x, z, y)
-            Self::Z => [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-            // (x, y, z) -> (y, x, -z)
-            Self::X => [0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        };
-        DMat4::from_cols_array(&rows).transpose()
-    }
+/// The rotation that turns a file's frame Y up (CS184's convention).
+fn to_y_up(up: UpAxis) -> DMat4 {
+    let rows = match up {
+        UpAxis::Y => return DMat4::IDENTITY,
+        // (x, y, z) -> (-x, z, y)
+        UpAxis::Z => [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        // (x, y, z) -> (y, x, -z)
+        UpAxis::X => [0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    };
+    DMat4::from_cols_array(&rows).transpose()
 }
 
 /// A `<source>` read as a float array through its accessor.
@@ -301,7 +292,8 @@ impl<'a, 'input> Parser<'a, 'input> {
             },
             None => UpAxis::Y,
         };
-        self.to_y_up = up.to_y_up();
+        self.to_y_up = to_y_up(up);
+        self.scene.up_axis = up;
 
         for lib in root.children().filter(Node::is_element) {
             let name = lib.tag_name().name();

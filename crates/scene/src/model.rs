@@ -24,6 +24,21 @@ pub struct Scene {
     /// Render settings the file suggests (the native `.toml` format's `[render]` table). The
     /// CLI's flags override each of them; `None` (and each `None` field) means "no opinion".
     pub render_settings: Option<RenderHints>,
+    /// The up axis the file declared (COLLADA's `<up_axis>`; Y for every other format). The
+    /// geometry is already turned Y up; this says what the file's own frame was.
+    pub up_axis: UpAxis,
+}
+
+/// The up axis a file declares.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum UpAxis {
+    /// `X_UP`.
+    X,
+    /// `Y_UP` (the default, and this crate's world frame).
+    #[default]
+    Y,
+    /// `Z_UP` (CS184's files).
+    Z,
 }
 
 /// Render settings a scene file may suggest. Every field is optional; command-line flags win.

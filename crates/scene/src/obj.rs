@@ -79,9 +79,11 @@ pub fn parse_with(
         element: element.to_string(),
         message,
     };
-    // Bytes that are not UTF-8 (a Latin-1 comment or object name from an old exporter) are
-    // replaced by U+FFFD, with one warning naming the first such line.
-    let (owned, lossy_line) = lossy_utf8(bytes);
+    // Bytes that are not UTF-8 in a comment or a name (Latin-1 from an old exporter) are
+    // replaced by U+FFFD, with one warning naming the first such line; elsewhere they are an
+    // error.
+    let (owned, lossy_line) =
+        lossy_utf8(bytes).map_err(|line| err(line, "obj", "the file is not UTF-8 text".into()))?;
     let bytes: &[u8] = owned.as_deref().map_or(bytes, str::as_bytes);
     let text = std::str::from_utf8(bytes).expect("lossy_utf8 returns UTF-8");
     let skipped = precheck_obj(text).map_err(|(line, col, element, message)| LoadError::Invalid {
@@ -320,7 +322,8 @@ fn parse_mtl(bytes: &[u8], path: &Path) -> Result<(Vec<tobj::Material>, HashMap<
         element: element.to_string(),
         message,
     };
-    let (owned, lossy_line) = lossy_utf8(bytes);
+    let (owned, lossy_line) =
+        lossy_utf8(bytes).map_err(|line| err(line, "mtl", "the file is not UTF-8 text".into()))?;
     let text = owned.as_deref().unwrap_or_else(|| std::str::from_utf8(bytes).expect("checked by lossy_utf8"));
     // A colour given as one number is a grey (`Ks 0`, as many exporters write): it is spread to
     // three before tobj, which needs r g b, sees it.
@@ -345,22 +348,23 @@ fn parse_mtl(bytes: &[u8], path: &Path) -> Result<(Vec<tobj::Material>, HashMap<
     let bytes = rewritten.as_bytes();
     let pos = Rc::new(Cell::new(0usize));
     let mut reader = CountingReader { data: bytes, pos: pos.clone() };
-    tobj::load_mtl_buf(&mut reader).map_err(|e| {
-        let p = pos.get();
-        let line = bytes[..p.saturating_sub(1).min(bytes.len())].iter().filter(|&&b| b == b'\n').count() + 1;
-        let word = text.lines().nth(line - 1).and_then(|l| l.split_whitespace().next()).unwrap_or("mtl");
-        err(line, word, e.to_string())
-    })
-    .map(|(mut mats, map)| {
-        if let Some(line) = lossy_line
-            && let Some(m) = mats.first_mut()
-        {
-            // tobj's material has no warning list: the note travels in an unknown parameter
-            // that `parse_with` turns into a scene warning.
-            m.unknown_param.insert(NOT_UTF8_KEY.into(), not_utf8_warning(path, line));
-        }
-        (mats, map)
-    })
+    tobj::load_mtl_buf(&mut reader)
+        .map_err(|e| {
+            let p = pos.get();
+            let line = bytes[..p.saturating_sub(1).min(bytes.len())].iter().filter(|&&b| b == b'\n').count() + 1;
+            let word = text.lines().nth(line - 1).and_then(|l| l.split_whitespace().next()).unwrap_or("mtl");
+            err(line, word, e.to_string())
+        })
+        .map(|(mut mats, map)| {
+            if let Some(line) = lossy_line
+                && let Some(m) = mats.first_mut()
+            {
+                // tobj's material has no warning list: the note travels in an unknown parameter
+                // that `parse_with` turns into a scene warning.
+                m.unknown_param.insert(NOT_UTF8_KEY.into(), not_utf8_warning(path, line));
+            }
+            (mats, map)
+        })
 }
 
 /// The key under which [`parse_mtl`] leaves its "not UTF-8" warning in the first material.
@@ -374,15 +378,28 @@ fn not_utf8_warning(path: &Path, line: usize) -> String {
 }
 
 /// The text of `bytes`: `(None, None)` when they are UTF-8 already, else the lossy decoding and
-/// the 1-based line of the first invalid byte.
-fn lossy_utf8(bytes: &[u8]) -> (Option<String>, Option<usize>) {
-    match std::str::from_utf8(bytes) {
-        Ok(_) => (None, None),
-        Err(e) => {
-            let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
-            (Some(String::from_utf8_lossy(bytes).into_owned()), Some(line))
-        }
+/// the 1-based line of the first invalid byte. Invalid bytes are tolerated only where text is
+/// free: after a `#` (a comment) or in a line naming something (`o`, `g`, `usemtl`, `mtllib`,
+/// `newmtl`, `map_…`); elsewhere (a binary file, a mangled number) the line is the error,
+/// `Err(line)`.
+fn lossy_utf8(bytes: &[u8]) -> Result<(Option<String>, Option<usize>), usize> {
+    if std::str::from_utf8(bytes).is_ok() {
+        return Ok((None, None));
     }
+    let mut first = None;
+    for (i, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let Err(e) = std::str::from_utf8(line) else { continue };
+        let prefix = String::from_utf8_lossy(&line[..e.valid_up_to()]);
+        let word = prefix.split_whitespace().next().unwrap_or("");
+        let free = prefix.contains('#')
+            || matches!(word, "o" | "g" | "usemtl" | "mtllib" | "newmtl")
+            || word.starts_with("map_");
+        if !free {
+            return Err(i + 1);
+        }
+        first.get_or_insert(i + 1);
+    }
+    Ok((Some(String::from_utf8_lossy(bytes).into_owned()), first))
 }
 
 /// Checks every face corner against the elements defined before it (so that tobj never sees
@@ -451,22 +468,17 @@ fn precheck_obj(text: &str) -> Result<usize, (usize, u32, String, String)> {
                             ));
                         };
                         if x == 0 || x > n || x < -n {
-                            return Err((
-                                line_no,
-                                1,
-                                kw.into(),
-                                {
-                                    let (are, whats) = match (n, what) {
-                                        (1, _) => ("is", what.to_string()),
-                                        (_, "vertex") => ("are", "vertices".to_string()),
-                                        _ => ("are", format!("{what}s")),
-                                    };
-                                    format!(
-                                        "corner {} refers to {what} {x}, but {n} {whats} {are} defined before this line",
-                                        c + 1
-                                    )
-                                },
-                            ));
+                            return Err((line_no, 1, kw.into(), {
+                                let (are, whats) = match (n, what) {
+                                    (1, _) => ("is", what.to_string()),
+                                    (_, "vertex") => ("are", "vertices".to_string()),
+                                    _ => ("are", format!("{what}s")),
+                                };
+                                format!(
+                                    "corner {} refers to {what} {x}, but {n} {whats} {are} defined before this line",
+                                    c + 1
+                                )
+                            }));
                         }
                     }
                 }

@@ -752,7 +752,9 @@ fn triangles_and_polygons_are_triangulated_as_fans() {
         (block("<polylist", "</polylist>"), prims),
     ]);
     let s = load_ok("fans", &text);
-    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    // The positions (i, 10 + i, 20 + i) are collinear: every triangle is degenerate, which is
+    // worth its one warning; nothing else is.
+    assert!(s.warnings.len() == 1 && s.warnings[0].contains("the scene is empty"), "{:?}", s.warnings);
     assert_eq!(s.meshes.len(), 2, "one mesh per primitive list");
     assert_eq!(corners(&s.meshes[0]), [[v(0), v(1), v(2)], [v(2), v(3), v(0)]]);
     // Quad -> 2 triangles, pentagon -> 3, fan order (p0, p_i, p_i+1).
@@ -867,4 +869,35 @@ fn deeply_nested_nodes_do_not_overflow_the_stack() {
     let text = doc(&[("    </visual_scene>", &format!("{nodes}\n    </visual_scene>"))]);
     let s = load_ok("deep", &text);
     assert_eq!(s.triangle_count(), 1);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Issue 14.
+
+#[test]
+fn a_negative_light_colour_is_refused_at_its_element() {
+    let text = doc(&[("<color>5 5 5</color>", "<color>-10 -10 -10</color>")]);
+    assert_invalid("neg-light", &text, "<color>-10 -10 -10</color>", "color", &["negative", "light colour"]);
+}
+
+#[test]
+fn a_collada_scene_without_light_warns_that_it_renders_black() {
+    let text = doc(&[("<instance_light url=\"#lamp\"/>", "")]);
+    let s = load_ok("no-light", &text);
+    assert!(s.lights.is_empty());
+    assert!(s.warnings.iter().any(|w| w.contains("no light") && w.contains("renders black")), "{:?}", s.warnings);
+    // The base document, which has a light, does not warn (checked in its own test too).
+    assert!(load_ok("light", BASE).warnings.is_empty());
+}
+
+#[test]
+fn a_decimal_comma_is_refused_naming_the_value() {
+    let text = doc(&[("-1 0 -1 1 0 -1 0 0 1", "-1 0 -1 1 0 -1 0 0 -7,589569")]);
+    assert_invalid(
+        "comma",
+        &text,
+        "<float_array id=\"tri-positions-array\"",
+        "float_array",
+        &["'-7,589569'", "decimal comma"],
+    );
 }
