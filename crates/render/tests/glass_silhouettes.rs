@@ -145,9 +145,10 @@ fn a_smooth_shaded_coarse_glass_sphere_keeps_its_light_at_the_silhouettes() {
     assert!((ma - 1.0).abs() < 4.5 * sa + 1e-3, "analytic sphere: {ma} ± {sa}");
     // The 80-triangle icosphere of CBgems with smooth normals: dropping the paths whose refracted
     // or reflected direction lies on the other side of the triangle than the shading normal says
-    // lost 6 % of the light over the sphere (and up to half of it along the rim).
+    // gave 0.979 ± 0.003 here (the loss is all along the rim); now 0.9999 ± 0.0001.
     let (mm, sm) = mean_over_sphere(furnace_scene(|s| s.meshes.push(icosphere(1))), w, h, spp, 2);
-    assert!((mm - ma).abs() < 0.02, "smooth icosphere {mm} ± {sm} vs analytic sphere {ma} ± {sa}");
+    eprintln!("analytic sphere {ma:.4} ± {sa:.4}, smooth icosphere {mm:.4} ± {sm:.4}");
+    assert!((mm - ma).abs() < 4.5 * (sm + sa) + 3e-3, "smooth icosphere {mm} ± {sm} vs analytic sphere {ma} ± {sa}");
 }
 
 /// A shading normal tilted 35° from the geometric normal +z, as along a coarse mesh's rim.
