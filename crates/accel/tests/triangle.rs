@@ -118,7 +118,7 @@ fn rays_leaving_the_surface_do_not_hit_it_beyond_rounding() {
         if d.dot(n).abs() < 0.05 {
             continue;
         }
-        if rng.next_u32() % 2 == 0 {
+        if rng.next_u32().is_multiple_of(2) {
             d = -d;
         }
         if let Some((t_hit, _, _)) = intersect_triangle(&Ray::new(p, d), a, b, c) {

@@ -31,7 +31,7 @@ fn read_records<'a>(bytes: &'a [u8], path: &Path, magic: &[u8; 8], size: usize) 
     }
     let n = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes"));
     let body = &bytes[16..];
-    if (body.len() as u64) % size as u64 != 0 || body.len() as u64 / size as u64 != n {
+    if !(body.len() as u64).is_multiple_of(size as u64) || body.len() as u64 / size as u64 != n {
         bail!(
             "{}: the header says {n} records of {size} bytes, but the file holds {} bytes after the header",
             path.display(),

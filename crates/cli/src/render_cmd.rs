@@ -267,7 +267,7 @@ pub fn capped_threads(requested: usize, cores: usize) -> (usize, Option<String>)
 /// When a fraction is outside 0..1, a range is empty or reversed, or it covers no pixel.
 pub fn crop_window_cell(c: [f64; 4], width: u32, height: u32) -> Result<[u32; 4]> {
     let [x0, x1, y0, y1] = c;
-    if !c.iter().all(|v| (0.0..=1.0).contains(v)) || !(x0 < x1 && y0 < y1) {
+    if !(c.iter().all(|v| (0.0..=1.0).contains(v)) && x0 < x1 && y0 < y1) {
         bail!("--cropwindow {x0} {x1} {y0} {y1}: the window must satisfy 0 <= X0 < X1 <= 1 and 0 <= Y0 < Y1 <= 1");
     }
     let px = |f: f64, n: u32| ((f * f64::from(n)).ceil() as u32).min(n);

@@ -88,7 +88,7 @@ impl Distribution2D {
     /// If `func.len()` is not a non-zero multiple of `nu`.
     #[must_use]
     pub fn new(func: &[f32], nu: usize) -> Self {
-        assert!(nu > 0 && !func.is_empty() && func.len() % nu == 0);
+        assert!(nu > 0 && !func.is_empty() && func.len().is_multiple_of(nu));
         let rows: Vec<Distribution1D> = func.chunks_exact(nu).map(Distribution1D::new).collect();
         let marginal = Distribution1D::new(&rows.iter().map(Distribution1D::integral).collect::<Vec<_>>());
         Self { rows, marginal }

@@ -227,7 +227,7 @@ pub fn render(
                             let v = f64::from(luminance(l));
                             s1 += v;
                             s2 += v * v;
-                            if taken % a.batch == 0 && taken < spp && taken > 1 {
+                            if taken.is_multiple_of(a.batch) && taken < spp && taken > 1 {
                                 let n = f64::from(taken);
                                 let mean = s1 / n;
                                 let var = ((s2 - s1 * s1 / n) / (n - 1.0)).max(0.0);

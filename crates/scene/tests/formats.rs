@@ -45,7 +45,7 @@ struct Bin {
 
 impl Bin {
     fn view(&mut self, bytes: &[u8]) -> usize {
-        while self.data.len() % 4 != 0 {
+        while !self.data.len().is_multiple_of(4) {
             self.data.push(0);
         }
         self.views.push(format!(r#"{{"buffer":0,"byteOffset":{},"byteLength":{}}}"#, self.data.len(), bytes.len()));
@@ -93,11 +93,11 @@ impl Bin {
     }
     fn glb(&self, body: &str) -> Vec<u8> {
         let mut json = self.json(None, body).into_bytes();
-        while json.len() % 4 != 0 {
+        while !json.len().is_multiple_of(4) {
             json.push(b' ');
         }
         let mut bin = self.data.clone();
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let total = 12 + 8 + json.len() + 8 + bin.len();

@@ -108,7 +108,7 @@ pub fn ray_mix(rng: &mut Pcg32, n: usize, lo: Vec3, hi: Vec3, shapes: &[Shape]) 
                     let axis = (rng.next_u32() % 3) as usize;
                     let mut o = v;
                     o[axis] = lo[axis] - 1.0;
-                    if rng.next_u32() % 2 == 0 {
+                    if rng.next_u32().is_multiple_of(2) {
                         o[axis] = hi[axis] + 1.0;
                         Ray::new(o, -axes[axis])
                     } else {
@@ -119,7 +119,7 @@ pub fn ray_mix(rng: &mut Pcg32, n: usize, lo: Vec3, hi: Vec3, shapes: &[Shape]) 
                     // Aimed exactly at a vertex, with a zero component sometimes.
                     let v = vertex_of(rng, shapes).unwrap_or(lo);
                     let mut o = outside(rng);
-                    if rng.next_u32() % 2 == 0 {
+                    if rng.next_u32().is_multiple_of(2) {
                         o.y = v.y;
                     }
                     Ray::new(o, v - o)

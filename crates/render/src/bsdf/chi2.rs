@@ -104,7 +104,7 @@ impl Chi2 {
     /// cell boundary (the horizon) is integrated on each side with its own limit.
     pub fn expected(&self, pdf: impl Fn(Vec3) -> f64) -> Vec<f64> {
         let s = self.sub;
-        assert!(s % 4 == 0 && self.theta_res % 2 == 0);
+        assert!(s.is_multiple_of(4) && self.theta_res.is_multiple_of(2));
         let (dt, dp) = (PI / self.theta_res as f64, TAU / self.phi_res as f64);
         let mut fine = vec![0.0; self.theta_res * self.phi_res];
         let mut coarse = vec![0.0; self.theta_res * self.phi_res];
