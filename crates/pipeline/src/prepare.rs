@@ -180,9 +180,6 @@ impl Job {
                 what: "an empty or too large image".into(),
             });
         }
-        if scene.camera.is_none() && desc.camera_file.is_none() {
-            warnings.push(format!("{}: the scene has no camera; framing its bounds from +z", desc.scene.display()));
-        }
         if let Some(k) = match desc.bounces {
             pathtracer_render::BounceFilter::Only(k) | pathtracer_render::BounceFilter::UpTo(k) => Some(k),
             pathtracer_render::BounceFilter::All => None,

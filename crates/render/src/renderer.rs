@@ -5,9 +5,9 @@ use crate::geometry::RayCounters;
 use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 use crate::render_scene::RenderScene;
 use crate::sampler::{Sampler, SamplerKind};
-use glam::DVec3;
+
 use pathtracer_film::{AovPixel, Film, FilmState, Image, PixelState};
-use pathtracer_math::{Vec2, Vec3, luminance};
+use pathtracer_math::{DVec3, Vec2, Vec3, luminance};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};

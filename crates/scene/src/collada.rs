@@ -34,6 +34,7 @@
 //! this loader does not understand produce one warning per kind in [`Scene::warnings`].
 use crate::{
     Attenuation, CameraDesc, Light, LoadError, Location, Material, MaterialId, MaterialKind, Mesh, Scene, Sphere,
+    UpAxis,
 };
 use pathtracer_math::{DMat4, DVec3, DVec4, Vec2, Vec3};
 use roxmltree::{Document, Node};
@@ -90,26 +91,16 @@ fn end_of(text: &str) -> Location {
     Location { line: u32::try_from(line).unwrap_or(u32::MAX), col: u32::try_from(col).unwrap_or(u32::MAX) }
 }
 
-/// The up axis a file declares.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum UpAxis {
-    X,
-    Y,
-    Z,
-}
-
-impl UpAxis {
-    /// The rotation that turns the file's frame Y up (CS184's convention).
-    fn to_y_up(self) -> DMat4 {
-        let rows = match self {
-            Self::Y => return DMat4::IDENTITY,
-            // (x, y, z) -> (-x, z, y)
-            Self::Z => [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-            // (x, y, z) -> (y, x, -z)
-            Self::X => [0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-        };
-        DMat4::from_cols_array(&rows).transpose()
-    }
+/// The rotation that turns a file's frame Y up (CS184's convention).
+fn to_y_up(up: UpAxis) -> DMat4 {
+    let rows = match up {
+        UpAxis::Y => return DMat4::IDENTITY,
+        // (x, y, z) -> (-x, z, y)
+        UpAxis::Z => [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        // (x, y, z) -> (y, x, -z)
+        UpAxis::X => [0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+    };
+    DMat4::from_cols_array(&rows).transpose()
 }
 
 /// A `<source>` read as a float array through its accessor.
@@ -232,7 +223,17 @@ impl<'a, 'input> Parser<'a, 'input> {
         let text = n.text().unwrap_or("");
         let mut out = Vec::new();
         for (i, tok) in text.split_ascii_whitespace().enumerate() {
-            let v: f64 = tok.parse().map_err(|_| self.err(n, format!("value {} ('{tok}') is not a number", i + 1)))?;
+            let v: f64 = tok.parse().map_err(|_| {
+                // Some exporters (assimp's earthCylindrical.DAE, teapots.DAE) wrote numbers with
+                // the locale's decimal comma: refused, naming the value, since "1,5" could as
+                // well be a list written with commas.
+                let hint = if tok.contains(',') && tok.replacen(',', ".", 1).parse::<f64>().is_ok() {
+                    "; it has a decimal comma, but COLLADA (xs:float) numbers use a decimal point: re-export the file with '.' decimals"
+                } else {
+                    ""
+                };
+                self.err(n, format!("value {} ('{tok}') is not a number{hint}", i + 1))
+            })?;
             if !v.is_finite() {
                 return Err(self.err(n, format!("value {} ('{tok}') is not finite", i + 1)));
             }
@@ -293,7 +294,8 @@ impl<'a, 'input> Parser<'a, 'input> {
             },
             None => UpAxis::Y,
         };
-        self.to_y_up = up.to_y_up();
+        self.to_y_up = to_y_up(up);
+        self.scene.up_axis = up;
 
         for lib in root.children().filter(Node::is_element) {
             let name = lib.tag_name().name();
@@ -346,6 +348,12 @@ impl<'a, 'input> Parser<'a, 'input> {
             self.scene
                 .warnings
                 .push(format!("{}: {n} cameras are instanced; the first one is used", self.path.display()));
+        }
+        if !self.scene.is_lit() {
+            self.scene.warnings.push(format!(
+                "{}: the scene has no light, emitter or environment; it renders black (COLLADA scenes get no default light, as in CS184; add a light or use -e)",
+                self.path.display()
+            ));
         }
         Ok(self.scene)
     }
@@ -439,6 +447,10 @@ impl<'a, 'input> Parser<'a, 'input> {
         let p = world.transform_point3(DVec3::ZERO).as_vec3();
         let dir = |v: DVec3| world.transform_vector3(v).as_vec3();
         let color = self.color_of(kind, "color", Vec3::ONE)?;
+        if color.min_element() < 0.0 {
+            let at = child(kind, "color").unwrap_or(kind);
+            return Err(self.err(at, format!("light colour {color} has a negative component; it must be >= 0")));
+        }
         let attenuation = Attenuation {
             constant: self.scalar_of(kind, "constant_attenuation", 1.0)?,
             linear: self.scalar_of(kind, "linear_attenuation", 0.0)?,
@@ -545,7 +557,15 @@ impl<'a, 'input> Parser<'a, 'input> {
             && let Some(last) = cgl.children().rfind(Node::is_element)
         {
             let kind = match last.tag_name().name() {
-                "emission" => MaterialKind::Emission { radiance: self.color_of(last, "radiance", Vec3::ONE)? },
+                "emission" => {
+                    let radiance = self.color_of(last, "radiance", Vec3::ONE)?;
+                    if radiance.min_element() < 0.0 {
+                        let at = child(last, "radiance").unwrap_or(last);
+                        let msg = format!("emitted radiance {radiance} has a negative component; it must be >= 0");
+                        return Err(self.err(at, msg));
+                    }
+                    MaterialKind::Emission { radiance }
+                }
                 "mirror" => MaterialKind::Mirror { reflectance: self.color_of(last, "reflectance", Vec3::ONE)? },
                 "glass" => MaterialKind::Glass {
                     reflectance: self.color_of(last, "reflectance", Vec3::ONE)?,
