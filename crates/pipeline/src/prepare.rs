@@ -167,6 +167,12 @@ impl Job {
             }
             scene.environment = Some(map);
         }
+        if scene.camera.is_none() && desc.camera_file.is_none() {
+            warnings.push(format!(
+                "{}: the scene has no camera; viewing it from +z, framing its bounding box",
+                desc.scene.display()
+            ));
+        }
         let load_time = t0.elapsed();
         let hints = scene.render_settings.unwrap_or_default();
         let spp = desc.spp.or(hints.spp).unwrap_or(DEFAULT_SPP);
