@@ -93,6 +93,7 @@ mod brute;
 mod build;
 mod bvh;
 mod leaf;
+mod levels;
 mod shape;
 mod simd;
 mod sphere;
