@@ -1,5 +1,5 @@
 //! `pathtracer`: the command line. CS184's flags (`-s -l -m -t -r -f …`) with long names, plus
-//! the `info`, `bench` and `rays` subcommands.
+//! the `info`, `bench`, `rays`, `compare` and `view` subcommands.
 //!
 //! Run `pathtracer --help` for the options.
 // `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values: keep it.
@@ -13,6 +13,7 @@ mod mesh_input;
 mod rayfile;
 mod rays_cmd;
 mod render_cmd;
+mod view_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -49,6 +50,9 @@ enum Command {
     Rays(rays_cmd::RaysArgs),
     /// Compare an EXR image with a reference: relMSE, relMSE of 8×8 block means, mean luminance.
     Compare(compare::CompareArgs),
+    /// Open an interactive viewer in the browser: a local web server streaming the progressive
+    /// render, with camera moves, settings, the BVH, AOVs and the sample-rate map.
+    View(view_cmd::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -64,6 +68,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Rays(a)) => rays_cmd::run(a),
         Some(Command::Compare(a)) => compare::run(a),
+        Some(Command::View(a)) => view_cmd::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
