@@ -8,8 +8,9 @@
 //! - [`Engine::open`] loads the scene ([`SceneSource`]) and starts the render thread, which
 //!   calls the `on_frame` callback with a [`Frame`] after every pass.
 //! - [`Engine::restart`] cancels the pass under way (it stops at its next 32×32 tile) and
-//!   starts over with a new camera and [`Settings`]: first a **preview** (quarter resolution,
-//!   one sample per pixel, through the pixel centres) so a camera move answers at once, then
+//!   starts over with a new camera and [`Settings`]: first a **preview** (a quarter of the
+//!   resolution to begin with, then adapted between 1/2 and 1/16 so that it takes at most
+//!   50 ms; one sample per pixel, through the pixel centres) so a camera move answers at once, then
 //!   full-resolution passes until `settings.spp` samples per pixel are in.
 //! - [`Engine::png_bytes`], [`Engine::exr_bytes`], [`Engine::pixel`] read the full-resolution
 //!   accumulation; [`Engine::focus_distance`] and [`Engine::bvh_boxes`] query the geometry.
@@ -17,7 +18,7 @@
 //! # Passes (current implementation)
 //! Each full-resolution pass is one call of [`pathtracer_render::render`] with its own seed
 //! (`settings.seed + pass index`), so passes are independent; their films are summed here.
-//! Pass sizes are 2, 2, 4, 8, then 16 samples per pixel (the last one cut to reach the
+//! Pass sizes are 2, 2, 4, then 8 samples per pixel (the last one cut to reach the
 //! target). Not 1, 1, 2, …: the renderer sends the sample of a one-sample render through the
 //! pixel centre, which would bias the mean at edges and the pixel statistics (only a target
 //! of 1, or an odd one, ends with such a pass). With adaptive sampling the samples after the first pass are
@@ -48,7 +49,12 @@ use std::time::{Duration, Instant};
 pub const MAX_PIXELS: u64 = 1 << 24;
 /// Most samples per pixel one full-resolution pass takes (keeps frames coming and cancelling
 /// quick).
-pub const MAX_PASS_SPP: u32 = 16;
+pub const MAX_PASS_SPP: u32 = 8;
+/// The preview is rendered at 1/f of the resolution, f in this range, adapted so that it takes
+/// [`PREVIEW_BUDGET`] or less (f starts at 4).
+pub const PREVIEW_FACTORS: (u32, u32) = (2, 16);
+/// Longest a preview should take.
+pub const PREVIEW_BUDGET: Duration = Duration::from_millis(50);
 /// Largest target spp the controls accept.
 pub const MAX_SPP: u32 = 1 << 16;
 /// Largest max depth the controls accept.
@@ -503,6 +509,8 @@ struct Shared {
     wake: Condvar,
     cancel: AtomicBool,
     accum: Mutex<Arc<Accum>>,
+    /// The preview's downscaling factor.
+    preview_factor: std::sync::atomic::AtomicU32,
     on_frame: Box<dyn Fn(Frame) + Send + Sync>,
 }
 
@@ -626,6 +634,7 @@ impl Engine {
             wake: Condvar::new(),
             cancel: AtomicBool::new(false),
             accum: Mutex::new(Arc::new(Accum::default())),
+            preview_factor: std::sync::atomic::AtomicU32::new(4),
             on_frame: Box::new(on_frame),
         });
         let worker = {
@@ -828,12 +837,20 @@ fn run_job(shared: &Shared, generation: u64, camera: &Camera, job: &Job) {
     let rate =
         |out: &pathtracer_render::RenderOutput| out.stats.counters.rays as f64 / out.stats.time.as_secs_f64().max(1e-9);
 
-    // The preview: a quarter of the resolution, one sample per pixel.
-    let small = downscaled(camera, 4);
+    // The preview: 1/f of the resolution, one sample per pixel; f grows (×2) when the preview
+    // took longer than the budget and shrinks when it took under a quarter of it.
+    let factor = shared.preview_factor.load(Ordering::Relaxed);
+    let small = downscaled(camera, factor);
     let settings = RenderSettings { spp: 1, adaptive: None, ..job.render.clone() };
     let out = render(&scene, &small, &settings, &|_| {}, cancel);
     if out.stats.cancelled {
         return;
+    }
+    let (lo, hi) = PREVIEW_FACTORS;
+    if out.stats.time > PREVIEW_BUDGET && factor < hi {
+        shared.preview_factor.store(factor * 2, Ordering::Relaxed);
+    } else if out.stats.time < PREVIEW_BUDGET / 4 && factor > lo {
+        shared.preview_factor.store(factor / 2, Ordering::Relaxed);
     }
     let mut preview = Accum::new(small.width, small.height, job.post, job.view);
     preview.add(&out, 1);
@@ -847,9 +864,9 @@ fn run_job(shared: &Shared, generation: u64, camera: &Camera, job: &Job) {
     while done < job.spp {
         let n = match job.render.adaptive {
             Some(_) if done > 0 => job.spp - done,
-            // 2, 2, 4, 8, 16, 16, …: never a single sample (the renderer sends those through the
+            // 2, 2, 4, 8, 8, …: never a single sample (the renderer sends those through the
             // pixel centre) unless only one is left.
-            _ => (1u32 << pass.clamp(1, 4)).min(MAX_PASS_SPP).min(job.spp - done),
+            _ => (1u32 << pass.clamp(1, 3)).min(MAX_PASS_SPP).min(job.spp - done),
         };
         let settings = RenderSettings {
             spp: n,
@@ -962,7 +979,7 @@ mod tests {
         // Batch means over passes vs the spread of the pixel's mean over independent seeds.
         // Direct light on a diffuse wall: bounded samples (path tracing's caustics through the
         // glass sphere make rare fireflies, whose spread a dozen renders cannot measure).
-        let base = Settings { spp: 31, integrator: "direct".into(), max_depth: 1, ..Settings::default() };
+        let base = Settings { spp: 24, integrator: "direct".into(), max_depth: 1, ..Settings::default() };
         let (engine, rx) = open(base.clone());
         let _ = until_done(&rx, 1);
         let cam = engine.initial_camera().clone();
@@ -973,19 +990,48 @@ mod tests {
             let g = engine.restart(&cam, &Settings { seed: seed * 1000, ..base.clone() }).unwrap();
             let _ = until_done(&rx, g);
             let p = engine.pixel(x, y).unwrap();
-            assert_eq!((p.samples, p.passes), (31, 5));
+            assert_eq!((p.samples, p.passes), (24, 5));
             means.push(f64::from(p.mean[1]));
             var_sum += f64::from(p.std_error.unwrap()[1]).powi(2);
         }
         let m = means.iter().sum::<f64>() / runs as f64;
         let spread = (means.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (runs - 1) as f64).sqrt();
         let se = (var_sum / runs as f64).sqrt();
-        // Measured: RMS SE 0.00219 vs spread 0.00166 (the single-render variance of this pixel,
-        // 400 seeds, predicts 0.00216 for 31 samples; why the passes' sum varies less across
-        // seeds is not known yet). The estimator itself is checked exactly in
+        // Measured: RMS SE 0.00243 vs spread 0.00204 (the single-render variance of this pixel,
+        // over 400 seeds, predicts 0.00246 for 24 samples; why the sum of passes varies less
+        // across seeds is not known yet). The estimator itself is checked exactly in
         // `batch_means_estimate_the_standard_error`; this guards the engine's bookkeeping (a
-        // wrong sample count or pass count is off by √31 or more).
+        // wrong sample count or pass count is off by √24 or more).
         assert!(spread > 0.0 && se / spread > 0.67 && se / spread < 1.5, "RMS SE {se} vs spread {spread}");
+    }
+
+    #[test]
+    fn the_environment_is_chosen_among_the_files_given() {
+        let scenes = std::env::var_os("PATHTRACER_SCENES")
+            .map_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/scenes"), PathBuf::from);
+        let dir = scenes.join("../envmaps");
+        let files = [dir.join("city.exr"), dir.join("studio.exr")];
+        if !files.iter().all(|f| f.is_file()) {
+            println!("skipped: {} has no city.exr and studio.exr", dir.display());
+            return;
+        }
+        let (tx, rx) = mpsc::channel();
+        let tx = Mutex::new(tx);
+        let src = SceneSource { envmaps: files.to_vec(), ..source(48, 36) };
+        let base = Settings { spp: 2, max_depth: 1, envmap: 1, ..Settings::default() };
+        let (engine, _) = Engine::open(&src, base.clone(), move |f| {
+            let _ = tx.lock().unwrap().send(f);
+        })
+        .unwrap();
+        assert_eq!(engine.info().envmaps, ["none", "city.exr", "studio.exr"]);
+        let city = until_done(&rx, 1).pop().unwrap();
+        let cam = engine.initial_camera().clone();
+        let g = engine.restart(&cam, &Settings { envmap: 2, ..base.clone() }).unwrap();
+        let studio = until_done(&rx, g).pop().unwrap();
+        let g = engine.restart(&cam, &Settings { envmap: 0, ..base.clone() }).unwrap();
+        let none = until_done(&rx, g).pop().unwrap();
+        assert!(city.rgba8 != studio.rgba8 && studio.rgba8 != none.rgba8 && city.rgba8 != none.rgba8);
+        assert!(engine.restart(&cam, &Settings { envmap: 3, ..base }).is_err());
     }
 
     #[test]

@@ -10,7 +10,9 @@ const form = $('controls');
 const scratch = document.createElement('canvas');
 
 // What the browser tests look at.
-const viewer = (window.viewer = { frames: 0, header: null, state: null, bvhSegments: 0, lastPixel: null });
+// moveLatencies: ms from sending a camera move to the first frame of the restart it caused.
+const viewer = (window.viewer = { frames: 0, header: null, state: null, bvhSegments: 0, lastPixel: null, moveLatencies: [] });
+let awaiting = null; // { generation, t0 } of the last camera move
 
 let state = null;
 let bvh = { on: false, depth: 1 };
@@ -137,8 +139,13 @@ function connect() {
     ctx.drawImage(scratch, 0, 0, image.width, image.height);
     viewer.frames += 1;
     viewer.header = h;
+    if (awaiting && awaiting.generation && h.generation >= awaiting.generation) {
+      viewer.moveLatencies.push(performance.now() - awaiting.t0);
+      awaiting = null;
+    }
     const eta = Number.isFinite(h.eta_s) && !h.done ? ' · ETA ' + h.eta_s.toFixed(1) + ' s' : '';
-    const what = h.preview ? 'preview (¼ resolution)' : h.spp_done + ' / ' + h.spp_target + ' spp';
+    const what = h.preview ? 'preview (1/' + Math.round(image.width / h.width) + ' resolution)'
+      : h.spp_done + ' / ' + h.spp_target + ' spp';
     $('status').textContent = what + ' · ' + (h.rays_per_s / 1e6).toFixed(2) + ' Mrays/s' + eta +
       ' · ' + h.elapsed_s.toFixed(1) + ' s' + (h.done ? ' · done' : '');
     $('clients').textContent = h.clients > 1 ? h.clients + ' tabs share this view' : '';
@@ -166,8 +173,12 @@ async function flushCamera() {
   inFlight = true;
   try {
     let last = null;
+    const t0 = performance.now();
     for (const op of ops) last = await api('POST', '/api/camera', op);
-    if (last) applyState(last.state);
+    if (last) {
+      awaiting = { generation: last.generation, t0 };
+      applyState(last.state);
+    }
     if (bvh.on) await drawBvh();
   } catch (e) {
     showError(e.message);

@@ -3,15 +3,17 @@
 # runs viewer.test.mjs in headless Chromium (/usr/bin/chromium, Debian's package), then stops
 # the server with SIGINT (as Ctrl-C) and checks that it exits cleanly.
 #
-# Usage: crates/viewer/tests/browser/run.sh [SCENE] [extra `pathtracer view` flags…]
-# (default scene: scenes/cornell.dae, which is in the repository). Screenshots go to
-# target/viewer-screenshots/.
+# Usage: crates/viewer/tests/browser/run.sh [SCENE]
+# (default scene: scenes/cornell.dae, which is in the repository). VIEW_FLAGS replaces the
+# viewer's flags (default "-r 480 360 -s 64"); SCREENSHOT_SPP (default 64) is how many samples
+# per pixel the last screenshot waits for. Screenshots go to target/viewer-screenshots/.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../../../.." && pwd)"
 cd "$root"
 scene="${1:-scenes/cornell.dae}"
-shift || true
+case "$scene" in /*) ;; *) scene="$root/$scene" ;; esac
+read -r -a flags <<<"${VIEW_FLAGS:--r 480 360 -s 64}"
 
 if [ ! -x /usr/bin/chromium ] && [ -z "${CHROMIUM:-}" ]; then
   echo "error: /usr/bin/chromium is missing (apt-get install -y chromium)" >&2
@@ -26,8 +28,8 @@ port="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0))
 log="$root/target/viewer-screenshots/server.log"
 mkdir -p "$root/target/viewer-screenshots"
 camdir="$(mktemp -d)"
-(cd "$camdir" && exec "$root/target/release/pathtracer" view "$root/$scene" --no-open --port "$port" \
-  -r 480 360 -s 64 "$@") >"$log" 2>&1 &
+(cd "$camdir" && exec "$root/target/release/pathtracer" view "$scene" --no-open --port "$port" "${flags[@]}") \
+  >"$log" 2>&1 &
 server=$!
 cleanup() { kill "$server" 2>/dev/null || true; rm -rf "$camdir"; }
 trap cleanup EXIT

@@ -80,9 +80,29 @@ await test('a drag changes the view', async () => {
   await page.mouse.up();
   await fullFrame(page, g, 1);
   const after = await grab(page);
+  const lat = await page.evaluate(() => window.viewer.moveLatencies);
+  console.log(`     camera move → first frame of the new view: ${lat.map((v) => v.toFixed(0)).join(', ')} ms`);
   const diff = meanAbsDiff(before, after);
   assert.ok(diff > 2, `the image barely changed (mean difference ${diff.toFixed(2)} of 255)`);
   await page.screenshot({ path: join(shots, '02-dragged.png') });
+});
+
+await test('a camera move answers with a preview quickly', async () => {
+  const box = await page.locator('#image').boundingBox();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  const lat = [];
+  for (let i = 0; i < 7; i++) {
+    const g = await generation(page);
+    await fullFrame(page, g - 1, 2); // a full-resolution pass under way, as when a user moves
+    const n = await page.evaluate(() => window.viewer.moveLatencies.length);
+    await page.mouse.wheel(0, i % 2 ? 100 : -100);
+    await page.waitForFunction((k) => window.viewer.moveLatencies.length > k, n, { timeout: 5000 });
+    lat.push(await page.evaluate(() => window.viewer.moveLatencies.at(-1)));
+  }
+  lat.sort((a, b) => a - b);
+  const median = lat[lat.length >> 1];
+  console.log(`     wheel step → first frame of the new view: median ${median.toFixed(0)} ms (${lat.map((v) => v.toFixed(0)).join(', ')})`);
+  assert.ok(median < Number(process.env.MAX_MOVE_MS || 2000), `median ${median} ms`);
 });
 
 await test('switching to the normals integrator changes the image', async () => {
@@ -124,7 +144,8 @@ await test('the BVH view draws boxes and the arrow keys walk the levels', async 
   });
   assert.ok(drawn > 100, `only ${drawn} overlay pixels drawn`);
   console.log(`     levels ${l1} → ${await level()}, ${n1} → ${n2} edges, ${await page.locator('#bvh-info').textContent()}`);
-  await page.screenshot({ path: join(shots, '04-bvh.png') });
+  await fullFrame(page, (await generation(page)) - 1, 4, 60000);
+  await page.screenshot({ path: join(shots, 'viewer_bvh.png') });
   await page.keyboard.press('ArrowUp');
   await page.keyboard.press('v');
 });
@@ -132,17 +153,21 @@ await test('the BVH view draws boxes and the arrow keys walk the levels', async 
 await test('traversal requests are refused', async () => {
   const statuses = await page.evaluate(async () => {
     const out = [];
-    for (const p of ['/%2e%2e/%2e%2e/etc/passwd', '/..%2f..%2fCargo.toml', '/app.js%2f..%2f..%2fCargo.toml']) {
+    // (Chromium resolves `/../` and `/%2e%2e/` itself before sending; these it sends as they are.)
+    for (const p of ['/..%2f..%2fCargo.toml', '/app.js%2f..%2f..%2fCargo.toml', '/api/pixel?x=0&y=..%2f..%2f']) {
       out.push((await fetch(p)).status);
     }
     return out;
   });
   assert.deepEqual(statuses, [400, 400, 400]);
-  // A raw `/../` (browsers normalise it away before sending; node's http does not).
-  const raw = await new Promise((resolve, reject) => {
-    http.get(new URL(url), { path: '/../../etc/passwd' }, (r) => { r.resume(); resolve(r.statusCode); }).on('error', reject);
-  });
-  assert.equal(raw, 400);
+  // Raw `/../` and `%2e%2e` as a client other than a browser sends them (node's http does not
+  // normalise paths).
+  for (const path of ['/../../etc/passwd', '/%2e%2e/%2e%2e/etc/passwd', '/%2E%2E%5cCargo.toml']) {
+    const raw = await new Promise((resolve, reject) => {
+      http.get(new URL(url), { path }, (r) => { r.resume(); resolve(r.statusCode); }).on('error', reject);
+    });
+    assert.equal(raw, 400, path);
+  }
   const page404 = await page.evaluate(async () => (await fetch('/etc/passwd')).status);
   assert.equal(page404, 404);
 });
