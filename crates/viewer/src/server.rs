@@ -118,7 +118,6 @@ impl AppState {
 }
 
 /// A channel for the engine's frames: give the sender's closure to [`Engine::open`].
-#[must_use]
 pub fn frame_channel() -> (impl Fn(Frame) + Send + Sync + 'static, watch::Receiver<Option<Arc<Frame>>>) {
     let (tx, rx) = watch::channel(None);
     (
