@@ -19,7 +19,8 @@
 //! Only these routes exist; no request names a file. Any path holding `..`, an encoded dot or
 //! slash (`%2e`, `%2f`, `%5c`) or a backslash is refused with 400 before routing. When the
 //! server listens on a loopback address, requests whose `Host` is not a loopback name are
-//! refused with 403 (a web page elsewhere cannot reach the viewer by DNS rebinding). Request
+//! refused with 403 (a web page elsewhere cannot reach the viewer by DNS rebinding), and so are
+//! requests whose `Origin` is another site (cross-site form posts, WebSockets). Request
 //! bodies are limited to [`MAX_BODY`] bytes and WebSocket messages from the page to
 //! [`MAX_WS_MESSAGE`]. Every tab sees the same render and camera: the page shows how many tabs
 //! share it.
@@ -150,6 +151,14 @@ pub fn is_traversal(path: &str) -> bool {
         || lower.contains('\\')
 }
 
+/// Whether an `Origin` header names the page this server serves (`http://HOST`): other web
+/// pages could otherwise drive the viewer with simple cross-site requests or read the frames
+/// over a WebSocket (which the same-origin policy does not cover).
+#[must_use]
+pub fn same_origin(origin: &str, host: Option<&str>) -> bool {
+    host.is_some_and(|h| origin.strip_prefix("http://").or_else(|| origin.strip_prefix("https://")) == Some(h))
+}
+
 fn error(status: StatusCode, message: impl Into<String>) -> Response {
     (status, axum::Json(json!({ "error": message.into() }))).into_response()
 }
@@ -161,11 +170,14 @@ pub fn router(state: Arc<AppState>, loopback_only: bool) -> Router {
         if is_traversal(&raw) || req.uri().query().is_some_and(is_traversal) {
             return error(StatusCode::BAD_REQUEST, "path traversal refused");
         }
-        if loopback_only
-            && let Some(host) = req.headers().get(header::HOST)
-            && !host.to_str().is_ok_and(is_loopback_host)
-        {
+        let host = req.headers().get(header::HOST).and_then(|h| h.to_str().ok());
+        if loopback_only && req.headers().contains_key(header::HOST) && !host.is_some_and(is_loopback_host) {
             return error(StatusCode::FORBIDDEN, "this viewer only answers requests for localhost");
+        }
+        if let Some(origin) = req.headers().get(header::ORIGIN)
+            && !same_origin(origin.to_str().unwrap_or(""), host)
+        {
+            return error(StatusCode::FORBIDDEN, "requests from other web pages are refused");
         }
         next.run(req).await
     };
@@ -654,6 +666,19 @@ mod tests {
         assert_eq!(call(&app, "GET", "/api/pixel?x=1&y=..%2f", "").await.0, StatusCode::BAD_REQUEST);
         let req = Request::builder().uri("/").header(header::HOST, "evil.example:8080").body(Body::empty()).unwrap();
         assert_eq!(app.clone().oneshot(req).await.unwrap().status(), StatusCode::FORBIDDEN);
+        // Another web page's requests (its Origin) are refused, the page's own are not.
+        let from = |origin: &str| {
+            Request::builder()
+                .method("POST")
+                .uri("/api/camera")
+                .header(header::HOST, "127.0.0.1:8080")
+                .header(header::ORIGIN, origin)
+                .body(Body::from(r#"{"op":"reset"}"#))
+                .unwrap()
+        };
+        assert_eq!(app.clone().oneshot(from("http://evil.example")).await.unwrap().status(), StatusCode::FORBIDDEN);
+        assert_eq!(app.clone().oneshot(from("http://127.0.0.1:9999")).await.unwrap().status(), StatusCode::FORBIDDEN);
+        assert_eq!(app.clone().oneshot(from("http://127.0.0.1:8080")).await.unwrap().status(), StatusCode::OK);
         for host in ["localhost:1", "127.0.0.1", "[::1]:8080", "LOCALHOST"] {
             assert!(is_loopback_host(host), "{host}");
         }
