@@ -541,6 +541,9 @@ pub fn serve(
                  machine's CPU (the viewer has no authentication); use the default 127.0.0.1 and an SSH tunnel instead"
             );
         }
+        // Listen for Ctrl-C before the URL is printed, so that no SIGINT goes unhandled.
+        #[cfg(unix)]
+        let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
         let (stop_tx, stop_rx) = watch::channel(false);
         let state = Arc::new(make_state(stop_rx));
         let host = if local.ip().is_unspecified() { "127.0.0.1".to_string() } else { local.ip().to_string() };
@@ -552,6 +555,9 @@ pub fn serve(
         }
         let app = router(state.clone(), loopback);
         let shutdown = async move {
+            #[cfg(unix)]
+            sigint.recv().await;
+            #[cfg(not(unix))]
             let _ = tokio::signal::ctrl_c().await;
             eprintln!("viewer: stopping");
             let _ = stop_tx.send(true);
