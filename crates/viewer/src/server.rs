@@ -762,6 +762,8 @@ mod tests {
         assert_eq!(call(&app, "GET", "/api/pixel?x=640&y=24", "").await.0, StatusCode::NOT_FOUND);
         let (st, png) = call(&app, "GET", "/api/image.png", "").await;
         assert_eq!((st, &png[1..4]), (StatusCode::OK, &b"PNG"[..]));
+        let (st, exr) = call(&app, "GET", "/api/image.exr", "").await;
+        assert_eq!((st, &exr[..4]), (StatusCode::OK, &[0x76, 0x2f, 0x31, 0x01][..]));
         let f = frames.borrow().clone().unwrap();
         let msg = encode_frame(&f, 3);
         let n = u32::from_le_bytes(msg[..4].try_into().unwrap()) as usize;
