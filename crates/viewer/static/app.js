@@ -261,12 +261,15 @@ async function inspect(x, y) {
 
 // ---- BVH -----------------------------------------------------------------------------------
 
+let bvhRequest = 0; // only the latest request draws (an older answer may come later)
 async function drawBvh() {
+  const token = ++bvhRequest;
   octx.clearRect(0, 0, overlay.width, overlay.height);
   viewer.bvhSegments = 0;
   if (!bvh.on) { $('bvh-info').textContent = ''; return; }
   try {
     const b = await api('GET', '/api/bvh?depth=' + bvh.depth);
+    if (token !== bvhRequest || !bvh.on) return;
     bvh.depth = b.depth;
     $('bvh-depth').textContent = b.depth + ' / ' + b.max_depth;
     $('bvh-info').textContent = b.nodes + ' nodes holding ' + b.prims + ' primitives' +

@@ -148,6 +148,16 @@ await test('the BVH view draws boxes and the arrow keys walk the levels', async 
   await page.screenshot({ path: join(shots, 'viewer_bvh.png') });
   await page.keyboard.press('ArrowUp');
   await page.keyboard.press('v');
+  // Off means off, even with the answer to ArrowUp still on its way.
+  await page.waitForTimeout(500);
+  const left = await page.evaluate(() => {
+    const c = document.getElementById('overlay');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++;
+    return n;
+  });
+  assert.equal(left, 0, 'boxes still drawn after V turned them off');
 });
 
 await test('traversal requests are refused', async () => {
