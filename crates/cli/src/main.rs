@@ -1,5 +1,5 @@
 //! `pathtracer`: the command line. CS184's flags (`-s -l -m -t -r -f …`) with long names, plus
-//! the `info`, `bench` and `rays` subcommands.
+//! the `info`, `bench`, `rays`, `compare` and `view` subcommands.
 //!
 //! Run `pathtracer --help` for the options.
 // `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values: keep it.
@@ -14,6 +14,7 @@ mod mesh_input;
 mod rayfile;
 mod rays_cmd;
 mod render_cmd;
+mod view_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -53,6 +54,9 @@ enum Command {
     /// Merge renders of one scene and settings with disjoint sample ranges (`--sample-offset`)
     /// into one film: `pathtracer merge -o OUT.exr IN.exr…`.
     Merge(merge_cmd::MergeArgs),
+    /// Open an interactive viewer in the browser: a local web server streaming the progressive
+    /// render, with camera moves, settings, the BVH, AOVs and the sample-rate map.
+    View(view_cmd::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +74,7 @@ fn main() -> ExitCode {
         Some(Command::Rays(a)) => rays_cmd::run(a),
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Merge(a)) => merge_cmd::run(a),
+        Some(Command::View(a)) => view_cmd::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

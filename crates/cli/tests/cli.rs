@@ -517,7 +517,7 @@ fn split_renders_merge_into_the_whole_and_bad_merges_are_refused() {
     let d_exr = other_dir.join("d.exr");
     assert_fails(&pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", d_exr.to_str().unwrap()]), &["different scenes"]);
     pathtracer_film::write_image(
-        &pathtracer_film::Image { width: 64, height: 48, pixels: vec![glam::Vec3::ONE; 64 * 48] },
+        &pathtracer_film::Image { width: 64, height: 48, pixels: vec![pathtracer_math::Vec3::ONE; 64 * 48] },
         &dir.join("plain.exr"),
     )
     .unwrap();
