@@ -186,7 +186,7 @@ struct TileWork {
 fn converged(adaptive: Option<Adaptive>, p: &PixelState) -> bool {
     let Some(a) = adaptive else { return false };
     let n = p.count;
-    if n <= 1 || n % a.batch != 0 {
+    if n <= 1 || !n.is_multiple_of(a.batch) {
         return false;
     }
     let nf = f64::from(n);

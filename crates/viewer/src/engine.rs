@@ -1053,6 +1053,7 @@ mod tests {
                     sample_counts: vec![n],
                     aovs: None,
                     stats: Default::default(),
+                    state: pathtracer_film::FilmState::new(1, 1, [0, 0, 1, 1], 0, false),
                 };
                 acc.add(&out, n);
             }

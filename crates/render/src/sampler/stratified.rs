@@ -27,7 +27,7 @@ impl StratifiedSampler {
     pub fn new(seed: u64, sample_count: u32) -> Self {
         let n = sample_count.max(1);
         let mut nx = (f64::from(n).sqrt().floor() as u32).max(1);
-        while n % nx != 0 {
+        while !n.is_multiple_of(nx) {
             nx -= 1;
         }
         Self { seed, n, nx, ny: n / nx, key: 0, r: 0, dim: Dims::FIRST }
