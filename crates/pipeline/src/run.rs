@@ -5,10 +5,14 @@ use pathtracer_render::{RayCounters, render_pass};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// A pass is sized so that it takes about this long (from the speed of the previous pass), so
-/// that a cancel, a checkpoint or a look at the image is never far away. The image does not
-/// depend on the pass sizes.
-const PASS_TARGET: Duration = Duration::from_millis(500);
+/// Passes are sized (from the speed of the previous pass) so that one tile's share of a pass
+/// takes about this long: a cancel waits for at most that (the tiles in flight finish their
+/// pass), while the passes stay long enough that the wait at their ends (the last tiles) costs
+/// little. The image does not depend on the pass sizes.
+const TILE_PASS_TARGET: Duration = Duration::from_millis(40);
+/// Bounds on a pass's length, whatever the number of tiles: progress, checkpoints and a look
+/// at the image come at least this often.
+const PASS_TIME_RANGE: (Duration, Duration) = (Duration::from_millis(250), Duration::from_secs(4));
 
 /// How far a running job is, reported after every tile.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -75,6 +79,10 @@ impl Job {
         let mut level = self.film.count_range().0.min(spp);
         let mut increment = 1u32;
         let mut last_checkpoint = Instant::now();
+        let [_, _, rw, rh] = self.film.meta.region;
+        let tiles = rw.div_ceil(pathtracer_render::TILE_SIZE) * rh.div_ceil(pathtracer_render::TILE_SIZE);
+        let pass_target = (TILE_PASS_TARGET.as_secs_f64() * f64::from(tiles) / self.threads as f64)
+            .clamp(PASS_TIME_RANGE.0.as_secs_f64(), PASS_TIME_RANGE.1.as_secs_f64());
         while level < spp {
             if cancel.load(Ordering::Relaxed) {
                 stats.cancelled = true;
@@ -113,10 +121,10 @@ impl Job {
                 passes: stats.passes,
                 elapsed: start.elapsed(),
             });
-            // Size the next pass to take about PASS_TARGET: double the increment while passes
-            // are short, shrink it when one was long.
+            // Size the next pass to take about `pass_target`: double the increment while
+            // passes are short, shrink it when one was long.
             let per_level = pass_start.elapsed().as_secs_f64().max(1e-6) / f64::from(advanced.max(1));
-            let fit = (PASS_TARGET.as_secs_f64() / per_level).floor().max(1.0);
+            let fit = (pass_target / per_level).floor().max(1.0);
             increment = (f64::from(increment) * 2.0).min(fit).min(f64::from(u32::MAX)) as u32;
             if let Some(every) = self.desc.checkpoint
                 && last_checkpoint.elapsed() >= every
