@@ -103,15 +103,15 @@ pub struct RenderArgs {
 
     /// Fresnel term of glass: `exact` (unpolarised dielectric Fresnel) or `schlick` (Schlick's
     /// approximation, as the CS184 write-up describes).
-    #[arg(long, value_name = "MODEL", default_value = "exact", value_parser = ["exact", "schlick"])]
+    #[arg(long, value_name = "MODEL", default_value = "exact", value_parser = names(FresnelModel::ALL))]
     pub fresnel: String,
 
     /// Microfacet distribution of the CGL `microfacet` conductors: `beckmann` (CS184's) or `ggx`.
-    #[arg(long, value_name = "D", default_value = "beckmann", value_parser = ["beckmann", "ggx"])]
+    #[arg(long, value_name = "D", default_value = "beckmann", value_parser = names(MicrofacetDistribution::ALL))]
     pub microfacet: String,
 
     /// How the environment map is sampled: `importance` (luminance × sin θ) or `uniform`.
-    #[arg(long = "env-sampling", value_name = "HOW", default_value = "importance", value_parser = ["importance", "uniform"])]
+    #[arg(long = "env-sampling", value_name = "HOW", default_value = "importance", value_parser = names(EnvSampling::ALL))]
     pub env_sampling: String,
 
     /// Thin-lens aperture radius (0: a pinhole, everything sharp).
@@ -213,6 +213,10 @@ pub const AFTER_HELP: &str = "Examples:
   pathtracer scenes/cornell.dae -f cornell.png
   pathtracer --integrator normals -s 4 -r 480 360 -f gems.png CBgems.dae";
 
+fn names<T>(all: &'static [(&'static str, T)]) -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(all.iter().map(|(n, _)| *n))
+}
+
 fn direct_names() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(DirectStrategy::ALL.iter().map(|(n, _)| *n))
 }
@@ -245,7 +249,7 @@ fn job_desc(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<JobDesc> 
     Ok(JobDesc {
         scene,
         envmap: args.envmap.clone(),
-        env_sampling: if args.env_sampling == "uniform" { EnvSampling::Uniform } else { EnvSampling::Importance },
+        env_sampling: EnvSampling::from_name(&args.env_sampling).context("unknown environment sampling")?,
         bvh: args.bvh.options(),
         camera_file: args.camera_file.clone(),
         lens_radius: args.lens_radius,
@@ -269,12 +273,9 @@ fn job_desc(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<JobDesc> 
             _ => BounceFilter::All,
         },
         bxdf_options: BxdfOptions {
-            fresnel: if args.fresnel == "schlick" { FresnelModel::Schlick } else { FresnelModel::Exact },
-            conductor_distribution: if args.microfacet == "ggx" {
-                MicrofacetDistribution::Ggx
-            } else {
-                MicrofacetDistribution::Beckmann
-            },
+            fresnel: FresnelModel::from_name(&args.fresnel).context("unknown Fresnel model")?,
+            conductor_distribution: MicrofacetDistribution::from_name(&args.microfacet)
+                .context("unknown microfacet distribution")?,
             ..BxdfOptions::default()
         },
         adaptive,

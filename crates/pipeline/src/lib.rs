@@ -41,6 +41,6 @@ pub use job::{
     DEFAULT_LIGHT_SAMPLES, DEFAULT_MAX_DEPTH, DEFAULT_RESOLUTION, DEFAULT_SPP, JobDesc, MAX_PIXELS, OutputDesc,
 };
 pub use merge::{merge_files, merge_films};
-pub use output::{Written, state_path_for};
+pub use output::{Written, processed_image, state_path_for};
 pub use prepare::{Job, SceneCounts};
 pub use run::{Progress, RunStats};

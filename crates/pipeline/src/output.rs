@@ -1,6 +1,7 @@
 //! Finishing a job: denoise, post-process, crop and write the image, its film state and the
 //! sample-rate map.
 use crate::error::PipelineError;
+use crate::job::OutputDesc;
 use crate::prepare::Job;
 use pathtracer_film::{DenoiseParams, FilmState, Image, OutputFormat};
 use std::path::{Path, PathBuf};
@@ -14,6 +15,26 @@ pub struct Written {
     pub state: Option<PathBuf>,
     /// The sample-rate map (adaptive sampling).
     pub rate_map: Option<PathBuf>,
+}
+
+/// The image `output` makes of `film`: denoised with the AOV-guided filter if it asks (and the
+/// film has AOVs), then post-processed if `apply_post`; `None` when that is the plain mean.
+/// What [`Job::image`] shows; a front end that merges films applies it to the merged one.
+#[must_use]
+pub fn processed_image(film: &FilmState, output: &OutputDesc, apply_post: bool) -> Option<Image> {
+    let mut image = None;
+    if output.denoise
+        && let Some((albedo, normal, depth)) = film.aov_images()
+    {
+        let aovs =
+            pathtracer_film::Aovs { albedo: albedo.pixels, normal: normal.pixels, depth: depth.pixels.iter().map(|d| d.x).collect() };
+        image = Some(pathtracer_film::denoise(&film.image(), &aovs, &DenoiseParams::default()));
+    }
+    if apply_post && !output.post.is_identity() {
+        let img = image.unwrap_or_else(|| film.image());
+        image = Some(pathtracer_film::apply(&img, &output.post));
+    }
+    image
 }
 
 /// Where a PNG render keeps its film state when one is needed (interrupt, checkpoint):
@@ -39,22 +60,7 @@ impl Job {
     /// The processed image, or `None` when the output shows the plain mean.
     fn processed(&self) -> Option<Image> {
         let out = &self.desc.output;
-        let mut image = None;
-        if out.denoise
-            && let Some((albedo, normal, depth)) = self.film.aov_images()
-        {
-            let aovs = pathtracer_film::Aovs {
-                albedo: albedo.pixels,
-                normal: normal.pixels,
-                depth: depth.pixels.iter().map(|d| d.x).collect(),
-            };
-            image = Some(pathtracer_film::denoise(&self.film.image(), &aovs, &DenoiseParams::default()));
-        }
-        if !out.post.is_identity() && (!self.is_exr() || out.post_exr) {
-            let img = image.unwrap_or_else(|| self.film.image());
-            image = Some(pathtracer_film::apply(&img, &out.post));
-        }
-        image
+        processed_image(&self.film, out, !self.is_exr() || out.post_exr)
     }
 
     /// The cell to crop to, if the output is cropped.

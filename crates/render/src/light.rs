@@ -45,6 +45,18 @@ pub enum EnvSampling {
     Uniform,
 }
 
+impl EnvSampling {
+    /// All strategies with their command-line names.
+    pub const ALL: &'static [(&'static str, EnvSampling)] =
+        &[("importance", EnvSampling::Importance), ("uniform", EnvSampling::Uniform)];
+
+    /// The strategy called `name`.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().find(|(n, _)| *n == name).map(|&(_, k)| k)
+    }
+}
+
 /// An environment map light: radiance from every direction, looked up bilinearly.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvironmentLight {

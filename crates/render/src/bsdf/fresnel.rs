@@ -21,6 +21,18 @@ pub enum FresnelModel {
 }
 
 impl FresnelModel {
+    /// All models with their command-line names.
+    pub const ALL: &'static [(&'static str, FresnelModel)] =
+        &[("exact", FresnelModel::Exact), ("schlick", FresnelModel::Schlick)];
+
+    /// The model called `name`.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().find(|(n, _)| *n == name).map(|&(_, k)| k)
+    }
+}
+
+impl FresnelModel {
     /// Reflectance for `cos_i` (signed, against the normal) and `eta = η_inside/η_outside`.
     #[must_use]
     pub fn reflectance(self, cos_i: f32, eta: f32) -> f32 {

@@ -35,6 +35,18 @@ pub enum MicrofacetDistribution {
     Ggx,
 }
 
+impl MicrofacetDistribution {
+    /// All distributions with their command-line names.
+    pub const ALL: &'static [(&'static str, MicrofacetDistribution)] =
+        &[("beckmann", MicrofacetDistribution::Beckmann), ("ggx", MicrofacetDistribution::Ggx)];
+
+    /// The distribution called `name`.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().find(|(n, _)| *n == name).map(|&(_, k)| k)
+    }
+}
+
 /// An isotropic microfacet distribution of roughness `alpha` (for Beckmann the RMS slope of the
 /// microsurface; for GGX the width parameter of the slope distribution).
 #[derive(Clone, Copy, Debug, PartialEq)]
