@@ -61,7 +61,7 @@ def test_bad_settings_are_value_errors(kwargs, match):
 
 
 def test_bad_setting_message_matches_cli(tmp_path):
-    cli = cli_error_message(CORNELL, "-s", "1", "-r", "8", "8", "-b", "-1", "-f", tmp_path / "o.png")
+    cli = cli_error_message(CORNELL, "-s", "1", "-r", "8", "8", "--lens-radius=-1", "-f", tmp_path / "o.png")
     with pytest.raises(ValueError) as e:
         pathtracer.render(CORNELL, spp=1, resolution=(8, 8), lens_radius=-1.0)
     # The CLI names the flag, the package the keyword; the rest is the same.
