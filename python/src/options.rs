@@ -131,7 +131,8 @@ fn aovs_option(options: Option<&Bound<'_, PyDict>>) -> PyResult<bool> {
     if let Ok(b) = v.extract::<bool>() {
         return Ok(b);
     }
-    let names: Vec<String> = v.extract().map_err(|_| PyTypeError::new_err("aovs: expected a bool or a list of names"))?;
+    let names: Vec<String> =
+        v.extract().map_err(|_| PyTypeError::new_err("aovs: expected a bool or a list of names"))?;
     for n in &names {
         if !["albedo", "normal", "depth"].contains(&n.as_str()) {
             return Err(value_error("aovs", format!("'{n}'"), "unknown (one of: albedo, normal, depth)"));

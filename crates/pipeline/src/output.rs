@@ -26,8 +26,11 @@ pub fn processed_image(film: &FilmState, output: &OutputDesc, apply_post: bool) 
     if output.denoise
         && let Some((albedo, normal, depth)) = film.aov_images()
     {
-        let aovs =
-            pathtracer_film::Aovs { albedo: albedo.pixels, normal: normal.pixels, depth: depth.pixels.iter().map(|d| d.x).collect() };
+        let aovs = pathtracer_film::Aovs {
+            albedo: albedo.pixels,
+            normal: normal.pixels,
+            depth: depth.pixels.iter().map(|d| d.x).collect(),
+        };
         image = Some(pathtracer_film::denoise(&film.image(), &aovs, &DenoiseParams::default()));
     }
     if apply_post && !output.post.is_identity() {
