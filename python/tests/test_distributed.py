@@ -83,7 +83,7 @@ def test_killed_worker_is_retried_and_counted_once(cluster):
     pid_dir = cluster
     for f in os.listdir(pid_dir):
         os.remove(os.path.join(pid_dir, f))
-    kw = dict(spp=48, resolution=(96, 72), max_depth=5)
+    kw = dict(spp=64, resolution=(160, 120), max_depth=5)  # chunks of about a second each
     local = pathtracer.render(CORNELL, **kw)
     killed = []
 
@@ -92,7 +92,7 @@ def test_killed_worker_is_retried_and_counted_once(cluster):
         while time.time() < deadline:
             files = sorted(os.listdir(pid_dir))
             if files:
-                time.sleep(0.3)  # let it get into rendering
+                time.sleep(0.1)  # let it get into rendering
                 pid = int(files[0].split("-")[1])
                 os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
@@ -106,8 +106,8 @@ def test_killed_worker_is_retried_and_counted_once(cluster):
     assert killed, "no task was seen starting"
     starts = os.listdir(pid_dir)
     assert len(starts) > 4, f"the killed task was not re-run: task starts {sorted(starts)}"
-    assert film.ranges == [(0, 48)], film.ranges
-    assert (film.counts == 48).all()
+    assert film.ranges == [(0, 64)], film.ranges
+    assert (film.counts == 64).all()
     assert max_rel_diff(film.image, local) <= 1e-5
 
 
