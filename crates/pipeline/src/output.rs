@@ -1,8 +1,9 @@
 //! Finishing a job: denoise, post-process, crop and write the image, its film state and the
 //! sample-rate map.
 use crate::error::PipelineError;
+use crate::job::OutputDesc;
 use crate::prepare::Job;
-use pathtracer_film::{DenoiseOptions, FilmState, Image, OutputFormat};
+use pathtracer_film::{DenoiseOptions, Denoiser, FilmState, Image, OutputFormat};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -17,6 +18,63 @@ pub struct Written {
     pub rate_map: Option<PathBuf>,
     /// Time spent denoising, when the image was denoised.
     pub denoise_time: Option<Duration>,
+}
+
+/// The image a film shows once the output's processing is applied: denoised with `denoiser`
+/// (`noisy_aux`: the AOVs are noisy, e.g. under depth of field), then post-processed when
+/// `apply_post`; `None` when nothing applies (the plain mean). Also the time spent denoising.
+///
+/// # Errors
+/// [`PipelineError::Film`] when the denoiser fails.
+pub fn processed_image(
+    film: &FilmState,
+    output: &OutputDesc,
+    denoiser: Option<Denoiser>,
+    noisy_aux: bool,
+    apply_post: bool,
+) -> Result<(Option<Image>, Option<Duration>), PipelineError> {
+    let mut image = None;
+    let mut denoise_time = None;
+    if let Some(denoiser) = denoiser
+        && let Some((albedo, normal, depth)) = film.aov_images()
+    {
+        let aovs = pathtracer_film::Aovs {
+            albedo: albedo.pixels,
+            normal: normal.pixels,
+            depth: depth.pixels.iter().map(|d| d.x).collect(),
+        };
+        let options =
+            DenoiseOptions { noisy_aux, oidn_library: output.oidn_library.clone(), ..DenoiseOptions::default() };
+        let t = Instant::now();
+        image = Some(pathtracer_film::denoise_with(denoiser, &film.image(), &aovs, &options)?);
+        denoise_time = Some(t.elapsed());
+    }
+    if apply_post && !output.post.is_identity() {
+        let img = image.unwrap_or_else(|| film.image());
+        image = Some(pathtracer_film::apply(&img, &output.post));
+    }
+    Ok((image, denoise_time))
+}
+
+/// The denoiser `output` asks for, as it can run here: OIDN when its library loads; else, with
+/// [`OutputDesc::denoise_fallback`], the à-trous filter and a warning saying why.
+///
+/// # Errors
+/// [`PipelineError::Film`] when OIDN is asked for without fallback and cannot be loaded.
+pub fn resolve_denoiser(output: &OutputDesc) -> Result<(Option<Denoiser>, Option<String>), PipelineError> {
+    match output.denoise {
+        Some(Denoiser::Oidn) => {
+            let options = DenoiseOptions { oidn_library: output.oidn_library.clone(), ..Default::default() };
+            match pathtracer_film::denoiser_available(Denoiser::Oidn, &options) {
+                Ok(_) => Ok((Some(Denoiser::Oidn), None)),
+                Err(e) if output.denoise_fallback => {
+                    Ok((Some(Denoiser::Atrous), Some(format!("{e}; denoising with the à-trous filter instead"))))
+                }
+                Err(e) => Err(e.into()),
+            }
+        }
+        other => Ok((other, None)),
+    }
 }
 
 /// Where a PNG render keeps its film state when one is needed (interrupt, checkpoint):
@@ -45,30 +103,7 @@ impl Job {
     /// denoising.
     fn processed(&self) -> Result<(Option<Image>, Option<Duration>), PipelineError> {
         let out = &self.desc.output;
-        let mut image = None;
-        let mut denoise_time = None;
-        if let Some(denoiser) = self.denoiser
-            && let Some((albedo, normal, depth)) = self.film.aov_images()
-        {
-            let aovs = pathtracer_film::Aovs {
-                albedo: albedo.pixels,
-                normal: normal.pixels,
-                depth: depth.pixels.iter().map(|d| d.x).collect(),
-            };
-            let options = DenoiseOptions {
-                noisy_aux: self.camera.lens.radius > 0.0,
-                oidn_library: out.oidn_library.clone(),
-                ..DenoiseOptions::default()
-            };
-            let t = Instant::now();
-            image = Some(pathtracer_film::denoise_with(denoiser, &self.film.image(), &aovs, &options)?);
-            denoise_time = Some(t.elapsed());
-        }
-        if !out.post.is_identity() && (!self.is_exr() || out.post_exr) {
-            let img = image.unwrap_or_else(|| self.film.image());
-            image = Some(pathtracer_film::apply(&img, &out.post));
-        }
-        Ok((image, denoise_time))
+        processed_image(&self.film, out, self.denoiser, self.camera.lens.radius > 0.0, !self.is_exr() || out.post_exr)
     }
 
     /// The cell to crop to, if the output is cropped.

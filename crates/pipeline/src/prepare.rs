@@ -1,7 +1,7 @@
 //! Preparing a job: load, validate and build everything a render needs.
 use crate::error::{PipelineError, Setting};
 use crate::job::{DEFAULT_LIGHT_SAMPLES, DEFAULT_MAX_DEPTH, DEFAULT_RESOLUTION, DEFAULT_SPP, JobDesc, MAX_PIXELS};
-use pathtracer_film::{DenoiseOptions, Denoiser, FilmState, OutputFormat, job_differences};
+use pathtracer_film::{Denoiser, FilmState, OutputFormat, job_differences};
 use pathtracer_render::{Camera, RenderScene, RenderSettings};
 use pathtracer_scene::CameraRule;
 use sha2::{Digest, Sha256};
@@ -207,20 +207,8 @@ impl Job {
         if let Some(p) = &rate_map {
             pathtracer_film::check_writable(p)?;
         }
-        let denoiser = match desc.output.denoise {
-            Some(Denoiser::Oidn) => {
-                let options = DenoiseOptions { oidn_library: desc.output.oidn_library.clone(), ..Default::default() };
-                match pathtracer_film::denoiser_available(Denoiser::Oidn, &options) {
-                    Ok(_) => Some(Denoiser::Oidn),
-                    Err(e) if desc.output.denoise_fallback => {
-                        warnings.push(format!("{e}; denoising with the à-trous filter instead"));
-                        Some(Denoiser::Atrous)
-                    }
-                    Err(e) => return Err(e.into()),
-                }
-            }
-            other => other,
-        };
+        let (denoiser, warning) = crate::output::resolve_denoiser(&desc.output)?;
+        warnings.extend(warning);
         let counts = SceneCounts {
             triangles: scene.triangle_count(),
             spheres: scene.spheres.len(),
