@@ -15,22 +15,22 @@
 //! - [`Engine::png_bytes`], [`Engine::exr_bytes`], [`Engine::pixel`] read the full-resolution
 //!   accumulation; [`Engine::focus_distance`] and [`Engine::bvh_boxes`] query the geometry.
 //!
-//! # Passes (current implementation)
-//! Each full-resolution pass is one call of [`pathtracer_render::render`] with its own seed
-//! (`settings.seed + pass index`), so passes are independent; their films are summed here.
-//! Pass sizes are 2, 2, 4, then 8 samples per pixel (the last one cut to reach the
-//! target). Not 1, 1, 2, …: the renderer sends the sample of a one-sample render through the
-//! pixel centre, which would bias the mean at edges and the pixel statistics (only a target
-//! of 1, or an odd one, ends with such a pass). With adaptive sampling the samples after the first pass are
-//! one adaptive render (the stopping rule needs all of a pixel's samples in one call), as CS184
-//! does it; the sample-rate map then shows that pass's counts.
+//! # Passes
+//! The full-resolution passes are the library's progressive render
+//! ([`pathtracer_render::render_pass`] on one `pathtracer_film::FilmState`): 1, 1, 2, 4, then
+//! 8 samples per pixel a pass, every pixel continuing at its own sample index, so after the
+//! last pass the image is exactly what `pathtracer -s N` renders with the same settings (the
+//! sampler's stratification included), and adaptive sampling (`-a`) stays progressive (each
+//! pixel keeps CS184's stopping rule across passes). Only the preview is a render of its own.
 //!
 //! # Pixel statistics
 //! Per pixel the engine keeps, per channel, the sum S = Σ nᵢ mᵢ and the weighted sum of squares
 //! Q = Σ nᵢ mᵢ² over passes i with nᵢ samples of mean mᵢ. With N = Σ nᵢ and k passes, the mean
 //! is M = S/N and the variance of one sample is estimated by batch means,
 //! σ̂² = (Q − N M²)/(k − 1) (unbiased: E[nᵢ (mᵢ − M)²] sums to (k − 1) σ²), so the standard
-//! error of the mean is √(σ̂²/N). It needs k ≥ 2.
+//! error of the mean is √(σ̂²/N). It needs k ≥ 2. The estimate assumes independent samples
+//! (`--sampler independent`); with the stratified samplers (the default `sobol`) the passes are
+//! negatively correlated and the true error is smaller, so the figure is an upper bound.
 use pathtracer_accel::BuildOptions;
 use pathtracer_film::{Image, PostSettings, encode_srgb8};
 use pathtracer_math::{Bounds3, Vec2, Vec3};
@@ -59,8 +59,11 @@ pub const PREVIEW_BUDGET: Duration = Duration::from_millis(50);
 pub const MAX_SPP: u32 = 1 << 16;
 /// Largest max depth the controls accept.
 pub const MAX_DEPTH: u32 = 64;
-/// The sampler names the renderer offers.
-pub const SAMPLERS: &[&str] = &["independent"];
+/// The sampler names the renderer offers (`--sampler`).
+#[must_use]
+pub fn sampler_names() -> Vec<&'static str> {
+    pathtracer_render::SamplerKind::ALL.iter().map(|(n, _)| *n).collect()
+}
 
 /// Errors of opening a scene.
 #[derive(Debug, thiserror::Error)]
@@ -181,7 +184,7 @@ impl Default for Settings {
             spp: 64,
             max_depth: 5,
             light_samples: 1,
-            sampler: SAMPLERS[0].into(),
+            sampler: pathtracer_render::SamplerKind::default().name().into(),
             lens_radius: 0.0,
             focal_distance: 1.0,
             aperture: "circle".into(),
@@ -232,9 +235,9 @@ impl Settings {
         if !(1..=1024).contains(&self.light_samples) {
             return Err(format!("light_samples: {} is not in 1..=1024", self.light_samples));
         }
-        if !SAMPLERS.contains(&self.sampler.as_str()) {
-            return Err(format!("sampler: unknown '{}' (available: {})", self.sampler, SAMPLERS.join(", ")));
-        }
+        let sampler = pathtracer_render::SamplerKind::from_name(&self.sampler).ok_or_else(|| {
+            format!("sampler: unknown '{}' (available: {})", self.sampler, sampler_names().join(", "))
+        })?;
         if !(self.lens_radius >= 0.0 && self.lens_radius.is_finite()) {
             return Err("lens_radius: must be ≥ 0".into());
         }
@@ -268,6 +271,7 @@ impl Settings {
             light_samples: self.light_samples,
             max_depth: self.max_depth,
             seed: self.seed,
+            sampler,
             integrator,
             direct,
             bounces: self.only_bounce.map_or(BounceFilter::All, BounceFilter::Only),
@@ -428,6 +432,39 @@ impl Accum {
             }
         }
         self.spp_asked += spp_asked;
+    }
+
+    /// Adds what one progressive pass added to `film` (its pixels and AOV sums before the pass
+    /// are `before` and `aovs_before`).
+    fn add_pass(
+        &mut self,
+        film: &pathtracer_film::FilmState,
+        before: &[pathtracer_film::PixelState],
+        aovs_before: &[pathtracer_film::AovPixel],
+        spp_asked: u32,
+    ) {
+        for (i, (now, was)) in film.pixels.iter().zip(before).enumerate() {
+            let n = now.count - was.count;
+            if n == 0 {
+                continue;
+            }
+            let m = ((now.sum - was.sum) / f64::from(n)).as_vec3();
+            self.sum[i] += n as f32 * m;
+            self.sum_sq[i] += n as f32 * m * m;
+            self.samples[i] += n;
+            self.passes[i] += 1;
+            if let (Some(a), Some(b)) = (film.aovs.get(i), aovs_before.get(i))
+                && i < self.albedo.len()
+            {
+                self.albedo[i] += (a.albedo - b.albedo).as_vec3();
+                self.normal[i] += (a.normal - b.normal).as_vec3();
+                if a.hits > b.hits {
+                    self.depth[i] += (a.depth - b.depth) as f32;
+                    self.depth_w[i] += a.hits - b.hits;
+                }
+            }
+        }
+        self.spp_asked = spp_asked;
     }
 
     fn mean(&self) -> Image {
@@ -856,36 +893,34 @@ fn run_job(shared: &Shared, generation: u64, camera: &Camera, job: &Job) {
     preview.add(&out, 1);
     send(&preview, true, 0, rate(&out), f64::NAN);
 
-    // Full-resolution passes.
+    // Full-resolution passes of the library's progressive render (`render_pass`): every pixel
+    // continues at its own sample index, so the result is the image `pathtracer -s N` renders,
+    // whatever the pass sizes, and adaptive sampling stays progressive.
     let mut accum = Accum::new(camera.width, camera.height, job.post, job.view);
+    let settings = RenderSettings { spp: job.spp, ..job.render.clone() };
+    let mut film = pathtracer_render::new_film(camera, &settings);
+    film.open_range(0, job.spp);
     let mut done = 0u32;
-    let mut pass = 0u64;
+    let mut pass = 0u32;
     let mut full_time = Duration::ZERO;
     while done < job.spp {
-        let n = match job.render.adaptive {
-            Some(_) if done > 0 => job.spp - done,
-            // 2, 2, 4, 8, 8, …: never a single sample (the renderer sends those through the
-            // pixel centre) unless only one is left.
-            _ => (1u32 << pass.clamp(1, 3)).min(MAX_PASS_SPP).min(job.spp - done),
-        };
-        let settings = RenderSettings {
-            spp: n,
-            seed: job.render.seed.wrapping_add(pass),
-            adaptive: if done > 0 { job.render.adaptive } else { None },
-            ..job.render.clone()
-        };
-        let out = render(&scene, camera, &settings, &|_| {}, cancel);
-        if out.stats.cancelled {
+        // 1, 1, 2, 4, 8, 8, … samples per pixel.
+        let n = (1u32 << pass.saturating_sub(1).min(3)).min(MAX_PASS_SPP).min(job.spp - done);
+        let (before, aovs_before) = (film.pixels.clone(), film.aovs.clone());
+        let t = Instant::now();
+        let st = pathtracer_render::render_pass(&scene, camera, &settings, &mut film, done + n, &|_| {}, cancel);
+        if st.cancelled {
             return;
         }
-        full_time += out.stats.time;
-        accum.add(&out, n);
+        let dt = t.elapsed();
+        full_time += dt;
+        accum.add_pass(&film, &before, &aovs_before, done + n);
         done += n;
         pass += 1;
         let eta = full_time.as_secs_f64() / f64::from(done) * f64::from(job.spp - done);
         let snapshot = Arc::new(accum.clone());
         *shared.accum.lock().expect("accum lock") = snapshot;
-        send(&accum, false, done, rate(&out), eta);
+        send(&accum, false, done, st.counters.rays as f64 / dt.as_secs_f64().max(1e-9), eta);
     }
 }
 
@@ -942,12 +977,12 @@ mod tests {
         let frames = until_done(&rx, 1);
         assert!(frames[0].preview && frames[0].width == 16 && frames[0].height == 12);
         let full: Vec<u32> = frames.iter().filter(|f| !f.preview).map(|f| f.spp_done).collect();
-        assert_eq!(full, vec![2, 4, 8, 10]);
+        assert_eq!(full, vec![1, 2, 4, 8, 10]);
         let last = frames.last().unwrap();
         assert_eq!(last.rgba8.len(), 64 * 48 * 4);
         assert!(last.rgba8.chunks(4).any(|p| p[0] > 20), "the Cornell box is not black");
         let px = engine.pixel(32, 24).unwrap();
-        assert_eq!((px.samples, px.passes), (10, 4));
+        assert_eq!((px.samples, px.passes), (10, 5));
         let se = px.std_error.unwrap();
         assert!(se.iter().all(|s| s.is_finite() && *s >= 0.0));
         assert!(engine.pixel(64, 0).is_none());
@@ -979,7 +1014,17 @@ mod tests {
         // Batch means over passes vs the spread of the pixel's mean over independent seeds.
         // Direct light on a diffuse wall: bounded samples (path tracing's caustics through the
         // glass sphere make rare fireflies, whose spread a dozen renders cannot measure).
-        let base = Settings { spp: 24, integrator: "direct".into(), max_depth: 1, ..Settings::default() };
+        // Independent samples: the batch-means estimate assumes them. With the default Sobol
+        // sampler the passes are stratified against each other and the true error is far
+        // smaller (measured spread 2.0e-4 against an estimated 1.5e-3): there the inspector's
+        // standard error is an upper bound.
+        let base = Settings {
+            spp: 24,
+            integrator: "direct".into(),
+            max_depth: 1,
+            sampler: "independent".into(),
+            ..Settings::default()
+        };
         let (engine, rx) = open(base.clone());
         let _ = until_done(&rx, 1);
         let cam = engine.initial_camera().clone();
@@ -990,7 +1035,7 @@ mod tests {
             let g = engine.restart(&cam, &Settings { seed: seed * 1000, ..base.clone() }).unwrap();
             let _ = until_done(&rx, g);
             let p = engine.pixel(x, y).unwrap();
-            assert_eq!((p.samples, p.passes), (24, 5));
+            assert_eq!((p.samples, p.passes), (24, 6));
             means.push(f64::from(p.mean[1]));
             var_sum += f64::from(p.std_error.unwrap()[1]).powi(2);
         }

@@ -237,7 +237,7 @@ fn state_json(s: &AppState) -> serde_json::Value {
         "choices": {
             "integrators": names(pathtracer_render::IntegratorKind::ALL),
             "directs": names(pathtracer_render::DirectStrategy::ALL),
-            "samplers": crate::engine::SAMPLERS,
+            "samplers": crate::engine::sampler_names(),
             "tonemaps": pathtracer_film::Tonemap::NAMES,
             "views": names(View::ALL),
             "envmaps": s.engine.info().envmaps,
