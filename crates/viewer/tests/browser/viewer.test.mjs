@@ -130,11 +130,16 @@ await test('the BVH view draws boxes and the arrow keys walk the levels', async 
   const level = async () => (await page.locator('#bvh-depth').textContent()).trim();
   const l1 = await level();
   const n1 = await page.evaluate(() => window.viewer.bvhSegments);
-  await page.keyboard.press('ArrowDown');
+  // "depth / deepest": walk down when there is a deeper level, else up (a small scene's
+  // 8-wide tree may be a root and its leaves only).
+  const [d1, deepest] = l1.split('/').map((v) => parseInt(v, 10));
+  const down = d1 < deepest;
+  await page.keyboard.press(down ? 'ArrowDown' : 'ArrowUp');
   await page.waitForFunction((l) => document.getElementById('bvh-depth').textContent.trim() !== l, l1);
   await page.waitForFunction(() => window.viewer.bvhSegments > 0);
   const n2 = await page.evaluate(() => window.viewer.bvhSegments);
-  assert.ok(n2 >= n1, `a deeper level has fewer edges (${n2} < ${n1})`);
+  const [shallow, deep] = down ? [n1, n2] : [n2, n1];
+  assert.ok(deep >= shallow, `a deeper level has fewer edges (${deep} < ${shallow})`);
   const drawn = await page.evaluate(() => {
     const c = document.getElementById('overlay');
     const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
@@ -146,7 +151,7 @@ await test('the BVH view draws boxes and the arrow keys walk the levels', async 
   console.log(`     levels ${l1} → ${await level()}, ${n1} → ${n2} edges, ${await page.locator('#bvh-info').textContent()}`);
   await fullFrame(page, (await generation(page)) - 1, 4, 60000);
   await page.screenshot({ path: join(shots, 'viewer_bvh.png') });
-  await page.keyboard.press('ArrowUp');
+  await page.keyboard.press(down ? 'ArrowUp' : 'ArrowDown');
   await page.keyboard.press('v');
   // Off means off, even with the answer to ArrowUp still on its way.
   await page.waitForTimeout(500);
