@@ -14,6 +14,8 @@ pub const OPTION_NAMES: &[&str] = &[
     "integrator",
     "direct",
     "hemisphere",
+    "sampler",
+    "sample_count",
     "lens_radius",
     "focal_distance",
     "aperture",
@@ -203,6 +205,8 @@ pub fn job_desc(
     let fresnel: Option<String> = get(options, "fresnel")?;
     let microfacet: Option<String> = get(options, "microfacet")?;
     let env_sampling: Option<String> = get(options, "env_sampling")?;
+    let sampler: Option<String> = get(options, "sampler")?;
+    let sample_count: Option<i64> = get(options, "sample_count")?;
     let cell: Option<(i64, i64, i64, i64)> = get(options, "cell")?;
     let adaptive: Option<(f64, f64)> = get(options, "adaptive")?;
     let adaptive = match adaptive {
@@ -267,6 +271,11 @@ pub fn job_desc(
             _ => BounceFilter::All,
         },
         bxdf_options,
+        sampler: match &sampler {
+            Some(s) => named("sampler", s, pathtracer_render::SamplerKind::ALL)?,
+            None => pathtracer_render::SamplerKind::default(),
+        },
+        sample_count: opt_u32("sample_count", sample_count)?,
         adaptive,
         cell,
         sample_offset: to_u32("sample_offset", n.sample_offset)?,
