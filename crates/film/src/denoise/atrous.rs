@@ -221,16 +221,7 @@ pub fn denoise(image: &Image, aovs: &Aovs, params: &DenoiseParams) -> Image {
 mod tests {
     use super::*;
 
-    /// A deterministic hash in [0, 1).
-    fn noise(i: usize, c: u32) -> f32 {
-        let mut h = (i as u32).wrapping_mul(0x9E37_79B9) ^ c.wrapping_mul(0x85EB_CA6B);
-        h ^= h >> 16;
-        h = h.wrapping_mul(0x7FEB_352D);
-        h ^= h >> 15;
-        h = h.wrapping_mul(0x846C_A68B);
-        h ^= h >> 16;
-        (h >> 8) as f32 / (1u32 << 24) as f32
-    }
+    use crate::denoise::test_noise as noise;
 
     fn flat_aovs(n: usize) -> Aovs {
         Aovs { albedo: vec![Vec3::splat(0.8); n], normal: vec![Vec3::Z; n], depth: vec![5.0; n] }

@@ -129,6 +129,18 @@ pub fn denoiser_available(denoiser: Denoiser, options: &DenoiseOptions) -> Resul
     }
 }
 
+/// A deterministic hash in [0, 1): the noise the denoisers' tests add.
+#[cfg(test)]
+pub(crate) fn test_noise(i: usize, c: u32) -> f32 {
+    let mut h = (i as u32).wrapping_mul(0x9E37_79B9) ^ c.wrapping_mul(0x85EB_CA6B);
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x7FEB_352D);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x846C_A68B);
+    h ^= h >> 16;
+    (h >> 8) as f32 / (1u32 << 24) as f32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
