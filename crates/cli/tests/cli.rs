@@ -568,7 +568,7 @@ fn ctrl_c_writes_the_whole_image_and_a_resumable_state_and_checkpoints_continue(
     assert!(stderr.contains("continue with --resume long.film.exr"), "{stderr}");
     let f = film(&dir.join("long.film.exr"));
     let (lo, hi) = f.count_range();
-    assert!(lo >= 1 && hi - lo <= hi, "every pixel has samples: {lo}..{hi}");
+    assert!(lo >= 1, "every pixel has samples: {lo}..{hi}");
     // Resuming the interrupted film for a few more samples equals rendering them at once.
     let target = (hi + 2).to_string();
     let ok = |o: &Output| assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
