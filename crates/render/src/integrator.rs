@@ -345,8 +345,7 @@ impl Integrator<'_> {
                 out.add(depth + 1, beta * direct);
             }
             sampler.set_dimension(Dims::bsdf(dims, n_light));
-            let uc = sampler.get_1d();
-            let u = sampler.get_2d();
+            let (uc, u) = bsdf_numbers(&bsdf, sampler);
             let Some(bs) = bsdf.sample_f(wo, uc, u) else { return };
             let weight = bs.f * bsdf.abs_cos(bs.wi) / bs.pdf;
             if !(weight.max_element() > 0.0) || !weight.is_finite() {
@@ -496,7 +495,13 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         mis_count: Option<f32>,
     ) -> Vec3 {
-        let u_light = sampler.get_1d();
+        // With one light the choice needs no number.
+        let u_light = if self.scene.light_distribution.len() > 1 {
+            sampler.get_1d()
+        } else {
+            sampler.skip(1);
+            0.5
+        };
         let u = sampler.get_2d();
         if bsdf.is_delta() {
             return Vec3::ZERO;
@@ -537,8 +542,7 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         mis_light_count: Option<f32>,
     ) -> Vec3 {
-        let uc = sampler.get_1d();
-        let u = sampler.get_2d();
+        let (uc, u) = bsdf_numbers(bsdf, sampler);
         let Some(bs) = bsdf.sample_f(wo, uc, u) else {
             return Vec3::ZERO;
         };
@@ -571,4 +575,25 @@ mod tests {
         assert_eq!(power_heuristic(1.0, 0.0, 1.0, 0.0), 0.0);
         assert_eq!(power_heuristic(1.0, f32::INFINITY, 1.0, 1.0), 1.0);
     }
+}
+
+/// The numbers of a BSDF sample (lobe choice, direction) from the sampler's next three
+/// dimensions, drawing only those that `bsdf` reads (the others are skipped, their values do
+/// not matter).
+#[inline]
+fn bsdf_numbers(bsdf: &Bsdf, sampler: &mut Sampler) -> (f32, Vec2) {
+    let (uses_c, uses_u) = bsdf.sample_uses();
+    let uc = if uses_c {
+        sampler.get_1d()
+    } else {
+        sampler.skip(1);
+        0.5
+    };
+    let u = if uses_u {
+        sampler.get_2d()
+    } else {
+        sampler.skip(2);
+        Vec2::splat(0.5)
+    };
+    (uc, u)
 }

@@ -458,6 +458,12 @@ impl LightDistribution {
         Self { cdf, pmf }
     }
 
+    /// The number of lights.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.pmf.len()
+    }
+
     /// Whether there is no light.
     #[must_use]
     pub fn is_empty(&self) -> bool {

@@ -234,6 +234,18 @@ impl Bxdf {
         }
     }
 
+    /// Which of [`Self::sample_f`]'s numbers the model reads: (`uc`, `u`). A sampler may skip
+    /// the others (their values do not matter).
+    #[must_use]
+    pub fn sample_uses(&self) -> (bool, bool) {
+        match *self {
+            Self::Diffuse { .. } | Self::Conductor { .. } => (false, true),
+            Self::Dielectric { .. } => (true, false),
+            Self::RoughDielectric { eta, microfacet, .. } => (true, !(microfacet.is_smooth() || eta == 1.0)),
+            Self::Mirror { .. } | Self::Refraction { .. } | Self::Black => (false, false),
+        }
+    }
+
     /// f(wo, wi), local frame, without the cosine.
     #[must_use]
     pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
@@ -326,6 +338,13 @@ impl Bsdf {
     #[must_use]
     pub fn is_delta(&self) -> bool {
         self.bxdf.is_delta()
+    }
+
+    /// Which of [`Self::sample_f`]'s numbers it reads: (`uc`, `u`) (see [`Bxdf::sample_uses`]).
+    #[inline]
+    #[must_use]
+    pub fn sample_uses(&self) -> (bool, bool) {
+        self.bxdf.sample_uses()
     }
 
     /// Whether the pair (`wo`, `wi`) is one the BSDF may scatter: always for models that

@@ -33,6 +33,12 @@ impl IndependentSampler {
         self.dim = dim;
     }
 
+    /// Moves past `n` dimensions without drawing them.
+    #[inline]
+    pub fn skip(&mut self, n: u32) {
+        self.dim += n;
+    }
+
     #[inline]
     fn bits(&self, dim: u32) -> u64 {
         hash_u64(self.key ^ u64::from(dim).wrapping_mul(0xD1B5_4A32_D192_ED03))

@@ -50,11 +50,13 @@
 //! distributed (renders stay unbiased) but only the first generation has the stratification
 //! designed for N. A render continued beyond N, or parts of one job rendered with different N,
 //! lose that structure: N is part of a job's identity, like the seed.
+mod cmj;
 mod independent;
 mod sobol;
 mod stratified;
 mod zsobol;
 
+pub use cmj::CmjSampler;
 pub use independent::IndependentSampler;
 pub use sobol::SobolSampler;
 pub use stratified::StratifiedSampler;
@@ -113,6 +115,8 @@ pub enum SamplerKind {
     Independent,
     /// Jittered strata of the job's total sample count.
     Stratified,
+    /// Correlated multi-jittered strata of the job's total sample count.
+    Cmj,
     /// Owen-scrambled, index-shuffled 2-D Sobol per pair of dimensions.
     #[default]
     Sobol,
@@ -125,6 +129,7 @@ impl SamplerKind {
     pub const ALL: &'static [(&'static str, SamplerKind)] = &[
         ("sobol", SamplerKind::Sobol),
         ("zsobol", SamplerKind::ZSobol),
+        ("cmj", SamplerKind::Cmj),
         ("stratified", SamplerKind::Stratified),
         ("independent", SamplerKind::Independent),
     ];
@@ -145,7 +150,7 @@ impl SamplerKind {
     /// image must agree on it).
     #[must_use]
     pub fn uses_sample_count(self) -> bool {
-        matches!(self, Self::Stratified | Self::ZSobol)
+        matches!(self, Self::Stratified | Self::Cmj | Self::ZSobol)
     }
 }
 
@@ -159,6 +164,8 @@ pub enum Sampler {
     Independent(IndependentSampler),
     /// See [`StratifiedSampler`].
     Stratified(StratifiedSampler),
+    /// See [`CmjSampler`].
+    Cmj(CmjSampler),
     /// See [`SobolSampler`].
     Sobol(SobolSampler),
     /// See [`ZSobolSampler`].
@@ -170,6 +177,7 @@ macro_rules! each {
         match $self {
             Sampler::Independent($s) => $e,
             Sampler::Stratified($s) => $e,
+            Sampler::Cmj($s) => $e,
             Sampler::Sobol($s) => $e,
             Sampler::ZSobol($s) => $e,
         }
@@ -185,6 +193,7 @@ impl Sampler {
         match kind {
             SamplerKind::Independent => Self::Independent(IndependentSampler::new(seed)),
             SamplerKind::Stratified => Self::Stratified(StratifiedSampler::new(seed, sample_count)),
+            SamplerKind::Cmj => Self::Cmj(CmjSampler::new(seed, sample_count)),
             SamplerKind::Sobol => Self::Sobol(SobolSampler::new(seed)),
             SamplerKind::ZSobol => Self::ZSobol(ZSobolSampler::new(seed, sample_count, width, height)),
         }
@@ -199,6 +208,7 @@ impl Sampler {
                 s.start_pixel_sample((u64::from(pixel[1]) << 32) | u64::from(pixel[0]), sample_index);
             }
             Sampler::Stratified(s) => s.start_pixel_sample(pixel, sample_index),
+            Sampler::Cmj(s) => s.start_pixel_sample(pixel, sample_index),
             Sampler::Sobol(s) => s.start_pixel_sample(pixel, sample_index),
             Sampler::ZSobol(s) => s.start_pixel_sample(pixel, sample_index),
         }
@@ -208,6 +218,14 @@ impl Sampler {
     #[inline]
     pub fn set_dimension(&mut self, dim: u32) {
         each!(self, s => s.set_dimension(dim));
+    }
+
+    /// Moves past `n` dimensions without drawing them (for a decision that needs no number
+    /// here, e.g. the light choice when there is one light: the draws after it keep their
+    /// dimensions and values, and the draw's cost is saved).
+    #[inline]
+    pub fn skip(&mut self, n: u32) {
+        each!(self, s => s.skip(n));
     }
 
     /// A number in [0, 1) (one dimension).
@@ -320,34 +338,103 @@ pub(crate) fn sobol_2d(i: u32, seed_x: u64, seed_y: u64) -> Vec2 {
     Vec2::new(to_unit(owen_van_der_corput(i, seed_x)), to_unit(lk_permute(sobol1_reversed(i), seed_y).reverse_bits()))
 }
 
-/// A random permutation of [0, n) chosen by `seed`: the image of `i`. A bijection of the
-/// next power of two walked until it lands in [0, n), then rotated by a random amount (the
-/// rotation by `rotation`·n / 2³², with `rotation` independent of `seed`, makes the image of
-/// each `i` uniform over the seeds).
-#[inline]
-pub(crate) fn permutation_element(i: u32, n: u32, seed: u64, rotation: u32) -> u32 {
-    debug_assert!(i < n);
-    if n <= 1 {
-        return 0;
+/// The domain [0, n) of a [`PermKey`] permutation, with its bit width.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PermDomain {
+    n: u32,
+    /// 2^k − 1 for the next power of two 2^k ≥ n.
+    mask: u32,
+    /// The xor-shift of the rounds, about k/2.
+    shift: u32,
+}
+
+impl PermDomain {
+    pub(crate) fn new(n: u32) -> Self {
+        let bits = 32 - n.saturating_sub(1).leading_zeros();
+        Self { n, mask: if bits == 0 { 0 } else { u32::MAX >> (32 - bits) }, shift: (bits / 2).max(1) }
     }
-    let mask = u32::MAX >> (n - 1).leading_zeros();
-    let s = (mask.count_ones() / 2).max(1);
-    let (a, m) = (seed as u32, ((seed >> 32) as u32).wrapping_mul(0x2c1b_3c6d) | 1);
-    let mut x = i;
-    loop {
-        // Each step is a bijection of [0, mask]: xor, odd multiply, xor-shift.
-        x ^= a & mask;
-        x = x.wrapping_mul(m) & mask;
-        x ^= x >> s;
-        x = x.wrapping_mul(0x9e37_79b9 | 1) & mask;
-        x ^= x >> s;
-        if x < n {
-            break;
+}
+
+/// One random permutation of a [`PermDomain`] [0, n): a keyed bijection of the k-bit numbers,
+/// 2^k the next power of two, walked until it lands in [0, n) (cycle walking), then rotated by
+/// a uniformly random amount (which makes the image of each element exactly uniform). The
+/// bijection is three rounds of xor with a key word, multiplication by an odd key word modulo
+/// 2^k (each result bit mixes the bits below it) and a right xor-shift by about k/2 (mixing
+/// high bits back down). The first xor key is the low half of the seed, the other five words
+/// come from its high half, the rotation from an independent word. Enough rounds and keyed
+/// multipliers matter: with two rounds and fixed multipliers the permutations of different
+/// seeds (dimensions, pixels) were few and related, and the stratified sampler padded with
+/// them lost a fifth of its gain over independent samples on the Cornell boxes.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PermKey {
+    a: [u32; 3],
+    m: [u32; 3],
+    /// The rotation, in [0, n).
+    rot: u32,
+}
+
+impl PermKey {
+    /// The permutation of `domain` chosen by `seed`, rotated by `rotation`·n / 2³² (`rotation`
+    /// uniform and independent of `seed`).
+    #[inline]
+    pub(crate) fn new(seed: u64, rotation: u32, domain: PermDomain) -> Self {
+        let (lo, hi) = (seed as u32, (seed >> 32) as u32);
+        Self {
+            a: [lo, hi.wrapping_mul(0x2c1b_3c6d), hi.wrapping_mul(0x9e37_79b9)],
+            m: [hi | 1, hi.wrapping_mul(0x297a_2d39) | 1, hi.wrapping_mul(0x85eb_ca6b) | 1],
+            rot: ((u64::from(rotation) * u64::from(domain.n)) >> 32) as u32,
         }
     }
-    let rot = ((u64::from(rotation) * u64::from(n)) >> 32) as u32;
-    let y = x + rot;
-    if y >= n { y - n } else { y }
+
+    /// The image of `i` < n.
+    #[inline]
+    pub(crate) fn permute(&self, i: u32, d: PermDomain) -> u32 {
+        debug_assert!(i < d.n.max(1));
+        if d.n <= 1 {
+            return 0;
+        }
+        let mut x = i;
+        loop {
+            x = (x ^ self.a[0]).wrapping_mul(self.m[0]) & d.mask;
+            x ^= x >> d.shift;
+            x = (x ^ self.a[1]).wrapping_mul(self.m[1]) & d.mask;
+            x ^= x >> d.shift;
+            x = (x ^ self.a[2]).wrapping_mul(self.m[2]) & d.mask;
+            x ^= x >> d.shift;
+            if x < d.n {
+                break;
+            }
+        }
+        let y = x + self.rot;
+        if y >= d.n { y - d.n } else { y }
+    }
+
+    /// Like [`Self::permute`] with one round: fewer, more related permutations, for small
+    /// domains where they only need to differ.
+    #[inline]
+    pub(crate) fn permute_one_round(&self, i: u32, d: PermDomain) -> u32 {
+        if d.n <= 1 {
+            return 0;
+        }
+        let mut x = i;
+        loop {
+            x = (x ^ self.a[0]).wrapping_mul(self.m[0]) & d.mask;
+            x ^= x >> d.shift;
+            if x < d.n {
+                break;
+            }
+        }
+        let y = x + self.rot;
+        if y >= d.n { y - d.n } else { y }
+    }
+}
+
+/// A random permutation of [0, n) chosen by `seed`: the image of `i` (see [`PermKey`]; the
+/// rotation is `rotation`·n / 2³²).
+#[inline]
+pub(crate) fn permutation_element(i: u32, n: u32, seed: u64, rotation: u32) -> u32 {
+    let d = PermDomain::new(n);
+    PermKey::new(seed, rotation, d).permute(i, d)
 }
 
 #[cfg(test)]

@@ -50,6 +50,12 @@ impl SobolSampler {
         self.dim = dim;
     }
 
+    /// Moves past `n` dimensions without drawing them.
+    #[inline]
+    pub fn skip(&mut self, n: u32) {
+        self.dim += n;
+    }
+
     /// The hash of (seed, pixel, dimension).
     #[inline]
     fn hash(&self, dim: u32) -> u64 {

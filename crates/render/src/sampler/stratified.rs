@@ -50,6 +50,12 @@ impl StratifiedSampler {
         self.dim = dim;
     }
 
+    /// Moves past `n` dimensions without drawing them.
+    #[inline]
+    pub fn skip(&mut self, n: u32) {
+        self.dim += n;
+    }
+
     /// The stratum of this sample in dimension `dim` among `n`, and 64 random bits for the jitter.
     #[inline]
     fn stratum(&self, dim: u32, n: u32) -> (u32, u64) {

@@ -87,6 +87,12 @@ impl ZSobolSampler {
         self.dim = dim;
     }
 
+    /// Moves past `n` dimensions without drawing them.
+    #[inline]
+    pub fn skip(&mut self, n: u32) {
+        self.dim += n;
+    }
+
     /// The Sobol index of this sample in dimension `dim`, and the two scrambling seeds.
     #[inline]
     fn permuted(&self, dim: u32) -> (u32, u64, u64) {
