@@ -23,6 +23,8 @@ mod bounds;
 mod frame;
 mod ray;
 mod rng;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 pub mod warp;
 
 pub use bounds::Bounds3;
