@@ -3,7 +3,7 @@
 //! `cargo bench -p pathtracer-accel --bench bvh -- --quick`
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pathtracer_accel::{BuildOptions, Bvh, Shape, SplitMethod, TraversalCounters};
-use pathtracer_math::{Pcg32, Ray, Vec3};
+use pathtracer_math::{Pcg32, Ray, Vec2, Vec3, warp};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -28,10 +28,7 @@ fn displaced_sphere(n: usize) -> Vec<Shape> {
 }
 
 fn unit_vec(rng: &mut Pcg32) -> Vec3 {
-    let z = 1.0 - 2.0 * rng.next_f32();
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = std::f32::consts::TAU * rng.next_f32();
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()))
 }
 
 /// Incoherent "camera" rays: from a sphere of radius 3 towards random points near the centre.

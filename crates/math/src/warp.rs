@@ -225,10 +225,8 @@ mod tests {
     fn chi_square_hemisphere() {
         let mut r = Pcg32::new(3, 1);
         let c = Chi2::default();
-        let out = c.run(
-            || Some(square_to_uniform_hemisphere(u2(&mut r))),
-            |w| f64::from(square_to_uniform_hemisphere_pdf(w)),
-        );
+        let out = c
+            .run(|| Some(square_to_uniform_hemisphere(u2(&mut r))), |w| f64::from(square_to_uniform_hemisphere_pdf(w)));
         accept("uniform hemisphere", &out, c.samples);
     }
 
@@ -236,10 +234,8 @@ mod tests {
     fn chi_square_cosine_hemisphere() {
         let mut r = Pcg32::new(4, 1);
         let c = Chi2::default();
-        let out = c.run(
-            || Some(square_to_cosine_hemisphere(u2(&mut r))),
-            |w| f64::from(square_to_cosine_hemisphere_pdf(w)),
-        );
+        let out =
+            c.run(|| Some(square_to_cosine_hemisphere(u2(&mut r))), |w| f64::from(square_to_cosine_hemisphere_pdf(w)));
         accept("cosine hemisphere", &out, c.samples);
     }
 
@@ -275,10 +271,8 @@ mod tests {
     fn chi_square_rejects_wrong_pairs() {
         let mut r = Pcg32::new(7, 1);
         let c = Chi2::default();
-        let out = c.run(
-            || Some(square_to_cosine_hemisphere(u2(&mut r))),
-            |w| f64::from(square_to_uniform_hemisphere_pdf(w)),
-        );
+        let out =
+            c.run(|| Some(square_to_cosine_hemisphere(u2(&mut r))), |w| f64::from(square_to_uniform_hemisphere_pdf(w)));
         reject("cosine samples, uniform-hemisphere pdf", &out, c.samples);
         // 10 % too dense above the equator and 10 % too sparse below (still integrating to 1).
         let out = c.run(

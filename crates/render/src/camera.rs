@@ -55,9 +55,9 @@ impl Aperture {
                 let ux = x - i as f32;
                 let (a0, a1) = (rotation + TAU * i as f32 / n as f32, rotation + TAU * (i + 1) as f32 / n as f32);
                 let (v0, v1) = (Vec2::new(a0.cos(), a0.sin()), Vec2::new(a1.cos(), a1.sin()));
-                let s = ux.sqrt();
-                // Barycentrics (1 − s, s(1 − uy), s·uy) of (centre, v0, v1).
-                s * (1.0 - u.y) * v0 + s * u.y * v1
+                // Barycentrics (b0, b1, b2) of (centre, v1, v0).
+                let b = warp::square_to_uniform_triangle(Vec2::new(ux, u.y));
+                b.z * v0 + b.y * v1
             }
         }
     }

@@ -15,7 +15,7 @@
 //!   light is a uniform environment of that radiance.
 use crate::distribution::Bilinear2D;
 use pathtracer_accel::intersect_sphere;
-use pathtracer_math::{Frame, Ray, Vec2, Vec3, luminance};
+use pathtracer_math::{Frame, Ray, Vec2, Vec3, luminance, warp};
 use pathtracer_scene::envmap::EnvironmentMap;
 use std::f32::consts::{PI, TAU};
 use std::sync::Arc;
@@ -130,7 +130,7 @@ impl EnvironmentLight {
 
     fn pdf(&self, wi: Vec3) -> f32 {
         match self.sampling {
-            EnvSampling::Uniform => 1.0 / (4.0 * PI),
+            EnvSampling::Uniform => warp::square_to_uniform_sphere_pdf(wi),
             EnvSampling::Importance => {
                 let uv = EnvironmentMap::direction_to_uv(wi);
                 // At the poles the density per solid angle is the limit of its value nearby
@@ -145,7 +145,10 @@ impl EnvironmentLight {
 
     fn sample(&self, u: Vec2) -> Option<LightSample> {
         let (wi, pdf) = match self.sampling {
-            EnvSampling::Uniform => (uniform_sphere(u), 1.0 / (4.0 * PI)),
+            EnvSampling::Uniform => {
+                let wi = uniform_sphere_y_up(u);
+                (wi, warp::square_to_uniform_sphere_pdf(wi))
+            }
             EnvSampling::Importance => {
                 let (xy, density) = self.dist.sample(u);
                 let x = xy.x + 0.5 / self.map.width as f32;
@@ -159,11 +162,10 @@ impl EnvironmentLight {
     }
 }
 
-fn uniform_sphere(u: Vec2) -> Vec3 {
-    let z = 1.0 - 2.0 * u.x;
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = TAU * u.y;
-    Vec3::new(r * phi.cos(), z, r * phi.sin())
+/// [`warp::square_to_uniform_sphere`] with its pole on +Y (world up) instead of +Z.
+fn uniform_sphere_y_up(u: Vec2) -> Vec3 {
+    let w = warp::square_to_uniform_sphere(u);
+    Vec3::new(w.x, w.z, w.y)
 }
 
 /// A light the renderer can sample.
@@ -310,10 +312,9 @@ impl Light {
                 area_sample(p, q, n, e1.cross(e2).length(), radiance)
             }
             Self::Triangle { p: v, radiance } => {
-                // Uniform by area (square-root parametrisation).
-                let su = u.x.sqrt();
-                let (b0, b1) = (1.0 - su, u.y * su);
-                let q = b0 * v[0] + b1 * v[1] + (1.0 - b0 - b1) * v[2];
+                // Uniform by area; the third barycentric as 1 − b0 − b1 (the plane's rounding).
+                let b = warp::square_to_uniform_triangle(u);
+                let q = b.x * v[0] + b.y * v[1] + (1.0 - b.x - b.y) * v[2];
                 let c = (v[1] - v[0]).cross(v[2] - v[0]);
                 let area = 0.5 * c.length();
                 area_sample(p, q, c.normalize(), area, radiance)
@@ -323,24 +324,18 @@ impl Light {
                 let d2 = to_c.length_squared();
                 if d2 <= radius * radius {
                     // Inside: uniform by area over the whole sphere.
-                    let z = 1.0 - 2.0 * u.x;
-                    let r = (1.0 - z * z).max(0.0).sqrt();
-                    let phi = TAU * u.y;
-                    let n = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+                    let n = warp::square_to_uniform_sphere(u);
                     return area_sample(p, center + radius * n, n, 4.0 * PI * radius * radius, radiance);
                 }
                 let d = d2.sqrt();
                 let sin2_max = (radius * radius / d2).min(1.0);
                 let cos_max = (1.0 - sin2_max).max(0.0).sqrt();
-                let cos_t = 1.0 - u.x * (1.0 - cos_max);
-                let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-                let phi = TAU * u.y;
                 let frame = Frame::from_normal(to_c / d);
-                let wi = frame.to_world(Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)).normalize();
+                let wi = frame.to_world(warp::square_to_uniform_cone(u, cos_max)).normalize();
                 // The cone's edge can miss by rounding: clamp the hit distance to the tangent.
                 let t = intersect_sphere(&Ray::new(p, wi), center, radius)
                     .unwrap_or((d2 - radius * radius).max(0.0).sqrt());
-                let pdf = 1.0 / (TAU * (1.0 - cos_max));
+                let pdf = warp::square_to_uniform_cone_pdf(Vec3::Z, cos_max);
                 (pdf.is_finite()).then_some(LightSample { li: radiance, wi, pdf, dist: t, is_delta: false })
             }
             Self::Point { p: lp, intensity } => {
@@ -370,8 +365,8 @@ impl Light {
             }
             Self::Ambient { radiance, .. } => Some(LightSample {
                 li: radiance,
-                wi: uniform_sphere(u),
-                pdf: 1.0 / (4.0 * PI),
+                wi: uniform_sphere_y_up(u),
+                pdf: warp::square_to_uniform_sphere_pdf(Vec3::Y),
                 dist: f32::INFINITY,
                 is_delta: false,
             }),
@@ -404,9 +399,10 @@ impl Light {
                     return area_pdf(4.0 * PI * radius * radius);
                 }
                 let cos_max = (1.0 - radius * radius / d2).max(0.0).sqrt();
-                1.0 / (TAU * (1.0 - cos_max))
+                // The ray from p reached the sphere, so wi is inside the cone (the +z of its frame).
+                warp::square_to_uniform_cone_pdf(Vec3::Z, cos_max)
             }
-            Self::Ambient { .. } => 1.0 / (4.0 * PI),
+            Self::Ambient { .. } => warp::square_to_uniform_sphere_pdf(wi),
             Self::Environment(ref e) => e.pdf(wi),
             Self::Point { .. } | Self::Spot { .. } | Self::Directional { .. } => 0.0,
         }

@@ -1,6 +1,6 @@
 //! Direct illumination against closed forms: irradiance under area lights, point lights,
 //! agreement of the three estimators, light pdfs, shadow acne and light leaks.
-use pathtracer_math::{Ray, Vec2, Vec3};
+use pathtracer_math::{Ray, Vec2, Vec3, warp};
 use pathtracer_render::*;
 use pathtracer_scene::{Attenuation, Light as SceneLight, Material, MaterialKind, Mesh, Scene, Sphere};
 use std::f32::consts::PI;
@@ -319,10 +319,7 @@ fn light_pdfs_integrate_to_one_over_the_directions_that_reach_the_light() {
     let mut sums2 = vec![0.0f64; s.lights.len()];
     let mut counters = RayCounters::default();
     for _ in 0..n {
-        let z = 1.0 - 2.0 * rng.next_f32();
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        let phi = 2.0 * PI * rng.next_f32();
-        let w = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+        let w = warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
         if let Some(hit) = s.geometry.intersect(&s.scene, &Ray::new(p, w), &mut counters)
             && let Some(l) = hit.light
         {

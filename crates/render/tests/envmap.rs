@@ -2,7 +2,7 @@
 //! checkerboard), written as EXR and read back, sampled by importance and uniformly. The χ²
 //! tests of the sampling density are unit tests beside it (`light/env_tests.rs`).
 use pathtracer_film::{Image, write_image};
-use pathtracer_math::{Pcg32, Ray, Vec2, Vec3};
+use pathtracer_math::{Pcg32, Ray, Vec2, Vec3, warp};
 use pathtracer_render::*;
 use pathtracer_scene::envmap::{self, EnvironmentMap};
 use pathtracer_scene::{Material, MaterialKind, Mesh, Scene, Sphere};
@@ -148,10 +148,8 @@ fn environment_pdfs_are_consistent_and_integrate_to_one() {
     let n = 200_000;
     let mut integral = 0.0f64;
     for _ in 0..n {
-        let z = 1.0 - 2.0 * rng.next_f32();
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        let phi = 2.0 * PI * rng.next_f32();
-        let wi = Vec3::new(r * phi.cos(), z, r * phi.sin());
+        let w = warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+        let wi = Vec3::new(w.x, w.z, w.y);
         integral += f64::from(light.pdf_li(Vec3::ZERO, wi, Vec3::ZERO, Vec3::ZERO) * 4.0 * PI);
         let s = light.sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
         let p = light.pdf_li(Vec3::ZERO, s.wi, Vec3::ZERO, Vec3::ZERO);

@@ -1,5 +1,6 @@
 //! The thin lens: bokeh takes the aperture's shape and size; partial renders equal the same
 //! pixels of a full render.
+use pathtracer_math::testing::chi2::{Chi2, Rect, pearson};
 use pathtracer_math::{Vec2, Vec3};
 use pathtracer_render::*;
 use pathtracer_scene::{Material, MaterialKind, Scene, Sphere};
@@ -160,12 +161,20 @@ fn aperture_samples_are_uniform_over_the_shape_chi_square() {
         Aperture::Polygon { sides: 6, rotation: 0.0 },
         Aperture::Polygon { sides: 5, rotation: 0.4 },
     ] {
-        // Expected share of each cell of [-1,1]²: the fraction of the shape's area in it
-        // (by 40×40 sub-samples per cell).
+        // Cells of [-1,1]², x-major as the harness counts them. Expected share of each: the
+        // fraction of the shape's area in it (by 40×40 sub-samples per cell; the density is an
+        // indicator, which Simpson's rule would integrate poorly at the edges).
+        let chi = Chi2 {
+            domain: Rect { min: Vec2::splat(-1.0), max: Vec2::ONE },
+            res: [grid, grid],
+            samples: 100_000,
+            sub: 8,
+            min_expected: 5.0,
+        };
         let sub = 40;
         let mut area = vec![0.0f64; grid * grid];
         for (c, a) in area.iter_mut().enumerate() {
-            let (cx, cy) = (c % grid, c / grid);
+            let (cx, cy) = (c / grid, c % grid);
             let mut k = 0;
             for j in 0..sub * sub {
                 let p = Vec2::new(
@@ -177,28 +186,18 @@ fn aperture_samples_are_uniform_over_the_shape_chi_square() {
             *a = k as f64 / (sub * sub) as f64;
         }
         let total: f64 = area.iter().sum();
-        let n = 100_000u32;
-        let mut observed = vec![0.0f64; grid * grid];
+        let expected: Vec<f64> = area.iter().map(|a| a / total * chi.samples as f64).collect();
         let mut s = IndependentSampler::new(17);
-        for i in 0..n {
-            s.start_pixel_sample(u64::from(i), 0);
+        let mut i = 0;
+        let (observed, outside) = chi.histogram(|| {
+            s.start_pixel_sample(i, 0);
+            i += 1;
             let p = shape.sample(s.get_2d());
             assert!(inside(&shape, p * (1.0 - 1e-5)), "{shape:?}: {p} outside");
-            let cx = (((p.x + 1.0) / 2.0 * grid as f32) as usize).min(grid - 1);
-            let cy = (((p.y + 1.0) / 2.0 * grid as f32) as usize).min(grid - 1);
-            observed[cy * grid + cx] += 1.0;
-        }
-        let (mut stat, mut bins) = (0.0, 0usize);
-        for (o, a) in observed.iter().zip(&area) {
-            let e = a / total * f64::from(n);
-            if e >= 5.0 {
-                stat += (o - e) * (o - e) / e;
-                bins += 1;
-            }
-        }
-        let df = (bins - 1) as f64;
-        let crit = df * (1.0 - 2.0 / (9.0 * df) + 2.326 * (2.0 / (9.0 * df)).sqrt()).powi(3);
+            Some(p)
+        });
+        let out = pearson(&observed, &expected, chi.min_expected);
         // The sub-sampled cell areas are accurate to ~1e-3, far below the statistical error.
-        assert!(stat < crit, "{shape:?}: χ² {stat} ≥ {crit}");
+        assert!(outside == 0 && out.p_value >= 0.01, "{shape:?}: {out:?}");
     }
 }

@@ -1,7 +1,7 @@
 //! Scene and ray generators shared by the integration tests (fixed seeds).
 #![allow(dead_code)]
 use pathtracer_accel::Shape;
-use pathtracer_math::{Pcg32, Ray, Vec3};
+use pathtracer_math::{Pcg32, Ray, Vec2, Vec3, warp};
 
 pub fn rand_vec(rng: &mut Pcg32) -> Vec3 {
     Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32())
@@ -9,10 +9,7 @@ pub fn rand_vec(rng: &mut Pcg32) -> Vec3 {
 
 /// Uniform on the unit sphere.
 pub fn rand_dir(rng: &mut Pcg32) -> Vec3 {
-    let z = 1.0 - 2.0 * rng.next_f32();
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = std::f32::consts::TAU * rng.next_f32();
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()))
 }
 
 /// Random triangles of size up to `size` in `[0, 10]³`.

@@ -50,8 +50,6 @@ pub mod fresnel;
 pub mod microfacet;
 
 #[cfg(test)]
-pub(crate) mod chi2;
-#[cfg(test)]
 mod tests;
 
 pub use fresnel::FresnelModel;

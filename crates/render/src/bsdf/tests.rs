@@ -1,10 +1,10 @@
 //! Tests of the BSDFs: closed forms (Fresnel, normalisation), sampling against densities
-//! (χ², see [`super::chi2`]), energy conservation, reciprocity.
-use super::chi2::{Chi2, sidak_level};
+//! (χ², see [`pathtracer_math::testing::chi2`]), energy conservation, reciprocity.
 use super::fresnel::{fr_complex, fr_dielectric, fr_dielectric_polarized, fr_schlick, refract};
 use super::microfacet::{erf, erf_inv};
 use super::*;
-use pathtracer_math::Pcg32;
+use pathtracer_math::testing::chi2::{Chi2, Outcome, sidak_level};
+use pathtracer_math::{Pcg32, warp};
 use std::f32::consts::PI;
 
 /// Direction at polar angle `theta` and azimuth `phi` (degrees).
@@ -18,10 +18,7 @@ fn u2(rng: &mut Pcg32) -> Vec2 {
 }
 
 fn uniform_sphere(rng: &mut Pcg32) -> Vec3 {
-    let z = 1.0 - 2.0 * rng.next_f32();
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = 2.0 * PI * rng.next_f32();
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    warp::square_to_uniform_sphere(u2(rng))
 }
 
 fn close(a: f32, b: f32, rel: f32) -> bool {
@@ -578,7 +575,7 @@ fn chi2_level() -> f64 {
     sidak_level(0.01, chi2_cases().len())
 }
 
-fn run_chi2(case: &Case, seed: u64) -> super::chi2::Outcome {
+fn run_chi2(case: &Case, seed: u64) -> Outcome {
     let mut rng = Pcg32::new(seed, 7);
     let wo = case.wo;
     match case.sampler {

@@ -3,7 +3,7 @@
 //! never zero where the radiance is not, and the variance of an irradiance estimate under a
 //! small bright source.
 use super::{EnvSampling, EnvironmentLight, Light};
-use crate::bsdf::chi2::{Chi2, sidak_level};
+use pathtracer_math::testing::chi2::{Chi2, sidak_level};
 use pathtracer_math::{Pcg32, Vec2, Vec3, luminance};
 use pathtracer_scene::envmap::EnvironmentMap;
 use std::f32::consts::PI;
@@ -52,7 +52,7 @@ fn small_bright_spot() -> EnvironmentMap {
 const CHI2_TESTS: usize = 2;
 
 fn chi2() -> Chi2 {
-    Chi2 { theta_res: 60, phi_res: 120, samples: 200_000, ..Default::default() }
+    Chi2 { res: [60, 120], samples: 200_000, ..Default::default() }
 }
 
 #[test]

@@ -1,19 +1,17 @@
 //! Uniformity (χ²) and stratification of every sampler.
 use super::*;
+use pathtracer_math::testing::chi2::{Outcome, pearson};
 
 const KINDS: [SamplerKind; 4] =
     [SamplerKind::Independent, SamplerKind::Stratified, SamplerKind::Sobol, SamplerKind::ZSobol];
 
-/// The χ² value that a χ² variable with `df` degrees of freedom exceeds with probability 1e-4
-/// (Wilson–Hilferty).
-fn chi2_critical(df: f64) -> f64 {
-    let z = 3.719;
-    let a = 2.0 / (9.0 * df);
-    df * (1.0 - a + z * a.sqrt()).powi(3)
-}
+/// The level of each uniformity test.
+const LEVEL: f64 = 1e-4;
 
-fn chi2(counts: &[u32], expected: f64) -> f64 {
-    counts.iter().map(|&c| (f64::from(c) - expected).powi(2) / expected).sum()
+/// Pearson's test of `counts` against equal expected counts `expected`.
+fn chi2(counts: &[u32], expected: f64) -> Outcome {
+    let observed: Vec<f64> = counts.iter().map(|&c| f64::from(c)).collect();
+    pearson(&observed, &vec![expected; counts.len()], 5.0)
 }
 
 /// The draws of one sample in the integrator's order: pixel 2-D, lens 2-D, then one path vertex
@@ -52,7 +50,7 @@ fn check_uniform(kind: SamplerKind, spp: u32, spp_drawn: u32) {
             c[(p[d] * 16.0) as usize] += 1;
         }
         let x = chi2(&c, n / 16.0);
-        assert!(x < chi2_critical(15.0), "{kind:?} spp {spp}: dimension {d}: χ² {x}");
+        assert!(x.p_value >= LEVEL && x.dof == 15, "{kind:?} spp {spp}: dimension {d}: {x:?}");
     }
     // (0,1) pixel, (2,3) lens, (5,6) light, (8,9) BSDF; across: (0,2), (4,7), (1,8), (5,9), (10,4).
     for (a, b) in [(0, 1), (2, 3), (5, 6), (8, 9), (0, 2), (4, 7), (1, 8), (5, 9), (10, 4), (3, 6)] {
@@ -61,7 +59,7 @@ fn check_uniform(kind: SamplerKind, spp: u32, spp_drawn: u32) {
             c[(p[a] * 8.0) as usize * 8 + (p[b] * 8.0) as usize] += 1;
         }
         let x = chi2(&c, n / 64.0);
-        assert!(x < chi2_critical(63.0), "{kind:?} spp {spp}: dimensions ({a}, {b}): χ² {x}");
+        assert!(x.p_value >= LEVEL && x.dof == 63, "{kind:?} spp {spp}: dimensions ({a}, {b}): {x:?}");
     }
 }
 
@@ -85,7 +83,7 @@ fn a_biased_sampler_fails_the_uniformity_check() {
         let u = s.get_1d();
         c[(u * u * 16.0) as usize] += 1;
     }
-    assert!(chi2(&c, 256.0) > chi2_critical(15.0));
+    assert!(chi2(&c, 256.0).p_value < LEVEL);
 }
 
 /// Whether `pts` (2^m of them) hold exactly one point in every elementary interval
