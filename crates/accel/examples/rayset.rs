@@ -8,8 +8,9 @@
 //! the figures on a loaded, shared machine are not diluted by time slicing; else wall time.
 //! `--build-only` stops after the builds (for `perf stat` on the builder; with
 //! `RAYON_NUM_THREADS=1` for one thread).
+use pathtracer_accel::rayset::{NO_HIT, read_hits, read_rays, read_tris};
 use pathtracer_accel::{BuildOptions, Bvh, Shape, SplitMethod, TraversalCounters};
-use pathtracer_math::{Ray, Vec3};
+use std::path::Path;
 
 /// Seconds of CPU time used by this process (wall time off Linux).
 fn now() -> f64 {
@@ -34,18 +35,6 @@ fn now() -> f64 {
     START.get_or_init(std::time::Instant::now).elapsed().as_secs_f64()
 }
 
-fn records(path: &str, magic: &[u8; 8], size: usize) -> Vec<u8> {
-    let data = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    assert_eq!(&data[..8], magic, "{path}: magic");
-    let n = u64::from_le_bytes(data[8..16].try_into().unwrap()) as usize;
-    assert_eq!(data.len(), 16 + n * size, "{path}: length");
-    data[16..].to_vec()
-}
-
-fn f32s(b: &[u8]) -> Vec<f32> {
-    b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let occlusion = args.iter().any(|a| a == "--occlusion");
@@ -62,17 +51,13 @@ fn main() {
         .filter(|(i, a)| !a.starts_with("--") && (*i == 0 || (args[i - 1] != "--passes" && args[i - 1] != "--builds")))
         .map(|(_, a)| a)
         .collect();
-    let tris = f32s(&records(files[0], b"PTTRIS01", 36));
-    let shapes: Vec<Shape> = tris
-        .chunks_exact(9)
-        .map(|c| {
-            Shape::Triangle([Vec3::new(c[0], c[1], c[2]), Vec3::new(c[3], c[4], c[5]), Vec3::new(c[6], c[7], c[8])])
-        })
-        .collect();
-    let rays: Vec<Ray> = f32s(&records(files[1], b"PTRAYS01", 32))
-        .chunks_exact(8)
-        .map(|c| Ray::with_interval(Vec3::new(c[0], c[1], c[2]), Vec3::new(c[4], c[5], c[6]), c[3], c[7]))
-        .collect();
+    let or_exit = |e: pathtracer_accel::rayset::RaySetError| -> ! {
+        eprintln!("{e}");
+        std::process::exit(1)
+    };
+    let shapes: Vec<Shape> =
+        read_tris(Path::new(files[0])).unwrap_or_else(|e| or_exit(e)).into_iter().map(Shape::Triangle).collect();
+    let rays = read_rays(Path::new(files[1])).unwrap_or_else(|e| or_exit(e));
     let mut builds = Vec::new();
     let mut bvh = Bvh::default();
     for _ in 0..nbuilds {
@@ -123,14 +108,12 @@ fn main() {
         rays.len() as f64 / times[passes / 2] / 1e6
     );
     if let Some(h) = files.get(2) {
-        let want: Vec<u32> = records(h, b"PTHITS01", 8)
-            .chunks_exact(8)
-            .map(|c| u32::from_le_bytes(c[4..8].try_into().unwrap()))
-            .collect();
+        let want: Vec<u32> =
+            read_hits(Path::new(h.as_str())).unwrap_or_else(|e| or_exit(e)).into_iter().map(|h| h.prim).collect();
         let agree = if occlusion {
-            rays.iter().zip(&want).filter(|(r, w)| bvh.occluded(r) == (**w != u32::MAX)).count()
+            rays.iter().zip(&want).filter(|(r, w)| bvh.occluded(r) == (**w != NO_HIT)).count()
         } else {
-            hits.iter().zip(&want).filter(|(g, w)| g.unwrap_or(u32::MAX) == **w).count()
+            hits.iter().zip(&want).filter(|(g, w)| g.unwrap_or(NO_HIT) == **w).count()
         };
         println!("agreement {:.3} %", 100.0 * agree as f64 / want.len() as f64);
     }

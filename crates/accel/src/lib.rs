@@ -102,6 +102,7 @@ mod build;
 mod bvh;
 mod leaf;
 mod levels;
+pub mod rayset;
 mod shape;
 mod simd;
 mod sphere;

@@ -1,9 +1,9 @@
 //! `pathtracer bench`: ray-query throughput on the ray sets of `shared/formats/rays.md`.
 use crate::bvh_args::BvhArgs;
 use crate::mesh_input;
-use crate::rayfile::{self, HitRecord, NO_HIT};
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use pathtracer_accel::rayset::{self, HitRecord, NO_HIT};
 use pathtracer_accel::{Bvh, Shape};
 use pathtracer_math::Ray;
 use rayon::prelude::*;
@@ -100,7 +100,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         bail!("--threads and --passes must be at least 1");
     }
     let mesh = mesh_input::load(&args.mesh)?;
-    let rays = rayfile::read_rays(&args.rays)?;
+    let rays = rayset::read_rays(&args.rays)?;
     let shapes: Vec<Shape> = mesh.tris.iter().map(|t| Shape::Triangle(*t)).collect();
     let t0 = Instant::now();
     let bvh = Bvh::build(&shapes, &args.bvh.options());
@@ -150,11 +150,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         println!("CPU time of the tracing thread: {c:.2} Mrays/s (median of {} passes)", args.passes);
     }
     if let Some(out) = &args.hits {
-        rayfile::write_hits(out, &hits)?;
+        rayset::write_hits(out, &hits)?;
     }
     let mut agreement = None;
     if let Some(r) = &args.reference {
-        let want = rayfile::read_hits(r)?;
+        let want = rayset::read_hits(r)?;
         if want.len() != hits.len() {
             bail!("{}: {} records for {} rays", r.display(), want.len(), hits.len());
         }

@@ -11,7 +11,6 @@ mod compare;
 mod info;
 mod merge_cmd;
 mod mesh_input;
-mod rayfile;
 mod rays_cmd;
 mod render_cmd;
 mod view_cmd;

@@ -1,7 +1,7 @@
 //! Triangle lists in the canonical order of `shared/formats/rays.md`, from a `.tris`, `.ply` or
 //! `.dae` file, for the `bench`, `rays` and `info` commands.
-use crate::rayfile;
 use anyhow::Result;
+use pathtracer_accel::rayset;
 use pathtracer_math::{DMat4, DVec3, Vec3};
 use pathtracer_scene::{Scene, UpAxis};
 use std::path::Path;
@@ -26,7 +26,7 @@ pub fn load(path: &Path) -> Result<BenchMesh> {
     let default_axis = Vec3::new(0.1, 0.15, 1.0).normalize();
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     if ext.as_deref() == Some("tris") {
-        return Ok(BenchMesh { tris: rayfile::read_tris(path)?, view_axis: default_axis });
+        return Ok(BenchMesh { tris: rayset::read_tris(path)?, view_axis: default_axis });
     }
     let scene = pathtracer_scene::load(path)?;
     // The turn only applies to Z-up files (COLLADA; CS184's files all are).

@@ -1,9 +1,9 @@
 //! `pathtracer rays`: writes the primary, diffuse and shadow ray sets of a mesh by the rules of
 //! `shared/formats/rays.md`, with the triangle list and reference hits next to them.
 use crate::mesh_input;
-use crate::rayfile::{self, HitRecord, NO_HIT};
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use pathtracer_accel::rayset::{self, HitRecord, NO_HIT};
 use pathtracer_accel::{BuildOptions, Bvh, Shape};
 use pathtracer_math::{Bounds3, Frame, Pcg32, Ray, Vec2, Vec3, warp};
 use rayon::prelude::*;
@@ -120,12 +120,12 @@ pub fn run(args: &RaysArgs) -> Result<()> {
     let diffuse_hits = trace(&bvh, &diffuse);
     let shadow_hits = trace(&bvh, &shadow);
 
-    rayfile::write_tris(&args.out.join(format!("{name}.tris")), &mesh.tris)?;
+    rayset::write_tris(&args.out.join(format!("{name}.tris")), &mesh.tris)?;
     for (set, rays, hits) in
         [("primary", &primary, &primary_hits), ("diffuse", &diffuse, &diffuse_hits), ("shadow", &shadow, &shadow_hits)]
     {
-        rayfile::write_rays(&args.out.join(format!("{set}.rays")), rays)?;
-        rayfile::write_hits(&args.out.join(format!("{set}.hits")), hits)?;
+        rayset::write_rays(&args.out.join(format!("{set}.rays")), rays)?;
+        rayset::write_hits(&args.out.join(format!("{set}.hits")), hits)?;
         let hit = hits.iter().filter(|h| h.prim != NO_HIT).count();
         println!("{set}: {} rays, {hit} hit/occluded", rays.len());
     }

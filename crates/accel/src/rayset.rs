@@ -1,10 +1,58 @@
 //! The ray-set files of `shared/formats/rays.md`: `PTTRIS01` (triangles), `PTRAYS01` (rays)
-//! and `PTHITS01` (query results). Little-endian, a 16-byte header (8-byte magic, `u64` record
-//! count) and fixed-size records; a file whose length is not `16 + N × record size` is refused.
-use anyhow::{Context, Result, bail};
+//! and `PTHITS01` (query results), read and written by the CLI's `rays` and `bench` commands and
+//! by the `rayset` example. Little-endian, a 16-byte header (8-byte magic, `u64` record count)
+//! and fixed-size records; a file whose length is not `16 + N × record size` is refused.
 use pathtracer_math::{Ray, Vec3};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Why a ray-set file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum RaySetError {
+    /// The file could not be opened or read.
+    #[error("{}: cannot read", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file could not be created or written.
+    #[error("{}: cannot write", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file does not start with the expected magic.
+    #[error("{}: not a {magic} file (bad magic)", path.display())]
+    Magic {
+        /// The file.
+        path: PathBuf,
+        /// The magic expected.
+        magic: &'static str,
+    },
+    /// The length does not match the header's record count.
+    #[error(
+        "{}: the header says {records} records of {size} bytes, but the file holds {bytes} bytes after the header",
+        path.display()
+    )]
+    Length {
+        /// The file.
+        path: PathBuf,
+        /// Records according to the header.
+        records: u64,
+        /// Bytes per record.
+        size: usize,
+        /// Bytes after the header.
+        bytes: usize,
+    },
+}
+
+type Result<T> = std::result::Result<T, RaySetError>;
 
 /// Triangle records: 9 × f32.
 pub const TRIS_MAGIC: &[u8; 8] = b"PTTRIS01";
@@ -25,20 +73,20 @@ pub struct HitRecord {
     pub prim: u32,
 }
 
-fn read_records<'a>(bytes: &'a [u8], path: &Path, magic: &[u8; 8], size: usize) -> Result<&'a [u8]> {
+/// The bytes of the file `path`, checked against `magic` and the record `size`: the records
+/// start at byte 16.
+fn read_records(path: &Path, magic: &'static [u8; 8], size: usize) -> Result<Vec<u8>> {
+    let bytes = std::fs::read(path).map_err(|source| RaySetError::Read { path: path.into(), source })?;
     if bytes.len() < 16 || &bytes[..8] != magic {
-        bail!("{}: not a {} file (bad magic)", path.display(), String::from_utf8_lossy(magic));
+        let magic = std::str::from_utf8(magic).expect("ASCII magic");
+        return Err(RaySetError::Magic { path: path.into(), magic });
     }
     let n = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes"));
-    let body = &bytes[16..];
-    if !(body.len() as u64).is_multiple_of(size as u64) || body.len() as u64 / size as u64 != n {
-        bail!(
-            "{}: the header says {n} records of {size} bytes, but the file holds {} bytes after the header",
-            path.display(),
-            body.len()
-        );
+    let body = bytes.len() - 16;
+    if !(body as u64).is_multiple_of(size as u64) || body as u64 / size as u64 != n {
+        return Err(RaySetError::Length { path: path.into(), records: n, size, bytes: body });
     }
-    Ok(body)
+    Ok(bytes)
 }
 
 fn f32s<const N: usize>(rec: &[u8]) -> [f32; N] {
@@ -47,9 +95,8 @@ fn f32s<const N: usize>(rec: &[u8]) -> [f32; N] {
 
 /// Reads a `PTTRIS01` file.
 pub fn read_tris(path: &Path) -> Result<Vec<[Vec3; 3]>> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let body = read_records(&bytes, path, TRIS_MAGIC, 36)?;
-    Ok(body
+    let body = read_records(path, TRIS_MAGIC, 36)?;
+    Ok(body[16..]
         .chunks_exact(36)
         .map(|r| {
             let v = f32s::<9>(r);
@@ -60,9 +107,8 @@ pub fn read_tris(path: &Path) -> Result<Vec<[Vec3; 3]>> {
 
 /// Reads a `PTRAYS01` file.
 pub fn read_rays(path: &Path) -> Result<Vec<Ray>> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let body = read_records(&bytes, path, RAYS_MAGIC, 32)?;
-    Ok(body
+    let body = read_records(path, RAYS_MAGIC, 32)?;
+    Ok(body[16..]
         .chunks_exact(32)
         .map(|r| {
             let v = f32s::<8>(r);
@@ -73,9 +119,8 @@ pub fn read_rays(path: &Path) -> Result<Vec<Ray>> {
 
 /// Reads a `PTHITS01` file.
 pub fn read_hits(path: &Path) -> Result<Vec<HitRecord>> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let body = read_records(&bytes, path, HITS_MAGIC, 8)?;
-    Ok(body
+    let body = read_records(path, HITS_MAGIC, 8)?;
+    Ok(body[16..]
         .chunks_exact(8)
         .map(|r| HitRecord {
             t: f32::from_le_bytes(r[..4].try_into().expect("4")),
@@ -85,13 +130,14 @@ pub fn read_hits(path: &Path) -> Result<Vec<HitRecord>> {
 }
 
 fn write_file(path: &Path, magic: &[u8; 8], n: usize, body: &[u8]) -> Result<()> {
-    let mut f = std::io::BufWriter::new(
-        std::fs::File::create(path).with_context(|| format!("{}: cannot create", path.display()))?,
-    );
-    f.write_all(magic)?;
-    f.write_all(&(n as u64).to_le_bytes())?;
-    f.write_all(body)?;
-    f.flush().with_context(|| format!("{}: cannot write", path.display()))
+    let write = || -> std::io::Result<()> {
+        let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+        f.write_all(magic)?;
+        f.write_all(&(n as u64).to_le_bytes())?;
+        f.write_all(body)?;
+        f.flush()
+    };
+    write().map_err(|source| RaySetError::Write { path: path.into(), source })
 }
 
 /// Writes a `PTTRIS01` file.
@@ -123,7 +169,7 @@ mod tests {
 
     #[test]
     fn files_round_trip_and_bad_lengths_are_refused() {
-        let dir = std::env::temp_dir().join(format!("pt-rayfile-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("pt-rayset-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let tris = vec![[Vec3::ZERO, Vec3::X, Vec3::Y], [Vec3::ONE, Vec3::Z, Vec3::NEG_X]];
         write_tris(&dir.join("a.tris"), &tris).unwrap();
@@ -142,5 +188,7 @@ mod tests {
         assert!(e.contains("header says 2 records"), "{e}");
         let e = read_rays(&dir.join("a.tris")).unwrap_err().to_string();
         assert!(e.contains("not a PTRAYS01 file"), "{e}");
+        let e = read_hits(&dir.join("missing.hits")).unwrap_err();
+        assert!(matches!(e, RaySetError::Read { .. }) && e.to_string().ends_with("missing.hits: cannot read"), "{e}");
     }
 }
