@@ -187,7 +187,7 @@ impl PyFilm {
         &self,
         py: Python<'py>,
     ) -> Option<(Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
-        let (a, n, d) = self.state.aov_images()?;
+        let [a, n, d] = self.state.aov_means()?.images(self.state.width(), self.state.height());
         Some((PyBytes::new(py, &rgb_bytes(&a)), PyBytes::new(py, &rgb_bytes(&n)), PyBytes::new(py, &rgb_bytes(&d))))
     }
 

@@ -38,8 +38,7 @@ pub fn rel_mse(a: &Image, reference: &Image, block: u32) -> f64 {
 /// Mean luminance (Rec. 709 weights) of an image.
 #[must_use]
 pub fn mean_luminance(img: &Image) -> f64 {
-    img.pixels.iter().map(|p| f64::from(0.2126 * p.x + 0.7152 * p.y + 0.0722 * p.z)).sum::<f64>()
-        / img.pixels.len().max(1) as f64
+    img.pixels.iter().map(|&p| f64::from(pathtracer_math::luminance(p))).sum::<f64>() / img.pixels.len().max(1) as f64
 }
 
 /// Reads the RGB channels of the first layer of an OpenEXR file.

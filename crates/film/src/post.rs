@@ -64,7 +64,6 @@ use crate::Image;
 use crate::blur::{Sat, gaussian_blur_in_place};
 use crate::tonemap::Tonemap;
 
-/// Rec.709 luminance weights.
 /// Rec.709 luminance of a linear RGB value (the one definition, in `pathtracer-math`).
 pub use pathtracer_math::luminance;
 

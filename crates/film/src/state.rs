@@ -23,7 +23,7 @@
 //! attribute `pathtracer.film` (`key=value` lines: `scene`, `samples`, `region`, and `job.NAME`
 //! for each setting of the job). Reading it back ([`FilmState::read_exr`]) reconstructs the sums as
 //! mean × count, which is exact to f32 rounding (relative 6e-8).
-use crate::{FilmError, Image};
+use crate::{Aovs, FilmError, Image};
 use glam::{DVec3, Vec3};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -257,23 +257,25 @@ impl FilmState {
         Image { width: self.width, height: self.height, pixels }
     }
 
-    /// The AOV images (albedo, unit normal, mean depth — infinite where nothing was hit), when
-    /// the film has AOVs.
+    /// The AOVs of the sums (mean albedo, unit normal, mean depth — infinite where nothing was
+    /// hit), when the film has AOVs.
     #[must_use]
-    pub fn aov_images(&self) -> Option<(Image, Image, Image)> {
+    pub fn aov_means(&self) -> Option<Aovs> {
         if self.aovs.is_empty() {
             return None;
         }
-        let img = |f: &dyn Fn(&PixelState, &AovPixel) -> Vec3| Image {
-            width: self.width,
-            height: self.height,
-            pixels: self.pixels.iter().zip(&self.aovs).map(|(p, a)| f(p, a)).collect(),
+        let each = |f: &dyn Fn(&PixelState, &AovPixel) -> Vec3| -> Vec<Vec3> {
+            self.pixels.iter().zip(&self.aovs).map(|(p, a)| f(p, a)).collect()
         };
-        let albedo = img(&|p, a| if p.count == 0 { Vec3::ZERO } else { (a.albedo / f64::from(p.count)).as_vec3() });
-        let normal = img(&|_, a| a.normal.as_vec3().normalize_or_zero());
-        let depth =
-            img(&|_, a| Vec3::splat(if a.hits == 0 { f32::INFINITY } else { (a.depth / f64::from(a.hits)) as f32 }));
-        Some((albedo, normal, depth))
+        Some(Aovs {
+            albedo: each(&|p, a| if p.count == 0 { Vec3::ZERO } else { (a.albedo / f64::from(p.count)).as_vec3() }),
+            normal: each(&|_, a| a.normal.as_vec3().normalize_or_zero()),
+            depth: self
+                .aovs
+                .iter()
+                .map(|a| if a.hits == 0 { f32::INFINITY } else { (a.depth / f64::from(a.hits)) as f32 })
+                .collect(),
+        })
     }
 
     /// Per-pixel sample counts, row-major.
@@ -432,7 +434,7 @@ impl FilmState {
         for k in 0..self.bounce_layers {
             rgb(&format!("bounce{k}"), &self.bounce_image(k));
         }
-        if let Some((albedo, normal, depth)) = self.aov_images() {
+        if let Some([albedo, normal, depth]) = self.aov_means().map(|a| a.images(self.width, self.height)) {
             rgb("albedo", &albedo);
             rgb("normal", &normal);
             rgb("depth", &depth);

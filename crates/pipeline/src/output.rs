@@ -36,13 +36,8 @@ pub fn processed_image(
     let mut image = None;
     let mut denoise_time = None;
     if let Some(denoiser) = denoiser
-        && let Some((albedo, normal, depth)) = film.aov_images()
+        && let Some(aovs) = film.aov_means()
     {
-        let aovs = pathtracer_film::Aovs {
-            albedo: albedo.pixels,
-            normal: normal.pixels,
-            depth: depth.pixels.iter().map(|d| d.x).collect(),
-        };
         let options =
             DenoiseOptions { noisy_aux, oidn_library: output.oidn_library.clone(), ..DenoiseOptions::default() };
         let t = Instant::now();

@@ -37,7 +37,6 @@ pub use integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
 pub use light::{EnvSampling, EnvironmentLight, Light, LightDistribution, LightSample};
 pub use render_scene::RenderScene;
 pub use renderer::{
-    Adaptive, AovBuffers, PassStats, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, new_film, render,
-    render_pass,
+    Adaptive, PassStats, RenderOutput, RenderSettings, RenderStats, TILE_SIZE, new_film, render, render_pass,
 };
 pub use sampler::{Dims, IndependentSampler, Sampler, SamplerKind};

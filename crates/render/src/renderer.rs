@@ -6,7 +6,7 @@ use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind
 use crate::render_scene::RenderScene;
 use crate::sampler::{Sampler, SamplerKind};
 
-use pathtracer_film::{AovPixel, Film, FilmState, Image, PixelState};
+use pathtracer_film::{AovPixel, Aovs, Film, FilmState, PixelState};
 use pathtracer_math::{DVec3, Vec2, Vec3, luminance};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -117,25 +117,14 @@ pub struct RenderOutput {
     pub bounce_layers: Vec<Film>,
     /// Samples each pixel took, row-major (0 for pixels not rendered).
     pub sample_counts: Vec<u32>,
-    /// First-hit auxiliary buffers, when asked for ([`RenderSettings::aovs`]).
-    pub aovs: Option<AovBuffers>,
+    /// First-hit auxiliary buffers averaged over a pixel's samples, when asked for
+    /// ([`RenderSettings::aovs`]): the albedo ([`Integrator::albedo`]), the unit shading normal
+    /// and the distance along the path (see [`Aovs`]).
+    pub aovs: Option<Aovs>,
     /// Counters and timings.
     pub stats: RenderStats,
     /// The accumulation state the images were made from.
     pub state: FilmState,
-}
-
-/// Auxiliary buffers of the first hit of the camera rays, averaged over a pixel's samples: the
-/// albedo ([`Integrator::albedo`]), the shading normal (zero where nothing was hit) and the
-/// distance along the ray (infinite where every sample escaped; else the mean over hits).
-#[derive(Clone, Debug)]
-pub struct AovBuffers {
-    /// Albedo.
-    pub albedo: Film,
-    /// Shading normal.
-    pub normal: Film,
-    /// Distance to the first hit, row-major.
-    pub depth: Vec<f32>,
 }
 
 /// The film a render of `settings` through `camera` accumulates into: the camera's size, the
@@ -367,22 +356,7 @@ impl RenderOutput {
                 }
             }
         }
-        let aovs = film.aov_images().map(|(albedo, normal, depth)| {
-            let as_film = |img: &Image| {
-                let mut f = Film::new(w, h);
-                for y in 0..h {
-                    for x in 0..w {
-                        f.set_pixel(x, y, img.get(x, y), 1.0);
-                    }
-                }
-                f
-            };
-            AovBuffers {
-                albedo: as_film(&albedo),
-                normal: as_film(&normal),
-                depth: depth.pixels.iter().map(|d| d.x).collect(),
-            }
-        });
+        let aovs = film.aov_means();
         // Without a cancel every pixel is done (adaptive sampling may have stopped it early);
         // after one, the pixels that hold all their samples.
         let pixels_done = film

@@ -420,11 +420,10 @@ impl Accum {
             self.passes[i] += 1;
         }
         if let Some(a) = &out.aovs {
-            let (albedo, normal) = (a.albedo.to_image(), a.normal.to_image());
             for i in 0..self.albedo.len() {
                 let n = out.sample_counts[i] as f32;
-                self.albedo[i] += n * albedo.pixels[i];
-                self.normal[i] += n * normal.pixels[i];
+                self.albedo[i] += n * a.albedo[i];
+                self.normal[i] += n * a.normal[i];
                 if a.depth[i].is_finite() {
                     self.depth[i] += n * a.depth[i];
                     self.depth_w[i] += out.sample_counts[i];

@@ -35,6 +35,19 @@ pub struct Aovs {
     pub depth: Vec<f32>,
 }
 
+impl Aovs {
+    /// The buffers as `width × height` images: albedo, normal, and depth in all three channels.
+    #[must_use]
+    pub fn images(&self, width: u32, height: u32) -> [Image; 3] {
+        let image = |pixels: Vec<Vec3>| Image { width, height, pixels };
+        [
+            image(self.albedo.clone()),
+            image(self.normal.clone()),
+            image(self.depth.iter().map(|&d| Vec3::splat(d)).collect()),
+        ]
+    }
+}
+
 /// Which denoiser to run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Denoiser {
