@@ -5,7 +5,7 @@
 //! `cargo bench -p pathtracer-accel --bench meshes -- --quick`
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use pathtracer_accel::{BuildOptions, Bvh, Shape, SplitMethod};
-use pathtracer_math::{Bounds3, Pcg32, Ray, Vec3};
+use pathtracer_math::{Bounds3, Pcg32, Ray, Vec2, Vec3, warp};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -40,12 +40,7 @@ fn displaced_sphere(n: usize) -> Vec<Shape> {
 fn rays(bounds: &Bounds3, n: usize) -> Vec<Ray> {
     let mut rng = Pcg32::new(7, 7);
     let (c, r) = (bounds.centroid(), bounds.extent().length());
-    let mut unit = || {
-        let z = 1.0 - 2.0 * rng.next_f32();
-        let s = (1.0 - z * z).max(0.0).sqrt();
-        let phi = std::f32::consts::TAU * rng.next_f32();
-        (Vec3::new(s * phi.cos(), s * phi.sin(), z), rng.next_f32())
-    };
+    let mut unit = || (warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32())), rng.next_f32());
     (0..n)
         .map(|_| {
             let (a, _) = unit();
@@ -77,7 +72,7 @@ fn bench_mesh(c: &mut Criterion, name: &str, mesh: &[Shape]) {
 }
 
 fn benches(c: &mut Criterion) {
-    match pathtracer_scene::shared_scenes_dir() {
+    match pathtracer_math::testing::shared_scenes_dir() {
         Some(dir) => {
             for (name, file) in [("bunny", "cs184/sky/CBbunny.dae"), ("dragon", "meshes/stanford_dragon_100k.ply")] {
                 let scene = pathtracer_scene::load(&dir.join(file)).unwrap_or_else(|e| panic!("{e}"));

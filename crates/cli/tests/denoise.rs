@@ -87,7 +87,7 @@ fn errors(img: &Image, reference: &Image) -> (f64, f64) {
 
 #[test]
 fn denoised_renders_match_the_converged_references() {
-    let Some(scenes) = pathtracer_scene::shared_scenes_dir() else {
+    let Some(scenes) = pathtracer_math::testing::shared_scenes_dir() else {
         eprintln!("skipped: the shared scenes folder is missing (set PATHTRACER_SCENES)");
         return;
     };

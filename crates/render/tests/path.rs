@@ -1,9 +1,10 @@
 //! Global illumination: the white furnace, bounce isolation, Russian roulette, adaptive
 //! sampling, and converged renders against the references in `shared/refs`.
 use pathtracer_film::metrics::{mean_luminance, read_exr, rel_mse};
+use pathtracer_math::testing::shared_scenes_dir;
 use pathtracer_math::{Vec3, luminance};
 use pathtracer_render::*;
-use pathtracer_scene::{Material, MaterialKind, Scene, Sphere, shared_scenes_dir};
+use pathtracer_scene::{Material, MaterialKind, Scene, Sphere};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 

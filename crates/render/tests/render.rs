@@ -1,8 +1,9 @@
 //! End-to-end checks of the render crate: CS184's camera framing, determinism across thread
 //! counts, and the normals integrator.
+use pathtracer_math::testing::shared_scenes_dir;
 use pathtracer_math::{Vec2, Vec3};
 use pathtracer_render::*;
-use pathtracer_scene::{Scene, shared_scenes_dir};
+use pathtracer_scene::Scene;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 

@@ -2,8 +2,8 @@
 //! sampler is clearly less noisy than the independent one at equal samples.
 use pathtracer_film::Image;
 use pathtracer_film::metrics::{mean_luminance, read_exr, rel_mse};
+use pathtracer_math::testing::shared_scenes_dir;
 use pathtracer_render::*;
-use pathtracer_scene::shared_scenes_dir;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 

@@ -110,15 +110,3 @@ fn recording_reader(
         Ok(bytes)
     }
 }
-
-/// The folder of shared test scenes: `$PATHTRACER_SCENES` if set, else `../shared/scenes` beside
-/// the workspace root. `None` when it does not exist (tests that need it then skip, saying so).
-/// Used by tests and benchmarks, not by the renderer.
-#[must_use]
-pub fn shared_scenes_dir() -> Option<std::path::PathBuf> {
-    let dir = match std::env::var_os("PATHTRACER_SCENES") {
-        Some(d) => std::path::PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/scenes"),
-    };
-    dir.is_dir().then_some(dir)
-}

@@ -1,5 +1,6 @@
 //! Every CS184 scene in the shared folder loads with the counts of `shared/scenes/README.md`.
-use pathtracer_scene::{Light, MaterialKind, Scene, shared_scenes_dir};
+use pathtracer_math::testing::shared_scenes_dir;
+use pathtracer_scene::{Light, MaterialKind, Scene};
 
 /// (file, triangles, spheres, light kinds, material kinds)
 type Row = (&'static str, usize, usize, &'static [&'static str], &'static [&'static str]);
