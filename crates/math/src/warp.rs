@@ -58,6 +58,28 @@ pub fn invert_uniform_disk_concentric(p: Vec2) -> Vec2 {
     Vec2::new(0.5 * (a + 1.0), 0.5 * (b + 1.0))
 }
 
+/// Polar map of `[0,1)²` onto the unit disk (uniform by area): r = √u.x, φ = 2π u.y. Unlike
+/// the concentric map it tears the square apart at φ = 0; Heitz's visible-normal sampling
+/// squashes its y coordinate, which needs the polar form.
+#[must_use]
+pub fn square_to_uniform_disk_polar(u: Vec2) -> Vec2 {
+    let r = u.x.sqrt();
+    let phi = TAU * u.y;
+    Vec2::new(r * phi.cos(), r * phi.sin())
+}
+
+/// Density of [`square_to_uniform_disk_polar`] per unit area: 1/π inside the disk.
+#[must_use]
+pub fn square_to_uniform_disk_polar_pdf(p: Vec2) -> f32 {
+    square_to_uniform_disk_concentric_pdf(p)
+}
+
+/// Inverse of [`square_to_uniform_disk_polar`].
+#[must_use]
+pub fn invert_uniform_disk_polar(p: Vec2) -> Vec2 {
+    Vec2::new(p.length_squared(), turn_fraction(p.x, p.y))
+}
+
 /// Uniform directions on the unit sphere: z = 1 − 2u.x, φ = 2π u.y.
 #[must_use]
 pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
@@ -173,7 +195,7 @@ mod tests {
     use crate::testing::chi2::{Chi2, Outcome, Rect, sidak_level};
 
     /// The accepting χ² tests below (one per warp), for the family-wise level 0.01.
-    const CHI2_TESTS: usize = 6;
+    const CHI2_TESTS: usize = 7;
 
     fn level() -> f64 {
         sidak_level(0.01, CHI2_TESTS)
@@ -211,6 +233,15 @@ mod tests {
             |p| f64::from(square_to_uniform_disk_concentric_pdf(p)),
         );
         accept("concentric disk", &out, c.samples);
+    }
+
+    #[test]
+    fn chi_square_polar_disk() {
+        let mut r = Pcg32::new(9, 1);
+        let c = disk_chi2();
+        let out = c
+            .run(|| Some(square_to_uniform_disk_polar(u2(&mut r))), |p| f64::from(square_to_uniform_disk_polar_pdf(p)));
+        accept("polar disk", &out, c.samples);
     }
 
     #[test]
@@ -292,6 +323,15 @@ mod tests {
             |p| f64::from(square_to_uniform_disk_concentric_pdf(p) * (1.0 + 0.1 * (2.0 * p.length_squared() - 1.0))),
         );
         reject("concentric disk, radially skewed pdf", &out, d.samples);
+        // The polar map with r = u.x (no square root) crowds the centre.
+        let out = d.run(
+            || {
+                let u = u2(&mut r);
+                Some(square_to_uniform_disk_polar(Vec2::new(u.x * u.x, u.y)))
+            },
+            |p| f64::from(square_to_uniform_disk_polar_pdf(p)),
+        );
+        reject("polar disk with r = u.x, uniform pdf", &out, d.samples);
         // Barycentrics without the square root cluster at the first vertex.
         let t = Chi2::unit_square(20);
         let out = t.run(
@@ -323,6 +363,7 @@ mod tests {
     #[test]
     fn inverses_undo_their_warps() {
         round_trip("disk", 1, false, |u| invert_uniform_disk_concentric(square_to_uniform_disk_concentric(u)));
+        round_trip("polar disk", 7, true, |u| invert_uniform_disk_polar(square_to_uniform_disk_polar(u)));
         round_trip("sphere", 2, true, |u| invert_uniform_sphere(square_to_uniform_sphere(u)));
         round_trip("hemisphere", 3, true, |u| invert_uniform_hemisphere(square_to_uniform_hemisphere(u)));
         round_trip("cosine hemisphere", 4, false, |u| invert_cosine_hemisphere(square_to_cosine_hemisphere(u)));
@@ -348,6 +389,7 @@ mod tests {
                 assert!((w.length() - 1.0).abs() < 1e-5 && w.z >= lo, "{u} → {w}");
             }
             assert!(square_to_uniform_disk_concentric(u).length() <= 1.0 + 1e-6);
+            assert!(square_to_uniform_disk_polar(u).length() <= 1.0 + 1e-6);
         }
     }
 }

@@ -23,8 +23,8 @@
 //! Directions below the surface are handled by symmetry: `Λ` and `D` depend on `z²` only, and
 //! visible normals are sampled for the mirror image `−ω` when `ω.z < 0` (the normal returned is
 //! always in the upper hemisphere).
-use pathtracer_math::{Vec2, Vec3};
-use std::f32::consts::{PI, TAU};
+use pathtracer_math::{Vec2, Vec3, warp};
+use std::f32::consts::PI;
 
 /// Which microfacet normal distribution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -162,10 +162,7 @@ fn sample_ggx_visible(w: Vec3, alpha: f32, u: Vec2) -> Vec3 {
     let t1 = if len2 > 0.0 { Vec3::new(-wh.y, wh.x, 0.0) / len2.sqrt() } else { Vec3::X };
     let t2 = wh.cross(t1);
     // A uniform point on the unit disk (polar map), then squashed onto the visible half.
-    let r = u.x.sqrt();
-    let phi = TAU * u.y;
-    let p1 = r * phi.cos();
-    let mut p2 = r * phi.sin();
+    let Vec2 { x: p1, y: mut p2 } = warp::square_to_uniform_disk_polar(u);
     let s = 0.5 * (1.0 + wh.z);
     p2 = (1.0 - s) * (1.0 - p1 * p1).max(0.0).sqrt() + s * p2;
     let nh = p1 * t1 + p2 * t2 + (1.0 - p1 * p1 - p2 * p2).max(0.0).sqrt() * wh;
