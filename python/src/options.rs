@@ -272,8 +272,8 @@ pub fn job_desc(
         },
         bxdf_options,
         sampler: match &sampler {
-            Some(s) => named("sampler", s, pathtracer_render::SamplerKind::ALL)?,
-            None => pathtracer_render::SamplerKind::default(),
+            Some(s) => Some(named("sampler", s, pathtracer_render::SamplerKind::ALL)?),
+            None => None,
         },
         sample_count: opt_u32("sample_count", sample_count)?,
         adaptive,

@@ -86,15 +86,17 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", default_value_t = 0, allow_negative_numbers = true, value_parser = count_u64)]
     pub seed: u64,
 
-    /// Where the random numbers come from: `sobol` (Owen-scrambled Sobol per pair of
-    /// dimensions), `zsobol` (Sobol in Z order over the pixels: blue-noise error; its pattern
-    /// depends on -s), `stratified` (jittered strata of the -s samples) or `independent`.
-    #[arg(long, value_name = "NAME", default_value = "sobol",
+    /// Where the random numbers come from: `cmj` (correlated multi-jittered strata of the -s
+    /// samples), `sobol` (Owen-scrambled Sobol per pair of dimensions: every power-of-two run
+    /// of a pixel's samples is stratified), `zsobol` (Sobol in Z order over the pixels:
+    /// blue-noise error; its pattern depends on -s), `stratified` (jittered strata of the -s
+    /// samples) or `independent` [default: cmj; sobol with -a]
+    #[arg(long, value_name = "NAME",
           value_parser = clap::builder::PossibleValuesParser::new(pathtracer_render::SamplerKind::ALL.iter().map(|(n, _)| *n)))]
-    pub sampler: String,
+    pub sampler: Option<String>,
 
-    /// The total samples per pixel of the whole render, for `stratified` and `zsobol`, whose
-    /// pattern depends on it: give it to every part of a split render [default: -s].
+    /// The total samples per pixel of the whole render, for `cmj`, `stratified` and `zsobol`,
+    /// whose pattern depends on it: give it to every part of a split render [default: -s].
     #[arg(long = "sample-count", value_name = "N")]
     pub sample_count: Option<u32>,
 
@@ -433,7 +435,7 @@ fn job_desc(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<JobDesc> 
         adaptive,
         cell: args.cell.as_deref().map(|c| [c[0], c[1], c[2], c[3]]),
         sample_offset: args.sample_offset,
-        sampler: pathtracer_render::SamplerKind::from_name(&args.sampler).unwrap_or_default(),
+        sampler: args.sampler.as_deref().and_then(pathtracer_render::SamplerKind::from_name),
         sample_count: args.sample_count,
         count_traversal: args.stats,
         bounce_layers: args.bounce_layers,

@@ -52,8 +52,9 @@ pub struct JobDesc {
     pub seed: Option<u64>,
     /// Image size `[width, height]`.
     pub resolution: Option<[u32; 2]>,
-    /// Where the random numbers come from.
-    pub sampler: SamplerKind,
+    /// Where the random numbers come from. `None`: [`SamplerKind::default_for`] the job
+    /// (`cmj` for a fixed sample count, `sobol` with adaptive sampling).
+    pub sampler: Option<SamplerKind>,
     /// The total samples per pixel of the whole job, for the samplers whose pattern depends on
     /// it (`stratified`, `zsobol`): parts rendered apart and resumed films must agree on it.
     /// `None`: the job's `spp` (with `resume`, the resumed film's).
@@ -107,7 +108,7 @@ impl Default for JobDesc {
             light_samples: None,
             seed: None,
             resolution: None,
-            sampler: SamplerKind::default(),
+            sampler: None,
             sample_count: None,
             integrator: IntegratorKind::default(),
             direct: DirectStrategy::default(),

@@ -2,7 +2,7 @@
 use crate::error::{PipelineError, Setting};
 use crate::job::{DEFAULT_LIGHT_SAMPLES, DEFAULT_MAX_DEPTH, DEFAULT_RESOLUTION, DEFAULT_SPP, JobDesc, MAX_PIXELS};
 use pathtracer_film::{Denoiser, FilmState, OutputFormat, job_differences};
-use pathtracer_render::{Camera, RenderScene, RenderSettings};
+use pathtracer_render::{Camera, RenderScene, RenderSettings, SamplerKind};
 use pathtracer_scene::CameraRule;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -270,10 +270,11 @@ impl Job {
         let sample_count = desc
             .sample_count
             .or_else(|| resumed.as_ref().and_then(|f| f.meta.job.get("sample_count")).and_then(|v| v.parse().ok()));
-        let sample_count = desc.sampler.uses_sample_count().then(|| sample_count.unwrap_or(spp));
+        let sampler = desc.sampler.unwrap_or_else(|| SamplerKind::default_for(desc.adaptive.is_some()));
+        let sample_count = sampler.uses_sample_count().then(|| sample_count.unwrap_or(spp));
         let settings = RenderSettings {
             spp,
-            sampler: desc.sampler,
+            sampler,
             sample_count,
             light_samples,
             max_depth,

@@ -107,7 +107,7 @@ fn a_job_runs_writes_its_film_and_resumes_from_it() {
     let e = Job::prepare(JobDesc {
         spp: Some(8),
         resume: Some(out.clone()),
-        sampler: pathtracer_render::SamplerKind::Independent,
+        sampler: Some(pathtracer_render::SamplerKind::Independent),
         ..d
     })
     .err()

@@ -184,7 +184,9 @@ impl Default for Settings {
             spp: 64,
             max_depth: 5,
             light_samples: 1,
-            sampler: pathtracer_render::SamplerKind::default().name().into(),
+            // Open-ended progressive passes: the sampler whose every power-of-two run of a
+            // pixel's samples is stratified, with no total to lay out for.
+            sampler: pathtracer_render::SamplerKind::Sobol.name().into(),
             lens_radius: 0.0,
             focal_distance: 1.0,
             aperture: "circle".into(),

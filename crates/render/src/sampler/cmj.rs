@@ -102,8 +102,7 @@ impl CmjSampler {
         self.r = (sample_index % n) as u32;
         if (pixel, generation) != self.cached_for {
             let p = (u64::from(pixel[1]) << 32) | u64::from(pixel[0]);
-            self.key =
-                hash_u64(hash_u64(self.seed ^ hash_u64(p)) ^ generation.wrapping_mul(0xA24B_AED4_963E_E407));
+            self.key = hash_u64(hash_u64(self.seed ^ hash_u64(p)) ^ generation.wrapping_mul(0xA24B_AED4_963E_E407));
             (self.cached_for, self.cached_1d, self.cached_2d) = ((pixel, generation), 0, 0);
         }
         self.dim = Dims::FIRST;

@@ -116,9 +116,9 @@ pub enum SamplerKind {
     /// Jittered strata of the job's total sample count.
     Stratified,
     /// Correlated multi-jittered strata of the job's total sample count.
+    #[default]
     Cmj,
     /// Owen-scrambled, index-shuffled 2-D Sobol per pair of dimensions.
-    #[default]
     Sobol,
     /// Sobol in Z (Morton) order over the pixels: blue-noise error.
     ZSobol,
@@ -144,6 +144,16 @@ impl SamplerKind {
     #[must_use]
     pub fn name(self) -> &'static str {
         Self::ALL.iter().find(|(_, k)| *k == self).map_or("?", |(n, _)| n)
+    }
+
+    /// The default sampler of a job: [`Self::Cmj`] (the least error at a given sample count,
+    /// measured in `benches/mitsuba`), but [`Self::Sobol`] for adaptive sampling, whose pixels
+    /// stop early: every power-of-two run of Sobol samples is stratified, while a pixel that
+    /// stops after a few of the job's N multi-jittered samples holds a random few of its N
+    /// strata.
+    #[must_use]
+    pub fn default_for(adaptive: bool) -> Self {
+        if adaptive { Self::Sobol } else { Self::Cmj }
     }
 
     /// Whether the sampler depends on the job's total sample count (so that parts of one

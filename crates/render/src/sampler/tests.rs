@@ -2,8 +2,8 @@
 use super::*;
 use pathtracer_math::testing::chi2::{Outcome, pearson};
 
-const KINDS: [SamplerKind; 4] =
-    [SamplerKind::Independent, SamplerKind::Stratified, SamplerKind::Sobol, SamplerKind::ZSobol];
+const KINDS: [SamplerKind; 5] =
+    [SamplerKind::Independent, SamplerKind::Stratified, SamplerKind::Cmj, SamplerKind::Sobol, SamplerKind::ZSobol];
 
 /// The level of each uniformity test.
 const LEVEL: f64 = 1e-4;
@@ -205,5 +205,88 @@ fn names_round_trip() {
         assert_eq!(SamplerKind::from_name(name), Some(kind));
         assert_eq!(kind.name(), name);
     }
-    assert_eq!(SamplerKind::default(), SamplerKind::Sobol);
+    assert_eq!(SamplerKind::default(), SamplerKind::Cmj);
+    assert_eq!(SamplerKind::default_for(false), SamplerKind::Cmj);
+    assert_eq!(SamplerKind::default_for(true), SamplerKind::Sobol);
+}
+
+#[test]
+fn cmj_fills_every_cell_once_and_both_projections_are_n_rooks() {
+    // N = 64 (8 × 8), 48 (6 × 8), 50 (7 × 8 cells, 6 empty), 7 (2 × 4, 1 empty), 1.
+    for n in [64u32, 48, 50, 7, 1] {
+        let cols = (f64::from(n).sqrt() as u32).max(1);
+        let rows = n.div_ceil(cols);
+        let cells = (cols * rows) as usize;
+        for pixel in [[4, 2], [100, 7]] {
+            let mut s = Sampler::new(SamplerKind::Cmj, 9, n, 0, 0);
+            let (mut cell, mut sx, mut sy, mut strata) =
+                (vec![0; cells], vec![0; cells], vec![0; cells], vec![0; n as usize]);
+            for i in 0..n {
+                s.start_pixel_sample(pixel, u64::from(i));
+                s.set_dimension(Dims::bounce(1, 1) + 1);
+                let p = s.get_2d();
+                let u = s.get_1d();
+                cell[(p.y * rows as f32) as usize * cols as usize + (p.x * cols as f32) as usize] += 1;
+                sx[(p.x * cells as f32) as usize] += 1;
+                sy[(p.y * cells as f32) as usize] += 1;
+                strata[(u * n as f32) as usize] += 1;
+            }
+            for (what, v) in [("cells", &cell), ("x strata", &sx), ("y strata", &sy), ("1-D strata", &strata)] {
+                assert!(v.iter().all(|&c| c <= 1), "n {n}: {what} {v:?}");
+                assert_eq!(v.iter().sum::<u32>(), n, "n {n}: {what}");
+            }
+        }
+    }
+}
+
+/// The permutations of independent seeds as a uniformly random permutation would relate
+/// them: over pairs of seeds, σ = π₂ ∘ π₁⁻¹ of [0, 64) has on average one fixed point, and the
+/// rank correlation of π₁(i) and π₂(i) has variance 1/(n − 1).
+fn permutations_look_unrelated(perm: impl Fn(u32, u32, u64, u32) -> u32) -> Result<(), String> {
+    let n = 64u32;
+    let pairs = 4000u64;
+    let (mut fixed, mut rho2) = (0.0f64, 0.0f64);
+    for k in 0..pairs {
+        let (s1, s2) = (pathtracer_math::hash_u64(2 * k), pathtracer_math::hash_u64(2 * k + 1));
+        let (r1, r2) = (pathtracer_math::hash_u64(s1) as u32, pathtracer_math::hash_u64(s2) as u32);
+        let (a, b): (Vec<u32>, Vec<u32>) = (0..n).map(|i| (perm(i, n, s1, r1), perm(i, n, s2, r2))).unzip();
+        fixed += a.iter().zip(&b).filter(|(x, y)| x == y).count() as f64;
+        let m = f64::from(n - 1) / 2.0;
+        let cov: f64 = a.iter().zip(&b).map(|(&x, &y)| (f64::from(x) - m) * (f64::from(y) - m)).sum();
+        let var: f64 = (0..n).map(|x| (f64::from(x) - m).powi(2)).sum();
+        rho2 += (cov / var).powi(2);
+    }
+    let (fixed, rho2) = (fixed / pairs as f64, rho2 / pairs as f64 * f64::from(n - 1));
+    // Standard errors over 4000 pairs: about 0.016 for the mean fixed points (Poisson, mean 1)
+    // and 0.022 for n−1 times the mean ρ² (mean 1, variance about 2): 6σ bounds.
+    if (fixed - 1.0).abs() > 0.1 || (rho2 - 1.0).abs() > 0.14 {
+        return Err(format!("mean fixed points {fixed:.3} (1), (n − 1)·mean ρ² {rho2:.3} (1)"));
+    }
+    Ok(())
+}
+
+#[test]
+fn permutations_of_different_seeds_are_unrelated() {
+    permutations_look_unrelated(permutation_element).unwrap();
+    // The test can fail: the two-round permutation with a fixed second multiplier that the
+    // stratified sampler used before (its padding lost a fifth of the sampler's gain).
+    let weak = |i: u32, n: u32, seed: u64, rotation: u32| {
+        let mask = u32::MAX >> (n - 1).leading_zeros();
+        let s = (mask.count_ones() / 2).max(1);
+        let (a, m) = (seed as u32, ((seed >> 32) as u32).wrapping_mul(0x2c1b_3c6d) | 1);
+        let mut x = i;
+        loop {
+            x ^= a & mask;
+            x = x.wrapping_mul(m) & mask;
+            x ^= x >> s;
+            x = x.wrapping_mul(0x9e37_79b9 | 1) & mask;
+            x ^= x >> s;
+            if x < n {
+                break;
+            }
+        }
+        (x + ((u64::from(rotation) * u64::from(n)) >> 32) as u32) % n
+    };
+    let e = permutations_look_unrelated(weak).expect_err("the weak permutations pass");
+    eprintln!("weak permutations: {e}");
 }
