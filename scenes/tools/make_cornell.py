@@ -1,18 +1,33 @@
 #!/usr/bin/env python3
-"""Writes scenes/cornell.dae: the Cornell box from the published measurements of the Cornell
-University Program of Computer Graphics (walls and light in mm, Y up), in the CS184 COLLADA
-dialect (Z up, CGL area light and materials), with two spheres in place of the blocks.
+"""Writes the Cornell box from the published measurements of the Cornell University Program of
+Computer Graphics (walls, light and camera in mm, Y up), with two spheres in place of the
+blocks, in two formats:
 
-Y-up millimetres are centred on the box, turned to metres and written Z up as the inverse of
-CS184's (x, y, z) -> (-x, z, y) map, so that loading them gives the published box back.
+- scenes/cornell.dae, in the CS184 COLLADA dialect (Z up, CGL area light and materials), which
+  CS184's renderer (and ours, for .dae) frames by its own rule: the eye 1.5 bounding-box
+  diagonals from the box's centre, so the box fills the middle of the frame;
+- scenes/cornell.toml, the native format, with the published camera (eye at (278, 273, -800)
+  mm looking down +z, 35 mm lens on a 25 x 25 mm film: 39.3077 degrees) and a square image, so
+  that the box fills the frame as in the measurement photographs.
+
+Y-up millimetres are centred on the box and turned to metres (the .toml's world frame); the .dae
+writes them Z up as the inverse of CS184's (x, y, z) -> (-x, z, y) map, so that loading either
+file gives the same box.
 Run: python3 scenes/tools/make_cornell.py > scenes/cornell.dae
+     python3 scenes/tools/make_cornell.py --toml > scenes/cornell.toml
 """
+import sys
 
 CX, CY, CZ = 278.0, 274.4, 279.6  # centre of the box, mm
 
 
+def to_world(p):
+    """Published mm (Y up) to the centred metres both files load to."""
+    return ((p[0] - CX) / 1000, (p[1] - CY) / 1000, (p[2] - CZ) / 1000)
+
+
 def to_file(p):
-    x, y, z = ((p[0] - CX) / 1000, (p[1] - CY) / 1000, (p[2] - CZ) / 1000)
+    x, y, z = to_world(p)
     return (-x, z, y)  # inverse of (x, y, z) -> (-x, z, y)
 
 
@@ -25,6 +40,12 @@ WALLS = {
     "leftWall": ("red", [(552.8, 0, 0), (549.6, 0, 559.2), (556.0, 548.8, 559.2), (556.0, 548.8, 0)]),
 }
 COLORS = {"white": (0.725, 0.71, 0.68), "red": (0.63, 0.065, 0.05), "green": (0.14, 0.45, 0.091)}
+# Light: the published panel 343..213 x 227..332 mm at y = 548.8, drawn just below the ceiling.
+LIGHT_CENTRE, LIGHT_SIZE, LIGHT_RADIANCE = (278.0, 548.7, 279.5), (0.13, 0.105), (17, 12, 4)
+SPHERES = {"Sphere1": ("mirror", (278 + 120, 100, 279.6 + 80)), "Sphere2": ("glass", (278 - 120, 100, 279.6 - 100))}
+SPHERE_RADIUS = 0.1
+# The published camera: eye, view direction +z, 35 mm focal length, 25 x 25 mm film.
+EYE, FOV = (278.0, 273.0, -800.0), 39.3077
 
 
 def sub(a, b):
@@ -67,6 +88,47 @@ def cgl(inner):
         </technique>
       </extra>"""
 
+
+def toml():
+    """The native .toml file (see crates/scene/src/native.rs)."""
+    eye = to_world(EYE)
+    t = ["""# The Cornell box (published measurements of the Cornell University Program of Computer
+# Graphics), in metres centred on the box, with a mirror sphere and a glass sphere, seen by the
+# published camera. Written by scenes/tools/make_cornell.py; the same box as cornell.dae, which
+# CS184's framing rule shows from further away.
+
+[render]
+spp = 64
+max_depth = 8
+resolution = [512, 512]    # the photographs' square film
+
+[camera]""",
+         f"position = [{fmt3(eye)}]",
+         f"target = [{fmt3((eye[0], eye[1], 0.0))}]",
+         f"vfov = {FOV}              # 2 atan(12.5 mm / 35 mm)",
+         ""]
+    for c, rgb in COLORS.items():
+        t += ["[[material]]", f'name = "{c}"', 'kind = "diffuse"', f"reflectance = [{fmt3(rgb)}]", ""]
+    t += ["[[material]]", 'name = "mirror"', 'kind = "mirror"', "reflectance = 0.95", ""]
+    t += ["[[material]]", 'name = "glass"', 'kind = "glass"', "ior = 1.5", ""]
+    for name, (mat, quad) in WALLS.items():
+        t += [f"[[mesh]]                   # {name}", f"vertices = [{', '.join(f'[{fmt3(to_world(p))}]' for p in quad)}]",
+              "faces = [[0, 1, 2, 3]]", f'material = "{mat}"', ""]
+    for s, (mat, c) in SPHERES.items():
+        t += ["[[sphere]]", f"center = [{fmt3(to_world(c))}]", f"radius = {SPHERE_RADIUS}", f'material = "{mat}"', ""]
+    t += ["[[light]]", 'kind = "area"', f"position = [{fmt3(to_world(LIGHT_CENTRE))}]",
+          f"edge_x = [{LIGHT_SIZE[0]}, 0, 0]", f"edge_y = [0, 0, {LIGHT_SIZE[1]}]   # emits towards edge_x × edge_y = −y",
+          f"radiance = [{fmt3(LIGHT_RADIANCE)}]"]
+    return "\n".join(t) + "\n"
+
+
+def fmt3(v):
+    return ", ".join(f"{x:.6g}" for x in v)
+
+
+if "--toml" in sys.argv[1:]:
+    print(toml(), end="")
+    sys.exit(0)
 
 out = []
 out.append("""<?xml version="1.0" encoding="utf-8"?>
@@ -169,8 +231,7 @@ for s in ("Sphere1", "Sphere2"):
     </geometry>
 """)
 out.append('  </library_geometries>\n  <library_visual_scenes>\n    <visual_scene id="Scene" name="Scene">\n')
-# Light: published panel 343..213 x 227..332 mm at y = 548.8, just below the ceiling.
-lp = to_file((278.0, 548.7, 279.5))
+lp = to_file(LIGHT_CENTRE)
 out.append(f"""      <node id="Area" name="Area" type="NODE">
         <matrix sid="transform">0.13 0 0 {lp[0]:.6g} 0 0.105 0 {lp[1]:.6g} 0 0 1 {lp[2]:.6g} 0 0 0 1</matrix>
         <instance_light url="#Area-light"/>
@@ -180,8 +241,7 @@ out.append(f"""      <node id="Area" name="Area" type="NODE">
         <instance_camera url="#Camera-camera"/>
       </node>
 """)
-spheres = {"Sphere1": ("mirror", (278 + 120, 100, 279.6 + 80)), "Sphere2": ("glass", (278 - 120, 100, 279.6 - 100))}
-for s, (mat, c) in spheres.items():
+for s, (mat, c) in SPHERES.items():
     f = to_file(c)
     out.append(f"""      <node id="{s}" name="{s}" type="NODE">
         <matrix sid="transform">1 0 0 {f[0]:.6g} 0 1 0 {f[1]:.6g} 0 0 1 {f[2]:.6g} 0 0 0 1</matrix>

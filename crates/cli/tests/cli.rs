@@ -671,3 +671,37 @@ fn pbrt_style_flags_are_aliases() {
         assert!(help.contains(part), "--help should mention {part}");
     }
 }
+
+#[test]
+fn the_quick_start_scene_is_seen_by_its_own_camera_not_cs184_framing() {
+    // scenes/cornell.toml (the README's first command) keeps the published Cornell camera: eye
+    // at (278, 273, −800) mm looking down +z, in the file's metres centred on the box, with a
+    // 39.3077° field of view on the square film of its [render] hint. cornell.dae, the same
+    // box, is framed by CS184's rule: the eye 1.5 bounding-box diagonals from the centre.
+    let dir = tmp_dir("quick-start");
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    let camera = |file: &str, extra: &[&str]| {
+        let scene = scenes.join(file);
+        let mut args = vec![scene.to_str().unwrap(), "-s", "1", "-m", "0", "--camera-out", "cam.txt", "-f", "q.png"];
+        args.extend_from_slice(extra);
+        let out = pathtracer(&dir, &args);
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(dir.join("cam.txt")).unwrap();
+        let nums = |line: usize| -> Vec<f64> {
+            text.lines().nth(line).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect()
+        };
+        (nums(0), nums(1))
+    };
+    let (fov, placement) = camera("cornell.toml", &[]);
+    let img = image::open(dir.join("q.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (512, 512), "the scene's resolution hint");
+    assert!((fov[0] - 39.3077).abs() < 1e-3 && (fov[1] - 39.3077).abs() < 1e-3, "hfov, vfov {fov:?}");
+    let expected = [0.0, -0.0014, -1.0796, 0.0, -0.0014, 0.0];
+    for (got, want) in placement.iter().zip(expected) {
+        assert!((got - want).abs() < 1e-5, "eye and target {placement:?}, expected {expected:?}");
+    }
+    let (_, framed) = camera("cornell.dae", &["-r", "16", "16"]);
+    let eye_distance = (framed[0] - framed[3]).hypot(framed[1] - framed[4]).hypot(framed[2] - framed[5]);
+    let diagonal = (0.556f64.powi(2) + 0.5488f64.powi(2) + 0.5592f64.powi(2)).sqrt();
+    assert!((eye_distance - 1.5 * diagonal).abs() < 1e-3, "cornell.dae keeps CS184's framing: {framed:?}");
+}
