@@ -297,7 +297,7 @@ def render(
 
     ``options`` are the other render settings by their long command-line names
     (``integrator="direct"``, ``lens_radius=0.05``, ``aperture="polygon:6"``, ``no_rr=True``,
-    ``cell=(x, y, w, h)``, ``denoise=True``, ``exposure=1.0``, …; see :data:`OPTION_NAMES`).
+    ``clamp=10.0``, ``cell=(x, y, w, h)``, ``denoise=True``, ``exposure=1.0``, …; see :data:`OPTION_NAMES`).
     The result equals the command line's EXR for the same settings (with ``--post-exr`` when
     post-processing is asked for).
     """

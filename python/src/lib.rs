@@ -49,6 +49,7 @@ fn keyword(setting: Setting) -> &'static str {
         Setting::Exposure => "exposure",
         Setting::SampleOffset => "sample_offset",
         Setting::Checkpoint => "checkpoint",
+        Setting::Clamp => "clamp",
         _ => "an option",
     }
 }

@@ -21,6 +21,7 @@ pub const OPTION_NAMES: &[&str] = &[
     "aperture",
     "rr_depth",
     "no_rr",
+    "clamp",
     "only_bounce",
     "max_bounce",
     "bounce_layers",
@@ -271,6 +272,7 @@ pub fn job_desc(
             _ => BounceFilter::All,
         },
         bxdf_options,
+        clamp: get(options, "clamp")?,
         sampler: match &sampler {
             Some(s) => named("sampler", s, pathtracer_render::SamplerKind::ALL)?,
             None => pathtracer_render::SamplerKind::default(),

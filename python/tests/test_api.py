@@ -43,6 +43,7 @@ def test_render_shape_and_type():
         (["--max-bounce", "2", "--seed", "7", "-p", "8", "4", "40", "30"], {"max_bounce": 2, "seed": 7, "cell": (8, 4, 40, 30)}),
         (["--exposure", "1", "--tonemap", "aces", "--post-exr"], {"exposure": 1.0, "tonemap": "aces"}),
         (["--sampler", "zsobol", "--sample-count", "8"], {"sampler": "zsobol", "sample_count": 8}),
+        (["--clamp", "0.5"], {"clamp": 0.5}),
     ],
 )
 def test_equals_cli_exr(tmp_path, cli_args, kwargs):

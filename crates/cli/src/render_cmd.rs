@@ -55,6 +55,12 @@ pub struct RenderArgs {
     #[arg(long = "no-rr")]
     pub no_rr: bool,
 
+    /// Bound fireflies: scale each contribution of indirect light (two or more bounces) that a
+    /// path adds at one vertex down to a largest RGB component of L, as Cycles' "clamp
+    /// indirect". Biased (the image loses the energy above L); off by default.
+    #[arg(long, value_name = "L")]
+    pub clamp: Option<f32>,
+
     /// Keep only the light that took exactly K bounces (0 = emission seen directly, 1 = direct
     /// light, …); K must not exceed -m.
     #[arg(long = "only-bounce", value_name = "K", conflicts_with = "max_bounce", allow_negative_numbers = true, value_parser = count)]
@@ -430,6 +436,7 @@ fn job_desc(args: &RenderArgs, given: &dyn Fn(&str) -> bool) -> Result<JobDesc> 
                 .context("unknown microfacet distribution")?,
             ..BxdfOptions::default()
         },
+        clamp: args.clamp,
         adaptive,
         cell: args.cell.as_deref().map(|c| [c[0], c[1], c[2], c[3]]),
         sample_offset: args.sample_offset,
@@ -474,6 +481,7 @@ fn flag(setting: Setting) -> &'static str {
         Setting::Exposure => "--exposure",
         Setting::SampleOffset => "--sample-offset",
         Setting::Checkpoint => "--checkpoint",
+        Setting::Clamp => "--clamp",
         _ => "an option",
     }
 }

@@ -32,6 +32,8 @@ pub enum Setting {
     SampleOffset,
     /// Checkpoint interval.
     Checkpoint,
+    /// The bound on indirect contributions.
+    Clamp,
 }
 
 impl Setting {
@@ -52,6 +54,7 @@ impl Setting {
             Setting::Exposure => "exposure",
             Setting::SampleOffset => "sample offset",
             Setting::Checkpoint => "checkpoint",
+            Setting::Clamp => "clamp",
         }
     }
 }

@@ -68,6 +68,9 @@ pub struct JobDesc {
     pub bounces: BounceFilter,
     /// Fresnel model and microfacet distributions.
     pub bxdf_options: BxdfOptions,
+    /// Bound each indirect path-vertex contribution's largest RGB component to this (`None`:
+    /// unclamped). Biased, opt-in: see `pathtracer_render::integrator`.
+    pub clamp: Option<f32>,
     /// CS184's adaptive sampling.
     pub adaptive: Option<Adaptive>,
     /// Render only the pixels x, y, width, height (y from the top).
@@ -114,6 +117,7 @@ impl Default for JobDesc {
             rr_depth: Some(5),
             bounces: BounceFilter::All,
             bxdf_options: BxdfOptions::default(),
+            clamp: None,
             adaptive: None,
             cell: None,
             sample_offset: 0,

@@ -193,6 +193,11 @@ impl Job {
         {
             return Err(invalid(Setting::Bounce, k, format!("deeper than the maximum depth {max_depth}")));
         }
+        if let Some(l) = desc.clamp
+            && !(l > 0.0 && l.is_finite())
+        {
+            return Err(invalid(Setting::Clamp, l, "the bound must be positive and finite"));
+        }
         let exr = format == OutputFormat::Exr;
         if desc.bounce_layers && !exr {
             return Err(invalid(Setting::BounceLayers, "on", "needs an .exr output"));
@@ -288,6 +293,7 @@ impl Job {
             count_traversal: desc.count_traversal,
             aovs: desc.aovs || desc.output.denoise.is_some(),
             region: desc.cell,
+            clamp: desc.clamp,
         };
         let mut film = pathtracer_render::new_film(&camera, &settings);
         film.meta.job = job_key(&settings, &camera, &desc);
@@ -342,6 +348,9 @@ fn job_key(s: &RenderSettings, camera: &Camera, desc: &JobDesc) -> BTreeMap<Stri
     put("bounces", format!("{:?}", s.bounces));
     put("bxdf", format!("{:?}", s.bxdf_options));
     put("adaptive", format!("{:?}", s.adaptive));
+    if let Some(l) = s.clamp {
+        put("clamp", l.to_string());
+    }
     put("resolution", format!("{} {}", camera.width, camera.height));
     put("cell", format!("{:?}", s.region));
     put("env_sampling", format!("{:?}", desc.env_sampling));

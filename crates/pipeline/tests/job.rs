@@ -60,6 +60,8 @@ fn bad_settings_name_the_setting_not_a_flag() {
         (JobDesc { threads: Some(0), ..desc("cornell.dae", "bad.exr") }, Setting::Threads, "threads 0"),
         (JobDesc { lens_radius: Some(-1.0), ..desc("cornell.dae", "bad.exr") }, Setting::LensRadius, "lens radius -1"),
         (JobDesc { aovs: true, ..desc("cornell.dae", "bad.png") }, Setting::Aovs, "needs an .exr output"),
+        (JobDesc { clamp: Some(0.0), ..desc("cornell.dae", "bad.exr") }, Setting::Clamp, "clamp 0: the bound must be"),
+        (JobDesc { clamp: Some(f32::NAN), ..desc("cornell.dae", "bad.exr") }, Setting::Clamp, "clamp NaN"),
     ];
     for (d, setting, text) in cases {
         match Job::prepare(d) {
@@ -108,9 +110,17 @@ fn a_job_runs_writes_its_film_and_resumes_from_it() {
         spp: Some(8),
         resume: Some(out.clone()),
         sampler: pathtracer_render::SamplerKind::Independent,
-        ..d
+        ..d.clone()
     })
     .err()
     .expect("refused");
     assert!(e.to_string().contains("sampler (sobol vs independent)"), "{e}");
+    // So is a clamped one: clamped and unclamped samples never mix, nor two bounds.
+    let e = Job::prepare(JobDesc { spp: Some(8), resume: Some(out.clone()), clamp: Some(4.0), ..d.clone() })
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("clamp (unset vs 4)"), "{e}");
+    let clamped = |l: f32| Job::prepare(JobDesc { clamp: Some(l), ..d.clone() }).unwrap().film.meta.job;
+    assert_eq!(clamped(4.0).get("clamp").map(String::as_str), Some("4"));
+    assert_ne!(clamped(4.0), clamped(2.5));
 }

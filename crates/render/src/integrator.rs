@@ -7,6 +7,13 @@
 //! - Direct light at a point is estimated with `light_samples` samples (CS184's `-l`); each
 //!   light sample picks one light in proportion to its power ([`LightDistribution`]), so in a
 //!   scene with a single area light this is exactly CS184's "samples per area light".
+//! - Clamping ([`Integrator::clamp`], `--clamp L`, off by default) bounds each contribution of
+//!   **indirect** light (light that took two or more bounces) that a path adds at one of its
+//!   vertices — an emitter found by a continuation ray, or a next-event estimate — to a largest
+//!   RGB component of `L`, scaling the colour down (hue kept), as Cycles' "clamp indirect" and
+//!   pbrt-v4's `maxcomponentvalue` do. Emission seen directly and direct light are never
+//!   clamped. Paths and random numbers are the same with and without it, so each pixel can only
+//!   get darker as `L` falls; the bias is the energy of the fireflies it removes.
 use crate::bsdf::{Bsdf, Bxdf, BxdfOptions};
 use crate::geometry::{RayCounters, SurfaceInteraction};
 use crate::light::LightDistribution;
@@ -86,6 +93,14 @@ pub fn power_heuristic(nf: f32, f_pdf: f32, ng: f32, g_pdf: f32) -> f32 {
     if f2 + g2 == 0.0 { 0.0 } else { f2 / (f2 + g2) }
 }
 
+/// `l` scaled so that its largest component is at most `max` (unchanged if it already is).
+#[inline]
+#[must_use]
+pub fn clamp_radiance(l: Vec3, max: f32) -> Vec3 {
+    let m = l.max_element();
+    if m > max { l * (max / m) } else { l }
+}
+
 /// Everything an integrator needs besides the ray.
 pub struct Integrator<'a> {
     /// The scene.
@@ -104,6 +119,9 @@ pub struct Integrator<'a> {
     pub bounces: BounceFilter,
     /// Choices of Fresnel model and microfacet distributions.
     pub bxdf_options: BxdfOptions,
+    /// The largest RGB component an indirect contribution may have (`None`: no clamping; see
+    /// the [module docs](self)).
+    pub clamp: Option<f32>,
 }
 
 /// Which light a render keeps, by the number of bounces it took (0 = emission seen directly,
@@ -136,6 +154,7 @@ impl BounceFilter {
 /// bounce count (the last slot also takes anything deeper).
 struct Contributions<'a> {
     filter: BounceFilter,
+    clamp: Option<f32>,
     total: Vec3,
     layers: Option<&'a mut [Vec3]>,
 }
@@ -143,6 +162,10 @@ struct Contributions<'a> {
 impl Contributions<'_> {
     #[inline]
     fn add(&mut self, bounces: u32, l: Vec3) {
+        let l = match self.clamp {
+            Some(max) if bounces >= 2 => clamp_radiance(l, max),
+            _ => l,
+        };
         if self.filter.keeps(bounces) {
             self.total += l;
         }
@@ -265,8 +288,12 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         layers: Option<&mut [Vec3]>,
     ) -> Vec3 {
-        let mut out =
-            Contributions { filter: self.bounces, total: Vec3::ZERO, layers: layers.filter(|l| !l.is_empty()) };
+        let mut out = Contributions {
+            filter: self.bounces,
+            clamp: self.clamp,
+            total: Vec3::ZERO,
+            layers: layers.filter(|l| !l.is_empty()),
+        };
         match self.kind {
             IntegratorKind::Normals => {
                 let n = self.scene.geometry.intersect(&self.scene.scene, ray, counters);
@@ -570,5 +597,13 @@ mod tests {
         }
         assert_eq!(power_heuristic(1.0, 0.0, 1.0, 0.0), 0.0);
         assert_eq!(power_heuristic(1.0, f32::INFINITY, 1.0, 1.0), 1.0);
+    }
+
+    #[test]
+    fn clamping_scales_the_largest_component_down_to_the_bound_and_keeps_the_hue() {
+        let l = Vec3::new(8.0, 4.0, 2.0);
+        assert_eq!(clamp_radiance(l, 2.0), Vec3::new(2.0, 1.0, 0.5));
+        assert_eq!(clamp_radiance(l, 8.0), l);
+        assert_eq!(clamp_radiance(l, 100.0), l);
     }
 }

@@ -68,6 +68,9 @@ pub struct RenderSettings {
     /// others get no samples. Each pixel keeps the random streams it has in a full render, so
     /// a region is bit-identical to the same pixels of the whole image.
     pub region: Option<[u32; 4]>,
+    /// The largest RGB component of each indirect path-vertex contribution (`--clamp`; `None`:
+    /// unclamped, unbiased). See [`crate::integrator`]'s conventions.
+    pub clamp: Option<f32>,
 }
 
 impl Default for RenderSettings {
@@ -89,6 +92,7 @@ impl Default for RenderSettings {
             count_traversal: false,
             aovs: false,
             region: None,
+            clamp: None,
         }
     }
 }
@@ -224,6 +228,7 @@ pub fn render_pass(
         rr_depth: settings.rr_depth,
         bounces: settings.bounces,
         bxdf_options: settings.bxdf_options,
+        clamp: settings.clamp,
     };
     let until = until.min(settings.spp.max(1));
     let n_layers = film.bounce_layers;

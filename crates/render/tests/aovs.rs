@@ -29,6 +29,7 @@ fn first_hit(scene: Scene, ray: Ray) -> (Vec3, Vec3, f32) {
         rr_depth: None,
         bounces: BounceFilter::All,
         bxdf_options: Default::default(),
+        clamp: None,
     };
     integrator.first_hit(&ray, &mut RayCounters::default()).expect("the ray hits")
 }

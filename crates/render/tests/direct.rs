@@ -38,6 +38,7 @@ fn integrator(scene: &RenderScene, direct: DirectStrategy, light_samples: u32) -
         rr_depth: None,
         bounces: BounceFilter::All,
         bxdf_options: Default::default(),
+        clamp: None,
     }
 }
 

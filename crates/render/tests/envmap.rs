@@ -104,6 +104,7 @@ fn a_tiny_sun_is_found_by_importance_sampling_and_both_strategies_agree() {
             rr_depth: None,
             bounces: BounceFilter::All,
             bxdf_options: Default::default(),
+            clamp: None,
         };
         let bsdf = it.bsdf(&si);
         let mut sampler = Sampler::from(IndependentSampler::new(seed));

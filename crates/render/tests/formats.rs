@@ -64,6 +64,7 @@ fn base_colour_textures_tint_the_diffuse_reflectance_at_the_hit() {
         rr_depth: None,
         bounces: BounceFilter::All,
         bxdf_options: Default::default(),
+        clamp: None,
     };
     let mut counters = RayCounters::default();
     let albedo_at = |x: f32, counters: &mut RayCounters| {

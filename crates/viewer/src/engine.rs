@@ -172,6 +172,8 @@ pub struct Settings {
     pub only_bounce: Option<u32>,
     /// Adaptive sampling `[batch, tolerance]` (`-a`).
     pub adaptive: Option<(u32, f32)>,
+    /// Bound on each indirect path-vertex contribution's largest component (`--clamp`).
+    pub clamp: Option<f32>,
     /// Base seed of the passes.
     pub seed: u64,
 }
@@ -194,6 +196,7 @@ impl Default for Settings {
             view: View::Image,
             only_bounce: None,
             adaptive: None,
+            clamp: None,
             seed: 0,
         }
     }
@@ -266,6 +269,11 @@ impl Settings {
             }
             None => None,
         };
+        if let Some(l) = self.clamp
+            && !(l > 0.0 && l.is_finite())
+        {
+            return Err(format!("clamp: {l} is not a positive bound"));
+        }
         let render = RenderSettings {
             spp: 1,
             light_samples: self.light_samples,
@@ -277,6 +285,7 @@ impl Settings {
             bounces: self.only_bounce.map_or(BounceFilter::All, BounceFilter::Only),
             adaptive,
             aovs: self.view.needs_aovs(),
+            clamp: self.clamp,
             ..RenderSettings::default()
         };
         let post = PostSettings { exposure_ev: self.exposure, tonemap, ..PostSettings::default() };

@@ -72,6 +72,7 @@ function applyState(s) {
   }
   f.focal_distance.value = Number(st.focal_distance).toPrecision(5);
   f.only_bounce.value = st.only_bounce === null ? 'all' : String(st.only_bounce);
+  f.clamp.value = st.clamp === null ? '' : String(st.clamp);
   f.adaptive_on.checked = st.adaptive !== null;
   if (st.adaptive) {
     f.adaptive_batch.value = st.adaptive[0];
@@ -98,6 +99,7 @@ function readSettings() {
     tonemap: f.tonemap.value,
     view: f.view.value,
     only_bounce: f.only_bounce.value === 'all' ? null : Number(f.only_bounce.value),
+    clamp: f.clamp.value.trim() === '' ? null : num('clamp'),
     adaptive: f.adaptive_on.checked ? [Math.max(1, Math.round(num('adaptive_batch'))), num('adaptive_tol')] : null,
     seed: Math.max(0, Math.round(num('seed'))),
   };
