@@ -8,12 +8,15 @@
 //!   light sample picks one light in proportion to its power ([`LightDistribution`]), so in a
 //!   scene with a single area light this is exactly CS184's "samples per area light".
 //! - Clamping ([`Integrator::clamp`], `--clamp L`, off by default) bounds each contribution of
-//!   **indirect** light (light that took two or more bounces) that a path adds at one of its
-//!   vertices — an emitter found by a continuation ray, or a next-event estimate — to a largest
-//!   RGB component of `L`, scaling the colour down (hue kept), as Cycles' "clamp indirect" and
-//!   pbrt-v4's `maxcomponentvalue` do. Emission seen directly and direct light are never
-//!   clamped. Paths and random numbers are the same with and without it, so each pixel can only
-//!   get darker as `L` falls; the bias is the energy of the fireflies it removes.
+//!   **indirect** light that a path adds at one of its vertices — an emitter found by a
+//!   continuation ray, or a next-event estimate — to a largest RGB component of `L`, scaling
+//!   the colour down (hue kept), as Cycles' "clamp indirect" does. Indirect means: two or more
+//!   bounces, on a path that has scattered at a non-specular vertex. So emission seen directly,
+//!   direct light, and emitters seen through mirrors and glass alone (camera → specular
+//!   vertices → light: no random direction was drawn, these are not fireflies) are never
+//!   clamped; a caustic (diffuse → glass → light) is. Paths and random numbers are the same with
+//!   and without it, so each pixel can only get darker as `L` falls; the bias is the energy of
+//!   the fireflies it removes.
 use crate::bsdf::{Bsdf, Bxdf, BxdfOptions};
 use crate::geometry::{RayCounters, SurfaceInteraction};
 use crate::light::LightDistribution;
@@ -160,10 +163,18 @@ struct Contributions<'a> {
 }
 
 impl Contributions<'_> {
+    /// Adds light that took `bounces` bounces, never clamped.
     #[inline]
     fn add(&mut self, bounces: u32, l: Vec3) {
+        self.add_path(bounces, l, false);
+    }
+
+    /// Adds light that took `bounces` bounces along a path that has (`scattered`) or has not
+    /// scattered at a non-specular vertex yet: clamped if it is indirect (module docs).
+    #[inline]
+    fn add_path(&mut self, bounces: u32, l: Vec3, scattered: bool) {
         let l = match self.clamp {
-            Some(max) if bounces >= 2 => clamp_radiance(l, max),
+            Some(max) if bounces >= 2 && scattered => clamp_radiance(l, max),
             _ => l,
         };
         if self.filter.keeps(bounces) {
@@ -338,6 +349,8 @@ impl Integrator<'_> {
         let mut eta_scale = 1.0f32;
         // The previous vertex: position, BSDF pdf of the sampled direction, whether it was a delta.
         let mut prev: Option<(Vec3, f32, bool)> = None;
+        // Whether the path has scattered at a non-specular vertex (for the clamp).
+        let mut scattered = false;
         let mut depth = 0u32;
         loop {
             let hit = self.scene.geometry.intersect(&self.scene.scene, &ray, counters);
@@ -352,7 +365,7 @@ impl Integrator<'_> {
             let from = prev.map(|(p, _, _)| p);
             let (le, p_light) = self.emission_along(from, ray.d, hit.as_ref());
             if le != Vec3::ZERO {
-                out.add(depth, beta * le * weight_of(p_light));
+                out.add_path(depth, beta * le * weight_of(p_light), scattered);
             }
             let Some(si) = hit else { return };
             let wo = -ray.d;
@@ -369,7 +382,7 @@ impl Integrator<'_> {
                 } else {
                     self.estimate_direct(&si, &bsdf, wo, sampler, counters)
                 };
-                out.add(depth + 1, beta * direct);
+                out.add_path(depth + 1, beta * direct, true);
             }
             sampler.set_dimension(Dims::bsdf(dims, n_light));
             let uc = sampler.get_1d();
@@ -384,6 +397,7 @@ impl Integrator<'_> {
                 eta_scale *= bs.eta * bs.eta;
             }
             prev = Some((si.p, bs.pdf, bs.is_delta));
+            scattered |= !bs.is_delta;
             ray = si.spawn_ray(bs.wi);
             depth += 1;
             // Russian roulette on the throughput (with the η² of refractions taken out, so
