@@ -55,9 +55,10 @@ pub struct RenderArgs {
     #[arg(long = "no-rr")]
     pub no_rr: bool,
 
-    /// Bound fireflies: scale each contribution of indirect light (two or more bounces) that a
-    /// path adds at one vertex down to a largest RGB component of L, as Cycles' "clamp
-    /// indirect". Biased (the image loses the energy above L); off by default.
+    /// Bound fireflies: scale each contribution of indirect light (two or more bounces, on a path
+    /// that has scattered off a non-specular surface) that a path adds at one vertex down to a
+    /// largest RGB component of L, as Cycles' "clamp indirect". Light seen through mirrors and
+    /// glass alone is kept. Biased (the image loses the energy above L); off by default.
     #[arg(long, value_name = "L")]
     pub clamp: Option<f32>,
 

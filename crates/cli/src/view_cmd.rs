@@ -44,6 +44,10 @@ pub struct ViewArgs {
     #[arg(long = "only-bounce", value_name = "K")]
     pub only_bounce: Option<u32>,
 
+    /// Bound each indirect contribution's largest component to L (as for rendering).
+    #[arg(long, value_name = "L")]
+    pub clamp: Option<f32>,
+
     /// Render threads [default: all cores].
     #[arg(short = 't', long = "threads", value_name = "N")]
     pub threads: Option<usize>,
@@ -131,6 +135,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         exposure: args.exposure,
         tonemap: args.tonemap.clone(),
         only_bounce: args.only_bounce,
+        clamp: args.clamp,
         adaptive,
         seed: args.seed,
         ..Settings::default()

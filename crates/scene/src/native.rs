@@ -1,6 +1,6 @@
 //! The native scene format (`.toml`): a scene written by hand, assembling meshes from other
 //! files with materials, spheres, lights, a camera, an environment map and render settings.
-//! `scenes/example.toml` and `scenes/art.toml` are complete examples.
+//! `scenes/cornell.toml`, `scenes/example.toml` and `scenes/art.toml` are complete examples.
 //!
 //! # Format
 //! Every file path is relative to the `.toml` file. Colours are `[r, g, b]` or one number
