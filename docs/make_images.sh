@@ -11,6 +11,10 @@ pt() { ./target/release/pathtracer "$@"; }
 out=docs/images
 mkdir -p "$out"
 
+# The README's opening image: its quick-start command (scenes/cornell.toml, 512×512 by the
+# file's hint; plain --denoise is OIDN where it is installed, see the README's "Denoising").
+pt scenes/cornell.toml -s 32 --clamp 1 --denoise --tonemap aces -f "$out/cornell.png"
+
 # Part 1: normal shading.
 for f in sky/CBgems sky/CBcoil sky/CBbunny meshedit/cow sky/CBspheres; do
   pt --integrator normals -s 4 -r 480 360 -f "$out/normals_$(basename $f).png" "$S/cs184/$f.dae"
@@ -70,6 +74,6 @@ mi.set_variant("scalar_rgb")
 mi.Bitmap(sys.argv[1]).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True).write(sys.argv[2])
 PY
 
-# Part 7: the "art" scene (scenes/art.dae), with bloom, vignette and denoising.
-pt -s 128 -m 8 --bloom 1,0.3,6 --vignette 0.4 --denoise -r 480 360 -f "$out/art.png" scenes/art.dae
+# Part 7: the "art" scene (scenes/art.dae), with fireflies clamped, bloom, vignette and denoising.
+pt -s 128 -m 8 --clamp 1 --bloom 1,0.3,6 --vignette 0.4 --denoise -r 480 360 -f "$out/art.png" scenes/art.dae
 echo "done: $out"
