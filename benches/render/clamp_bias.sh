@@ -12,8 +12,7 @@ R="$S/../refs"
 out="${1:-target/clamp_bias}"
 SPP="${SPP:-64}"
 REF_SPP="${REF_SPP:-1024}"
-BOUNDS="${BOUNDS:-16 4 1}"
-SPHERES_BOUNDS="${SPHERES_BOUNDS:-16 4 1 0.5}"
+BOUNDS="${BOUNDS:-16 4 1 0.5}"
 mkdir -p "$out"
 PT="${PT:-./target/release/pathtracer}"
 [ -n "${PT_PREBUILT:-}" ] || cargo build --release -q -p pathtracer
@@ -35,7 +34,7 @@ args=(-l 1 -m 8 -r 240 180 "$S/cs184/sky/CBspheres.dae")
 [ -s "$out/CBspheres_ref.exr" ] || pt "${args[@]}" -s "$REF_SPP" --seed 99 -f "$out/CBspheres_ref.exr"
 pt "${args[@]}" -s "$SPP" --seed 1 -f "$out/CBspheres.exr"
 row CBspheres "unclamped" "$out/CBspheres.exr" "$out/CBspheres_ref.exr"
-for l in $SPHERES_BOUNDS; do
+for l in $BOUNDS; do
   pt "${args[@]}" -s "$SPP" --seed 1 --clamp "$l" -f "$out/CBspheres_c$l.exr"
   row CBspheres "--clamp $l" "$out/CBspheres_c$l.exr" "$out/CBspheres_ref.exr"
   row CBspheres "--clamp $l vs unclamped" "$out/CBspheres_c$l.exr" "$out/CBspheres.exr"
