@@ -736,3 +736,25 @@ fn the_data_files_agree_on_positions_uvs_and_normals() {
         assert!(m.normals.iter().all(|n| close(*n, Vec3::Z)));
     }
 }
+
+#[test]
+fn the_projects_cornell_box_is_the_same_box_in_both_formats() {
+    // scenes/tools/make_cornell.py writes cornell.toml (native, Y up) and cornell.dae (CS184's
+    // Z-up COLLADA) from one table: loaded, they are the same walls, spheres and light.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    let (toml, dae) = (load(&dir.join("cornell.toml")).unwrap(), load(&dir.join("cornell.dae")).unwrap());
+    assert_eq!(triangles(&toml), triangles(&dae));
+    assert_eq!(toml.spheres.len(), 2);
+    for (a, b) in toml.spheres.iter().zip(&dae.spheres) {
+        assert!(close(a.center, b.center) && (a.radius - b.radius).abs() < 1e-6, "{a:?} vs {b:?}");
+        let kind = |s: &Scene, id: u32| std::mem::discriminant(&s.materials[id as usize].kind);
+        assert_eq!(kind(&toml, a.material), kind(&dae, b.material));
+    }
+    match (&toml.lights[..], &dae.lights[..]) {
+        (
+            [Light::Area { position: p, normal: n, dim_x: x, dim_y: y, radiance: r }],
+            [Light::Area { position: q, normal: m, dim_x: u, dim_y: v, radiance: s }],
+        ) => assert!(close(*p, *q) && close(*n, *m) && close(*x, *u) && close(*y, *v) && close(*r, *s)),
+        other => panic!("one area light each: {other:?}"),
+    }
+}
