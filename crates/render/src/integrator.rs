@@ -7,6 +7,16 @@
 //! - Direct light at a point is estimated with `light_samples` samples (CS184's `-l`); each
 //!   light sample picks one light in proportion to its power ([`LightDistribution`]), so in a
 //!   scene with a single area light this is exactly CS184's "samples per area light".
+//! - Clamping ([`Integrator::clamp`], `--clamp L`, off by default) bounds each contribution of
+//!   **indirect** light that a path adds at one of its vertices — an emitter found by a
+//!   continuation ray, or a next-event estimate — to a largest RGB component of `L`, scaling
+//!   the colour down (hue kept), as Cycles' "clamp indirect" does. Indirect means: two or more
+//!   bounces, on a path that has scattered at a non-specular vertex. So emission seen directly,
+//!   direct light, and emitters seen through mirrors and glass alone (camera → specular
+//!   vertices → light: no random direction was drawn, these are not fireflies) are never
+//!   clamped; a caustic (diffuse → glass → light) is. Paths and random numbers are the same with
+//!   and without it, so each pixel can only get darker as `L` falls; the bias is the energy of
+//!   the fireflies it removes.
 use crate::bsdf::{Bsdf, Bxdf, BxdfOptions};
 use crate::geometry::{RayCounters, SurfaceInteraction};
 use crate::light::LightDistribution;
@@ -86,6 +96,14 @@ pub fn power_heuristic(nf: f32, f_pdf: f32, ng: f32, g_pdf: f32) -> f32 {
     if f2 + g2 == 0.0 { 0.0 } else { f2 / (f2 + g2) }
 }
 
+/// `l` scaled so that its largest component is at most `max` (unchanged if it already is).
+#[inline]
+#[must_use]
+pub fn clamp_radiance(l: Vec3, max: f32) -> Vec3 {
+    let m = l.max_element();
+    if m > max { l * (max / m) } else { l }
+}
+
 /// Everything an integrator needs besides the ray.
 pub struct Integrator<'a> {
     /// The scene.
@@ -104,6 +122,9 @@ pub struct Integrator<'a> {
     pub bounces: BounceFilter,
     /// Choices of Fresnel model and microfacet distributions.
     pub bxdf_options: BxdfOptions,
+    /// The largest RGB component an indirect contribution may have (`None`: no clamping; see
+    /// the [module docs](self)).
+    pub clamp: Option<f32>,
 }
 
 /// Which light a render keeps, by the number of bounces it took (0 = emission seen directly,
@@ -136,13 +157,26 @@ impl BounceFilter {
 /// bounce count (the last slot also takes anything deeper).
 struct Contributions<'a> {
     filter: BounceFilter,
+    clamp: Option<f32>,
     total: Vec3,
     layers: Option<&'a mut [Vec3]>,
 }
 
 impl Contributions<'_> {
+    /// Adds light that took `bounces` bounces, never clamped.
     #[inline]
     fn add(&mut self, bounces: u32, l: Vec3) {
+        self.add_path(bounces, l, false);
+    }
+
+    /// Adds light that took `bounces` bounces along a path that has (`scattered`) or has not
+    /// scattered at a non-specular vertex yet: clamped if it is indirect (module docs).
+    #[inline]
+    fn add_path(&mut self, bounces: u32, l: Vec3, scattered: bool) {
+        let l = match self.clamp {
+            Some(max) if bounces >= 2 && scattered => clamp_radiance(l, max),
+            _ => l,
+        };
         if self.filter.keeps(bounces) {
             self.total += l;
         }
@@ -265,8 +299,12 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         layers: Option<&mut [Vec3]>,
     ) -> Vec3 {
-        let mut out =
-            Contributions { filter: self.bounces, total: Vec3::ZERO, layers: layers.filter(|l| !l.is_empty()) };
+        let mut out = Contributions {
+            filter: self.bounces,
+            clamp: self.clamp,
+            total: Vec3::ZERO,
+            layers: layers.filter(|l| !l.is_empty()),
+        };
         match self.kind {
             IntegratorKind::Normals => {
                 let n = self.scene.geometry.intersect(&self.scene.scene, ray, counters);
@@ -311,6 +349,8 @@ impl Integrator<'_> {
         let mut eta_scale = 1.0f32;
         // The previous vertex: position, BSDF pdf of the sampled direction, whether it was a delta.
         let mut prev: Option<(Vec3, f32, bool)> = None;
+        // Whether the path has scattered at a non-specular vertex (for the clamp).
+        let mut scattered = false;
         let mut depth = 0u32;
         loop {
             let hit = self.scene.geometry.intersect(&self.scene.scene, &ray, counters);
@@ -325,7 +365,7 @@ impl Integrator<'_> {
             let from = prev.map(|(p, _, _)| p);
             let (le, p_light) = self.emission_along(from, ray.d, hit.as_ref());
             if le != Vec3::ZERO {
-                out.add(depth, beta * le * weight_of(p_light));
+                out.add_path(depth, beta * le * weight_of(p_light), scattered);
             }
             let Some(si) = hit else { return };
             let wo = -ray.d;
@@ -342,7 +382,7 @@ impl Integrator<'_> {
                 } else {
                     self.estimate_direct(&si, &bsdf, wo, sampler, counters)
                 };
-                out.add(depth + 1, beta * direct);
+                out.add_path(depth + 1, beta * direct, true);
             }
             sampler.set_dimension(Dims::bsdf(dims, n_light));
             let (uc, u) = bsdf_numbers(&bsdf, sampler);
@@ -356,6 +396,7 @@ impl Integrator<'_> {
                 eta_scale *= bs.eta * bs.eta;
             }
             prev = Some((si.p, bs.pdf, bs.is_delta));
+            scattered |= !bs.is_delta;
             ray = si.spawn_ray(bs.wi);
             depth += 1;
             // Russian roulette on the throughput (with the η² of refractions taken out, so
@@ -574,6 +615,14 @@ mod tests {
         }
         assert_eq!(power_heuristic(1.0, 0.0, 1.0, 0.0), 0.0);
         assert_eq!(power_heuristic(1.0, f32::INFINITY, 1.0, 1.0), 1.0);
+    }
+
+    #[test]
+    fn clamping_scales_the_largest_component_down_to_the_bound_and_keeps_the_hue() {
+        let l = Vec3::new(8.0, 4.0, 2.0);
+        assert_eq!(clamp_radiance(l, 2.0), Vec3::new(2.0, 1.0, 0.5));
+        assert_eq!(clamp_radiance(l, 8.0), l);
+        assert_eq!(clamp_radiance(l, 100.0), l);
     }
 }
 
