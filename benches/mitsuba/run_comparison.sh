@@ -31,7 +31,7 @@ WIDTH=480
 HEIGHT=360
 MITSUBA_VARIANTS=${MITSUBA_VARIANTS:-"llvm_ad_rgb"}
 OURS_VARIANTS=${OURS_VARIANTS:-"rr"}
-OURS_SAMPLERS=${OURS_SAMPLERS:-"sobol zsobol stratified independent"}
+OURS_SAMPLERS=${OURS_SAMPLERS:-"cmj sobol zsobol stratified independent"}
 MITSUBA_SAMPLERS=${MITSUBA_SAMPLERS:-"independent multijitter ldsampler orthogonal"}
 WARMUP=${WARMUP:-1} # 1: the JIT variants render once untimed first (Dr.Jit kernel cache hot)
 

@@ -29,6 +29,9 @@ REF_SEED=${REF_SEED:-1000}
 MAX_DEPTH=${MAX_DEPTH:-5} # CS184's -m; Mitsuba's max_depth is this + 1
 THREADS=${THREADS:-2}
 SEED=${SEED:-0}
+# Mitsuba's sampler for its 64-spp render: its best at this count in run_comparison.sh (ours
+# runs with its default, cmj). The references use Mitsuba's independent sampler.
+MITSUBA_SAMPLER=${MITSUBA_SAMPLER:-multijitter}
 WIDTH=480
 HEIGHT=360
 
@@ -130,19 +133,19 @@ print(json.dumps(o))' "$scene" "$label" "$SPP" $WIDTH $HEIGHT "$THREADS" "$(elap
     img=$WORK/images/${name}_${m}_mitsuba.exr
     log "$scene: mitsuba llvm_ad_rgb, $SPP spp"
     t0=$(now)
-    mitsuba "$img" "$SPP" "$SEED" --envmap "$map" >"$WORK/logs/${m}_mitsuba.json" 2>"$WORK/logs/${m}_mitsuba.log"
+    mitsuba "$img" "$SPP" "$SEED" --envmap "$map" --sampler "$MITSUBA_SAMPLER" >"$WORK/logs/${m}_mitsuba.json" 2>"$WORK/logs/${m}_mitsuba.log"
     t1=$(now)
     "$PY" -c 'import json, sys
 o = json.loads(open(sys.argv[1]).read().splitlines()[-1])
-print(json.dumps({"scene": sys.argv[2], "renderer": "mitsuba llvm_ad_rgb", "spp": int(sys.argv[3]), "width": o["width"],
+print(json.dumps({"scene": sys.argv[2], "renderer": "mitsuba llvm_ad_rgb " + sys.argv[8], "spp": int(sys.argv[3]), "width": o["width"],
     "height": o["height"], "threads": o["threads"], "wall_s": float(sys.argv[4]), "render_s": o["render_s"],
     "image": sys.argv[5], "reference": sys.argv[6], "mask": sys.argv[7]}))' \
-        "$WORK/logs/${m}_mitsuba.json" "$scene" "$SPP" "$(elapsed "$t0" "$t1")" "$img" "$ref" "$MASK" >>"$RESULTS"
+        "$WORK/logs/${m}_mitsuba.json" "$scene" "$SPP" "$(elapsed "$t0" "$t1")" "$img" "$ref" "$MASK" "$MITSUBA_SAMPLER" >>"$RESULTS"
 done
 
 LOAD_END=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo '?')
 HEADER="Run $(date -u '+%Y-%m-%d %H:%M UTC') on $(nproc) cores; load average $LOAD_START at the start, $LOAD_END at the end.
-Ours: $BIN${BASELINE_BIN:+ (baseline: $BASELINE_BIN)}, -t $THREADS. Mitsuba llvm_ad_rgb, $THREADS threads, envmap rotated 180 deg about +Y.
+Ours: $BIN${BASELINE_BIN:+ (baseline: $BASELINE_BIN)}, -t $THREADS. Mitsuba llvm_ad_rgb, sampler $MITSUBA_SAMPLER, $THREADS threads, envmap rotated 180 deg about +Y.
 $SPP spp, CS184 -m $MAX_DEPTH (Mitsuba max_depth $((MAX_DEPTH + 1))), ${WIDTH}x$HEIGHT; references: Mitsuba, $REF_SPP spp, seed $REF_SEED.
 Errors and lum ratio on the surface pixels only (every camera ray of the pixel hits the scene); block relMSE on the 8x8 blocks made only of them.
 

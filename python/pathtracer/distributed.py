@@ -204,6 +204,9 @@ def render_film(
         "threads": threads_per_task,
     }
     task_options = {k: v for k, v in options.items() if k not in _FILE_OPTIONS}
+    # The samplers that lay out their pattern for the job's total (the default cmj among them)
+    # must see the whole job's count in every chunk, not the chunk's.
+    task_options.setdefault("sample_count", int(spp))
     data_ref = r.put(data)
     remote = _remote().options(num_cpus=threads_per_task, max_retries=max_retries)
     pending = [

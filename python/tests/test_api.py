@@ -63,9 +63,10 @@ def test_threads_do_not_change_the_image():
 
 
 def test_sample_offset_parts_merge_to_the_whole():
+    # The default sampler (cmj) lays out its pattern for the job's total: every part gets it.
     whole = pathtracer.Renderer(CORNELL, spp=8, resolution=(32, 24)).render()
-    a = pathtracer.Renderer(CORNELL, spp=3, resolution=(32, 24)).render()
-    b = pathtracer.Renderer(CORNELL, spp=5, resolution=(32, 24), sample_offset=3).render()
+    a = pathtracer.Renderer(CORNELL, spp=3, resolution=(32, 24), sample_count=8).render()
+    b = pathtracer.Renderer(CORNELL, spp=5, resolution=(32, 24), sample_offset=3, sample_count=8).render()
     merged = a.merge(b)
     assert merged.ranges == [(0, 8)]
     assert (merged.counts == 8).all()

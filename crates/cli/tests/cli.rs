@@ -366,7 +366,7 @@ fn hemisphere_flag_is_the_hemisphere_strategy() {
 fn every_sampler_renders_and_a_bad_name_is_refused() {
     let (dir, scene) = valid_scene("sampler");
     let mut images = Vec::new();
-    for name in ["sobol", "zsobol", "stratified", "independent"] {
+    for name in ["cmj", "sobol", "zsobol", "stratified", "independent"] {
         let f = format!("{name}.exr");
         let o = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "4", "--sampler", name, "-f", &f]);
         assert_eq!(o.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&o.stderr));
@@ -374,8 +374,19 @@ fn every_sampler_renders_and_a_bad_name_is_refused() {
     }
     let default = pathtracer(&dir, &[&scene, "-r", "16", "12", "-s", "4", "-f", "default.exr"]);
     assert_eq!(default.status.code(), Some(0));
-    assert_eq!(std::fs::read(dir.join("default.exr")).unwrap(), images[0], "sobol is the default");
-    assert_ne!(images[0], images[3], "sobol and independent differ");
+    assert_eq!(std::fs::read(dir.join("default.exr")).unwrap(), images[0], "cmj is the default");
+    assert_ne!(images[0], images[1], "cmj and sobol differ");
+    assert_ne!(images[1], images[4], "sobol and independent differ");
+    // With adaptive sampling the default is sobol.
+    let run_a = |extra: &[&str], f: &str| {
+        let mut a = vec![scene.as_str(), "-r", "16", "12", "-s", "8", "-a", "4", "0.05"];
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["-f", f]);
+        let o = pathtracer(&dir, &a);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read(dir.join(f)).unwrap()
+    };
+    assert_eq!(run_a(&[], "ad.exr"), run_a(&["--sampler", "sobol"], "ad_sobol.exr"), "sobol is the default with -a");
     let bad = pathtracer(&dir, &[&scene, "--sampler", "halton", "-f", "x.png"]);
     assert_fails(&bad, &["halton"]);
 }
@@ -493,9 +504,17 @@ fn split_renders_merge_into_the_whole_and_bad_merges_are_refused() {
         a.extend_from_slice(extra);
         pathtracer(&dir, &a)
     };
-    ok(&run(&["-s", "8", "-f", "a.exr"]));
-    ok(&run(&["-s", "8", "--sample-offset", "8", "-t", "1", "-f", "b.exr"]));
+    // The default sampler (cmj) lays its pattern out for the whole job's count: every part is
+    // given it.
+    ok(&run(&["-s", "8", "--sample-count", "16", "-f", "a.exr"]));
+    ok(&run(&["-s", "8", "--sample-offset", "8", "--sample-count", "16", "-t", "1", "-f", "b.exr"]));
     ok(&run(&["-s", "16", "-f", "full.exr"]));
+    // A part laid out for its own 8 samples is another job.
+    ok(&run(&["-s", "8", "--sample-offset", "8", "-f", "b8.exr"]));
+    assert_fails(
+        &pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", "b8.exr"]),
+        &["b8.exr", "sample_count (16 vs 8)"],
+    );
     let merged = pathtracer(&dir, &["merge", "-o", "m.exr", "b.exr", "a.exr"]);
     ok(&merged);
     assert!(String::from_utf8_lossy(&merged.stderr).contains("samples 0..16 (16 per pixel)"));
@@ -507,7 +526,7 @@ fn split_renders_merge_into_the_whole_and_bad_merges_are_refused() {
 
     // Refusals: overlapping ranges, other settings, other scenes, files without film state.
     assert_fails(&pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", "a.exr"]), &["a.exr", "overlap (0..8 and 0..8)"]);
-    ok(&run(&["-s", "8", "--sample-offset", "16", "--seed", "3", "-f", "c.exr"]));
+    ok(&run(&["-s", "8", "--sample-offset", "16", "--sample-count", "16", "--seed", "3", "-f", "c.exr"]));
     assert_fails(&pathtracer(&dir, &["merge", "-o", "x.exr", "a.exr", "c.exr"]), &["c.exr", "seed (0 vs 3)"]);
     let (other_dir, other) = valid_scene("merge-other");
     ok(&pathtracer(
@@ -532,7 +551,9 @@ fn resume_continues_to_the_whole_and_refuses_other_settings() {
     let ok = |o: &Output| assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let base = [scene.as_str(), "-r", "64", "48"];
     let run = |extra: &[&str]| pathtracer(&dir, &[&base[..], extra].concat());
-    ok(&run(&["-m", "3", "-s", "4", "-f", "part.exr"]));
+    // The default sampler (cmj) lays out its pattern for the job's total: a render that is to be
+    // continued is given the final total from the start (a resumed film keeps its own).
+    ok(&run(&["-m", "3", "-s", "4", "--sample-count", "12", "-f", "part.exr"]));
     ok(&run(&["-m", "3", "-s", "12", "--resume", "part.exr", "-f", "resumed.exr"]));
     ok(&run(&["-m", "3", "-s", "12", "-f", "whole.exr"]));
     let d = max_rel_diff(&film(&dir.join("resumed.exr")), &film(&dir.join("whole.exr")));
@@ -573,7 +594,8 @@ fn ctrl_c_writes_the_whole_image_and_a_resumable_state_and_checkpoints_continue(
     let target = (hi + 2).to_string();
     let ok = |o: &Output| assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     ok(&pathtracer(&dir, &[&scene, "-r", "96", "72", "-s", &target, "--resume", "long.film.exr", "-f", "done.exr"]));
-    ok(&pathtracer(&dir, &[&scene, "-r", "96", "72", "-s", &target, "-f", "direct.exr"]));
+    // The resumed film keeps the total it was started for (the default cmj's pattern).
+    ok(&pathtracer(&dir, &[&scene, "-r", "96", "72", "-s", &target, "--sample-count", "100000", "-f", "direct.exr"]));
     let d = max_rel_diff(&film(&dir.join("done.exr")), &film(&dir.join("direct.exr")));
     assert!(d <= 1e-5, "resumed after Ctrl-C vs direct: {d}");
 }

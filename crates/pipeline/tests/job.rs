@@ -83,7 +83,15 @@ fn bad_settings_name_the_setting_not_a_flag() {
 #[test]
 fn a_job_runs_writes_its_film_and_resumes_from_it() {
     let out = tmp("job.exr");
-    let d = JobDesc { spp: Some(4), max_depth: Some(2), resolution: Some([40, 30]), ..desc("cornell.dae", "job.exr") };
+    // The default sampler (cmj) lays out its pattern for the job's total: the job that is to be
+    // resumed to 8 samples is laid out for 8 from the start.
+    let d = JobDesc {
+        spp: Some(4),
+        sample_count: Some(8),
+        max_depth: Some(2),
+        resolution: Some([40, 30]),
+        ..desc("cornell.dae", "job.exr")
+    };
     let mut job = Job::prepare(d.clone()).unwrap();
     let progress = std::sync::Mutex::new(Vec::new());
     let stats = job.run(&|p| progress.lock().unwrap().push(p.samples_done), &AtomicBool::new(false)).unwrap();

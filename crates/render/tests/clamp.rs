@@ -98,7 +98,15 @@ fn light_seen_through_mirrors_and_glass_alone_is_not_clamped() {
     // direction: not a firefly. Its pixels keep their unclamped value; the walls' do not.
     let (scene, camera) = cornell();
     let mask = diffuse_pixels(&scene, &camera);
-    let settings = RenderSettings { direct: DirectStrategy::Lights, bounces: BounceFilter::Only(2), ..base() };
+    // The few pixels of light seen through the glass alone at this size and count are those
+    // none of whose 8 paths reflected into the room on the way; which ones depends on the
+    // sampler's pattern, so it is fixed here (Sobol: 1 of 3 such pixels at seed 3).
+    let settings = RenderSettings {
+        sampler: SamplerKind::Sobol,
+        direct: DirectStrategy::Lights,
+        bounces: BounceFilter::Only(2),
+        ..base()
+    };
     let plain = image(&scene, &camera, &settings);
     let clamped = image(&scene, &camera, &RenderSettings { clamp: Some(0.01), ..settings });
     let (mut kept_bright, mut walls_clamped) = (0, 0);

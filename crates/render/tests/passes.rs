@@ -48,17 +48,21 @@ fn pass_structure_and_threads_do_not_change_the_film() {
 #[test]
 fn sample_ranges_merge_into_the_whole() {
     let (scene, camera) = cornell(64, 48);
-    let whole = passes(&scene, &camera, &RenderSettings { spp: 16, max_depth: 3, ..Default::default() }, 0, &[16]);
-    let part =
-        |start| passes(&scene, &camera, &RenderSettings { spp: 8, max_depth: 3, ..Default::default() }, start, &[8]);
-    let (mut a, b) = (part(0), part(8));
-    assert_ne!(a.pixels, b.pixels, "the parts hold different samples");
-    a.merge(&b).unwrap();
-    assert_eq!(a.meta.ranges, vec![(0, 16)]);
-    let (ia, iw) = (a.image(), whole.image());
-    for (p, q) in ia.pixels.iter().zip(&iw.pixels) {
-        let d = (*p - *q).abs().max_element();
-        assert!(d <= 1e-5 * q.abs().max_element().max(1e-6), "{p} vs {q}");
+    // Sobol needs nothing; the samplers whose pattern depends on the job's total are given it
+    // in every part (here the default, cmj).
+    for (sampler, sample_count) in [(SamplerKind::Sobol, None), (SamplerKind::Cmj, Some(16))] {
+        let s = RenderSettings { max_depth: 3, sampler, sample_count, ..Default::default() };
+        let whole = passes(&scene, &camera, &RenderSettings { spp: 16, ..s.clone() }, 0, &[16]);
+        let part = |start| passes(&scene, &camera, &RenderSettings { spp: 8, ..s.clone() }, start, &[8]);
+        let (mut a, b) = (part(0), part(8));
+        assert_ne!(a.pixels, b.pixels, "the parts hold different samples");
+        a.merge(&b).unwrap();
+        assert_eq!(a.meta.ranges, vec![(0, 16)]);
+        let (ia, iw) = (a.image(), whole.image());
+        for (p, q) in ia.pixels.iter().zip(&iw.pixels) {
+            let d = (*p - *q).abs().max_element();
+            assert!(d <= 1e-5 * q.abs().max_element().max(1e-6), "{sampler:?}: {p} vs {q}");
+        }
     }
 }
 
@@ -66,7 +70,8 @@ fn sample_ranges_merge_into_the_whole() {
 fn adaptive_passes_equal_one_pass_and_continue_where_they_stopped() {
     let (scene, camera) = cornell(80, 60);
     let adaptive = Some(Adaptive { batch: 4, tolerance: 0.05 });
-    let s = RenderSettings { spp: 32, max_depth: 3, adaptive, ..Default::default() };
+    // Adaptive sampling's default sampler (see SamplerKind::default_for).
+    let s = RenderSettings { spp: 32, max_depth: 3, adaptive, sampler: SamplerKind::Sobol, ..Default::default() };
     let one = passes(&scene, &camera, &s, 0, &[32]);
     let many = passes(&scene, &camera, &s, 0, &[1, 3, 4, 10, 17, 32]);
     assert_eq!(one.pixels, many.pixels);
