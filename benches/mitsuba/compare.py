@@ -47,6 +47,10 @@ def _mi():
 def read_exr(path):
     mi = _mi()
     bmp = mi.Bitmap(path)
+    if bmp.pixel_format() == mi.Bitmap.PixelFormat.MultiChannel:
+        # Our EXR files carry the film state beside R, G, B (film.count, film.lum.*): the
+        # root layer is the image.
+        bmp = dict(bmp.split())["<root>"]
     if bmp.pixel_format() != mi.Bitmap.PixelFormat.RGB or bmp.component_format() != mi.Struct.Type.Float32:
         bmp = bmp.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
     a = np.array(bmp, copy=True).astype(np.float64)

@@ -5,8 +5,8 @@
 //! [`Sampler::get_2d`] two (a 2-D point, stratified jointly by the low-discrepancy samplers),
 //! both moving a counter on; [`Sampler::set_dimension`] moves the counter to a given
 //! dimension. Every number is a pure function of the seed, the pixel (x, y), the sample index
-//! and the dimension, plus the job-level parameters of [`SamplerKind`] (the stratified and
-//! ZSobol samplers' total sample count, ZSobol's image size). It does not depend on how the
+//! and the dimension, plus the job-level parameters of [`SamplerKind`] (the stratified, CMJ
+//! and ZSobol samplers' total sample count, ZSobol's image size). It does not depend on how the
 //! samples of a pixel are split into passes, batches, offset ranges, cells or threads: the
 //! samples [0, 16) and [16, 32) of a pixel, rendered apart, are the samples [0, 32).
 //!
@@ -34,7 +34,11 @@
 //! - [`StratifiedSampler`]: jittered strata of the job's total sample count N (per 1-D
 //!   dimension N strata, per 2-D pair an a × b grid with a·b = N), randomly permuted per pixel
 //!   and dimension.
-//! - [`SobolSampler`] (the default): the 2-D Sobol (0, 2)-sequence per pair of dimensions,
+//! - [`CmjSampler`] (the default for a fixed sample count, [`SamplerKind::default_for`]):
+//!   Kensler's correlated multi-jittered samples of the job's total sample count N, per 2-D
+//!   pair an m × n grid whose points are also N-rooks in both projections, per 1-D dimension N
+//!   strata, in random orders per (seed, pixel, dimension).
+//! - [`SobolSampler`] (the default with adaptive sampling): the 2-D Sobol (0, 2)-sequence per pair of dimensions,
 //!   with the sample index shuffled and the point Owen-scrambled by hashes of (seed, pixel,
 //!   dimension) (pbrt-v4's padded Sobol with Burley's 2020 hash-based shuffling). Any aligned
 //!   power-of-two range of sample indices, in particular the first 2^k, is a (0, k, 2)-net in
@@ -44,8 +48,8 @@
 //!   permutations, so that the error is distributed as blue noise across neighbouring pixels.
 //!   It needs the job's total sample count N and the image size.
 //!
-//! Job-level counts (stratified, ZSobol): sample indices beyond the count N are valid too; the
-//! index i is read as generation ⌊i / N⌋ (stratified) or ⌊i / 2^⌈log₂ N⌉⌋ (ZSobol) of a fresh,
+//! Job-level counts (stratified, CMJ, ZSobol): sample indices beyond the count N are valid too; the
+//! index i is read as generation ⌊i / N⌋ (stratified, CMJ) or ⌊i / 2^⌈log₂ N⌉⌋ (ZSobol) of a fresh,
 //! independently randomised set of the same structure, so every sample stays uniformly
 //! distributed (renders stay unbiased) but only the first generation has the stratification
 //! designed for N. A render continued beyond N, or parts of one job rendered with different N,
