@@ -603,6 +603,27 @@ impl Integrator<'_> {
     }
 }
 
+/// The numbers of a BSDF sample (lobe choice, direction) from the sampler's next three
+/// dimensions, drawing only those that `bsdf` reads (the others are skipped, their values do
+/// not matter).
+#[inline]
+fn bsdf_numbers(bsdf: &Bsdf, sampler: &mut Sampler) -> (f32, Vec2) {
+    let (uses_c, uses_u) = bsdf.sample_uses();
+    let uc = if uses_c {
+        sampler.get_1d()
+    } else {
+        sampler.skip(1);
+        0.5
+    };
+    let u = if uses_u {
+        sampler.get_2d()
+    } else {
+        sampler.skip(2);
+        Vec2::splat(0.5)
+    };
+    (uc, u)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -624,25 +645,4 @@ mod tests {
         assert_eq!(clamp_radiance(l, 8.0), l);
         assert_eq!(clamp_radiance(l, 100.0), l);
     }
-}
-
-/// The numbers of a BSDF sample (lobe choice, direction) from the sampler's next three
-/// dimensions, drawing only those that `bsdf` reads (the others are skipped, their values do
-/// not matter).
-#[inline]
-fn bsdf_numbers(bsdf: &Bsdf, sampler: &mut Sampler) -> (f32, Vec2) {
-    let (uses_c, uses_u) = bsdf.sample_uses();
-    let uc = if uses_c {
-        sampler.get_1d()
-    } else {
-        sampler.skip(1);
-        0.5
-    };
-    let u = if uses_u {
-        sampler.get_2d()
-    } else {
-        sampler.skip(2);
-        Vec2::splat(0.5)
-    };
-    (uc, u)
 }
