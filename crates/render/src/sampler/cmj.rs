@@ -66,6 +66,8 @@ struct Keys2d {
 
 impl CmjSampler {
     /// A sampler for the render seed `seed` and `sample_count` samples per pixel (at least 1).
+    /// The cells fit in 32 bits for any count: m·n is the first multiple of m = ⌊√N⌋ at or
+    /// above N, at most 65535 · 65537 = 2³² − 1.
     #[must_use]
     pub fn new(seed: u64, sample_count: u32) -> Self {
         let n = sample_count.max(1);

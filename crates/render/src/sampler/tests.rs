@@ -239,6 +239,22 @@ fn cmj_fills_every_cell_once_and_both_projections_are_n_rooks() {
     }
 }
 
+#[test]
+fn cmj_takes_any_sample_count() {
+    // Up to the largest count, whose 65535 × 65537 cells are exactly 2^32 − 1.
+    for n in [u32::MAX, u32::MAX - 70_000, (1 << 30) + 1, 3] {
+        let mut s = Sampler::new(SamplerKind::Cmj, 1, n, 0, 0);
+        for i in [0u64, 1, u64::from(n) - 1, u64::from(n) + 5] {
+            s.start_pixel_sample([1, 2], i);
+            let (u, p) = (s.get_1d(), s.get_2d());
+            assert!(
+                (0.0..1.0).contains(&u) && (0.0..1.0).contains(&p.x) && (0.0..1.0).contains(&p.y),
+                "n {n}: {u} {p}"
+            );
+        }
+    }
+}
+
 /// The permutations of independent seeds as a uniformly random permutation would relate
 /// them: over pairs of seeds, σ = π₂ ∘ π₁⁻¹ of [0, 64) has on average one fixed point, and the
 /// rank correlation of π₁(i) and π₂(i) has variance 1/(n − 1).
