@@ -232,6 +232,9 @@ pub fn render_pass(
     let centre = settings.spp <= 1;
     let taken = AtomicU64::new(0);
     let film_ref = &*film;
+    // One sampler per pass (the CMJ sampler builds its job-level tables here), cloned per tile.
+    let sample_count = settings.sample_count.unwrap_or(settings.spp.max(1));
+    let sampler = Sampler::new(settings.sampler, settings.seed, sample_count, w, film_ref.height());
     let results: Vec<Option<TileWork>> = tiles
         .par_iter()
         .map(|&(x0, y0)| {
@@ -254,8 +257,7 @@ pub fn render_pass(
                 counters: RayCounters { count_traversal: settings.count_traversal, ..Default::default() },
                 samples: 0,
             };
-            let sample_count = settings.sample_count.unwrap_or(settings.spp.max(1));
-            let mut sampler = Sampler::new(settings.sampler, settings.seed, sample_count, w, film_ref.height());
+            let mut sampler = sampler.clone();
             let mut layer_buf = vec![Vec3::ZERO; n_layers];
             for (k, &i) in idx.iter().enumerate() {
                 let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);

@@ -127,7 +127,7 @@ fn lowering_the_bound_darkens_every_pixel_and_the_mean() {
     // Paths and random numbers do not depend on the bound, so each contribution, hence each
     // pixel, can only fall as the bound does.
     let (scene, camera) = cornell();
-    let bounds = [None, Some(16.0), Some(4.0), Some(1.0), Some(0.25)];
+    let bounds = [None, Some(16.0), Some(4.0), Some(1.0), Some(0.25), Some(0.01)];
     let images: Vec<Image> =
         bounds.iter().map(|&clamp| image(&scene, &camera, &RenderSettings { clamp, ..base() })).collect();
     let means: Vec<f64> = images
@@ -142,5 +142,8 @@ fn lowering_the_bound_darkens_every_pixel_and_the_mean() {
     for w in means.windows(2) {
         assert!(w[1] <= w[0], "means {means:?} must not increase as the bound falls");
     }
-    assert!(means[4] < means[0] * 0.95, "a bound of 0.25 removes visible indirect light: {means:?}");
+    // Where the bound lies between the walls' indirect contributions it removes part of them;
+    // how much at 0.25 depends on the fireflies the 8 samples happened to catch (3.5 % to
+    // 5 % here, by sampler). A bound of 0.01 lies below most of them: 19 % darker here.
+    assert!(means[5] < means[0] * 0.9, "a bound of 0.01 removes visible indirect light: {means:?}");
 }

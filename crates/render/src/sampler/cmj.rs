@@ -1,112 +1,198 @@
 //! The correlated multi-jittered sampler (Kensler 2013, "Correlated Multi-Jittered Sampling",
 //! Pixar Technical Memo 13-01).
-use super::{Dims, ONE_MINUS_EPSILON, PermDomain, PermKey, to_unit};
-use pathtracer_math::{Vec2, hash_u64};
+use super::{Dims, ONE_MINUS_EPSILON};
+use pathtracer_math::{Pcg32, Vec2, hash_u64};
+use std::sync::Arc;
 
-/// Correlated multi-jittered samples of a job of N samples per pixel. Each 2-D pair of
-/// dimensions is cut into an m × n grid of cells (m = ⌊√N⌋ columns, n = ⌈N/m⌉ rows, so
-/// m·n − N < m cells stay empty), and each cell into n × m sub-cells so that both 1-D
-/// projections are stratified too (N-rooks): the cell of column c and row r holds its point in
-/// sub-column σ(r) and sub-row τ(c) for one permutation σ of the rows and one τ of the
-/// columns (the "correlated" shuffle, which keeps the points apart), jittered uniformly inside
-/// the sub-cell. Sample r of the pixel takes the cell given by a random permutation of all m·n
-/// cells (so when N < m·n every sample is still uniformly distributed). Each 1-D dimension is
-/// cut into N strata, taken in a random order. Permutations and jitter are hashes of
-/// (seed, pixel, dimension, generation), so different dimensions and pixels are independent
-/// (padding). Sample indices i ≥ N start a new generation ⌊i/N⌋ with its own permutations
-/// (see the caveat in the [module documentation](super)).
+/// log₂ of the most random orders of each kind a job keeps (fewer for large layouts, so that
+/// the cell and strata tables stay within 512 KiB each).
+const ORDER_BITS: u32 = 3;
+/// The most table entries (u16) of the cells' and of the strata's orders.
+const TABLE_ENTRIES: usize = 1 << 18;
+
+/// Correlated multi-jittered samples of a job of N samples per pixel (N ≤ [`Self::MAX_LAYOUT`]; a
+/// larger job uses layouts of [`Self::MAX_LAYOUT`] samples). Each 2-D pair of dimensions is cut into
+/// an m × n grid of cells (m = ⌊√N⌋ columns, n = ⌈N/m⌉ rows, so m·n − N < m cells stay empty),
+/// and each cell into n × m sub-cells so that both 1-D projections are stratified too
+/// (N-rooks): the cell of column c and row r holds its point in sub-column σ(r) and sub-row
+/// τ(c) for one permutation σ of the rows and one τ of the columns (the "correlated" shuffle,
+/// which keeps the points apart), jittered uniformly inside the sub-cell. Each 1-D dimension is
+/// cut into N strata.
+///
+/// The permutations are read from tables made once per job from the seed and N: a few random
+/// orders (Fisher–Yates) of the m·n cells, of the N strata, of the rows and of the columns,
+/// each taken as a cycle. Each (pixel, dimension) picks one order of each kind and a uniformly
+/// random starting position in it (hashes of seed, pixel, generation and dimension): sample r
+/// of the pixel takes the cell at position k + r of the picked cells' cycle, and σ and τ are
+/// the picked row and column cycles read from their own starting positions. So every sample is
+/// uniformly distributed in [0, 1)² (also when N < m·n), the N samples of a pixel fill N
+/// distinct cells, and different dimensions and pixels are decorrelated (padding): two
+/// dimensions of a pixel are paired by a random permutation unless they picked the same cells'
+/// order (then the pairing is a rotation of it, conjugated). A draw reads three table entries
+/// instead of evaluating permutations. Sample indices i ≥ N start a new generation ⌊i/N⌋ with
+/// its own picks (see the caveat in the [module documentation](super)).
+///
+/// Uniformity is exact up to the multiply-shift reduction of 32 random bits to a range of L
+/// values (a relative deviation below L / 2³² ≤ 2⁻¹⁶).
 #[derive(Clone, Debug)]
 pub struct CmjSampler {
+    tables: Arc<Tables>,
     seed: u64,
-    n: u32,
-    /// Grid of the 2-D pairs: `cols` × `rows` cells, `cols`·`rows` ≥ N.
-    cols: u32,
-    rows: u32,
-    /// ⌈2⁶⁴ / cols⌉ for `cols` > 1: the quotient of a 32-bit number by `cols` is the high word
-    /// of its product with this (Lemire, Kaser and Kurz 2019).
-    cols_inv: u64,
-    /// The permutations' domains: the N strata of a 1-D dimension, the cells, rows and columns.
-    strata: PermDomain,
-    cells: PermDomain,
-    rows_domain: PermDomain,
-    cols_domain: PermDomain,
-    /// 1 / N and 1 / (cols·rows).
-    inv_n: f32,
-    inv_cells: f32,
-    /// Hash of (seed, pixel, generation).
+    /// Hash of (seed, pixel, generation): the picks of each dimension.
     key: u64,
+    /// Hash of (`key`, r): the jitter of each dimension.
+    sample_key: u64,
     /// The sample index within its generation.
     r: u32,
     dim: u32,
-    /// The pixel and generation whose per-dimension keys the caches hold.
+    /// The pixel and generation whose picks the caches hold.
     cached_for: ([u32; 2], u64),
-    /// Which of the first 64 dimensions' keys are in `keys_1d` and `keys_2d`.
+    /// Which of the first 64 dimensions' picks are in `picks_1d` and `picks_2d`.
     cached_1d: u64,
     cached_2d: u64,
-    keys_1d: [Keys1d; 64],
-    keys_2d: [Keys2d; 64],
+    picks_1d: [u32; 64],
+    picks_2d: [Picks; 64],
 }
 
-/// The random words of a 1-D dimension for one pixel and generation.
+/// Where a 2-D pair reads the tables: the first entry of its cycle in the cells' orders and of
+/// its row and column cycles. (A 1-D dimension's pick is the first entry of its cycle in the
+/// strata's orders.)
 #[derive(Clone, Copy, Debug, Default)]
-struct Keys1d {
-    strata: PermKey,
-    jitter: u64,
+struct Picks {
+    cells: u32,
+    sub_cols: u32,
+    sub_rows: u32,
 }
 
-/// The random words of a 2-D pair for one pixel and generation.
-#[derive(Clone, Copy, Debug, Default)]
-struct Keys2d {
-    cells: PermKey,
-    /// The rows' sub-columns and the columns' sub-rows (the correlated shuffle).
-    sub_cols: PermKey,
-    sub_rows: PermKey,
-    jitter: u64,
+/// The job-level random orders (see [`CmjSampler`]). Each order is stored twice over, so that
+/// a position k + r (both below the order's length) needs no wrap-around.
+#[derive(Debug)]
+struct Tables {
+    /// The layout's sample count N.
+    n: u32,
+    /// ⌈2⁶⁴ / N⌉: the quotient of a 32-bit number by N is the high word of its product with
+    /// this (Lemire, Kaser and Kurz 2019); unused when N = 1.
+    n_inv: u64,
+    /// The grid: `cols` × `rows` cells, `cols`·`rows` ≥ N.
+    cols: u32,
+    rows: u32,
+    /// log₂ of the number of orders of the cells and of the strata.
+    order_bits: u32,
+    /// Orders of the cells (row · 256 + column), of the N strata, of the rows and of the
+    /// columns; the row order gives each row's sub-column, the column order each column's
+    /// sub-row.
+    cells: Box<[u16]>,
+    strata: Box<[u16]>,
+    sub_cols: Box<[u16]>,
+    sub_rows: Box<[u16]>,
+    /// 2⁻²⁴ / N and 2⁻²⁴ / (cols·rows): a stratum s with 24 bits of jitter j is at
+    /// (s·2²⁴ + j) · `inv_n`.
+    inv_n: f32,
+    inv_cells: f32,
 }
 
-impl CmjSampler {
-    /// A sampler for the render seed `seed` and `sample_count` samples per pixel (at least 1).
-    /// The cells fit in 32 bits for any count: m·n is the first multiple of m = ⌊√N⌋ at or
-    /// above N, at most 65535 · 65537 = 2³² − 1.
-    #[must_use]
-    pub fn new(seed: u64, sample_count: u32) -> Self {
-        let n = sample_count.max(1);
+/// `count` random permutations of [0, n) (Fisher–Yates), each stored twice over.
+fn doubled_permutations(n: u32, count: u32, rng: &mut Pcg32) -> Box<[u16]> {
+    let mut out = Vec::with_capacity(2 * (n * count) as usize);
+    for _ in 0..count {
+        let start = out.len();
+        out.extend((0..n).map(|i| i as u16));
+        let p = &mut out[start..];
+        for i in (1..p.len()).rev() {
+            let j = ((u64::from(rng.next_u32()) * (i as u64 + 1)) >> 32) as usize;
+            p.swap(i, j);
+        }
+        out.extend_from_within(start..);
+    }
+    out.into_boxed_slice()
+}
+
+impl Tables {
+    /// The tables of seed `seed` and layout count `n` (1 ≤ n ≤ [`CmjSampler::MAX_LAYOUT`]).
+    fn new(seed: u64, n: u32) -> Self {
         let cols = (f64::from(n).sqrt().floor() as u32).max(1);
         let rows = n.div_ceil(cols);
+        let cells = cols * rows;
+        // As many orders as fit the budget, up to 2^ORDER_BITS: 2·cells·2^bits ≤ entries.
+        let order_bits = (0..=ORDER_BITS).rev().find(|&b| (2 * cells as usize) << b <= TABLE_ENTRIES).unwrap_or(0);
+        let mut rng = Pcg32::new(hash_u64(seed ^ 0x636d_6a5f_7461_626c), u64::from(n));
         Self {
-            seed,
             n,
             cols,
             rows,
-            cols_inv: (u64::MAX / u64::from(cols)).wrapping_add(1),
-            strata: PermDomain::new(n),
-            cells: PermDomain::new(cols * rows),
-            rows_domain: PermDomain::new(rows),
-            cols_domain: PermDomain::new(cols),
-            inv_n: 1.0 / n as f32,
-            inv_cells: 1.0 / (cols * rows) as f32,
+            n_inv: (u64::MAX / u64::from(n)).wrapping_add(1),
+            order_bits,
+            cells: doubled_permutations(cells, 1 << order_bits, &mut rng)
+                .iter()
+                .map(|&c| ((c / cols as u16) << 8) | (c % cols as u16))
+                .collect(),
+            strata: doubled_permutations(n, 1 << order_bits, &mut rng),
+            sub_cols: doubled_permutations(rows, 1 << ORDER_BITS, &mut rng),
+            sub_rows: doubled_permutations(cols, 1 << ORDER_BITS, &mut rng),
+            inv_n: 1.0 / (n as f32 * 16_777_216.0),
+            inv_cells: 1.0 / (cells as f32 * 16_777_216.0),
+        }
+    }
+
+    /// The first entry of a cycle of length `len` picked by `order` (< the number of orders)
+    /// starting at a position given by 32 random `bits`.
+    #[inline]
+    fn start(order: u64, len: u32, bits: u64) -> u32 {
+        (order as u32) * 2 * len + (((bits & 0xffff_ffff) * u64::from(len)) >> 32) as u32
+    }
+}
+
+/// A stratum index with 24 bits of jitter below it, times `scale`, as a number below 1.
+#[inline]
+fn unit(fixed: u64, scale: f32) -> f32 {
+    let v = fixed as f32 * scale;
+    if v < ONE_MINUS_EPSILON { v } else { ONE_MINUS_EPSILON }
+}
+
+impl CmjSampler {
+    /// The most samples one layout holds: a job of more samples per pixel is a sequence of
+    /// layouts of this many (generations, see [`CmjSampler`]). Up to this count the grid has
+    /// at most 256 rows and columns (255 × 256 here), so a cell is a row and a column byte.
+    pub const MAX_LAYOUT: u32 = 255 * 256;
+
+    /// A sampler for the render seed `seed` and `sample_count` samples per pixel (at least 1).
+    /// Making one builds the job's tables (microseconds for small counts, milliseconds for
+    /// thousands of samples); clones share them.
+    #[must_use]
+    pub fn new(seed: u64, sample_count: u32) -> Self {
+        Self {
+            tables: Arc::new(Tables::new(seed, sample_count.clamp(1, Self::MAX_LAYOUT))),
+            seed,
             key: 0,
+            sample_key: 0,
             r: 0,
             dim: Dims::FIRST,
             cached_for: ([u32::MAX; 2], u64::MAX),
             cached_1d: 0,
             cached_2d: 0,
-            keys_1d: [Keys1d::default(); 64],
-            keys_2d: [Keys2d::default(); 64],
+            picks_1d: [0; 64],
+            picks_2d: [Picks::default(); 64],
         }
     }
 
     /// Starts sample `sample_index` of pixel (x, y).
     #[inline]
     pub fn start_pixel_sample(&mut self, pixel: [u32; 2], sample_index: u64) {
-        let n = u64::from(self.n);
-        let generation = sample_index / n;
-        self.r = (sample_index % n) as u32;
+        let t = &*self.tables;
+        let generation = if t.n == 1 {
+            sample_index
+        } else if let Ok(i) = u32::try_from(sample_index) {
+            ((u128::from(t.n_inv) * u128::from(i)) >> 64) as u64
+        } else {
+            sample_index / u64::from(t.n)
+        };
+        self.r = (sample_index - generation * u64::from(t.n)) as u32;
         if (pixel, generation) != self.cached_for {
             let p = (u64::from(pixel[1]) << 32) | u64::from(pixel[0]);
             self.key = hash_u64(hash_u64(self.seed ^ hash_u64(p)) ^ generation.wrapping_mul(0xA24B_AED4_963E_E407));
             (self.cached_for, self.cached_1d, self.cached_2d) = ((pixel, generation), 0, 0);
         }
+        self.sample_key = hash_u64(self.key ^ u64::from(self.r).wrapping_mul(0xD6E8_FEB8_6659_FD93));
         self.dim = Dims::FIRST;
     }
 
@@ -122,39 +208,75 @@ impl CmjSampler {
         self.dim += n;
     }
 
-    /// Five random words of dimension `dim` for this pixel and generation.
+    /// The hash of (seed, pixel, generation, dimension) and the dimension's order of the cells
+    /// or strata among the job's (its top bits).
     #[inline]
-    fn words(&self, dim: u32) -> [u64; 5] {
-        let mut w = [0; 5];
-        let mut h = self.key ^ u64::from(dim).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        for x in &mut w {
-            h = hash_u64(h);
-            *x = h;
+    fn dimension_hash(&self, dim: u32) -> (u64, u64) {
+        let h = hash_u64(self.key ^ u64::from(dim).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let bits = self.tables.order_bits;
+        (h, if bits == 0 { 0 } else { h >> (64 - bits) })
+    }
+
+    /// The pick of 1-D dimension `dim` for this pixel and generation.
+    #[inline]
+    fn compute_pick_1d(&self, dim: u32) -> u32 {
+        let (h, order) = self.dimension_hash(dim);
+        Tables::start(order, self.tables.n, h)
+    }
+
+    /// The picks of the 2-D pair starting at `dim` for this pixel and generation.
+    #[inline]
+    fn compute_picks_2d(&self, dim: u32) -> Picks {
+        let t = &*self.tables;
+        let (h, order) = self.dimension_hash(dim);
+        // Bits 0–31 of h: the starting position in the cells' order; bits 32–36 and 37–41: the
+        // row and column orders; the top bits: the cells' order. The starting positions of the
+        // row and column cycles come from a second hash.
+        let h2 = hash_u64(h);
+        let mask = (1 << ORDER_BITS) - 1;
+        Picks {
+            cells: Tables::start(order, t.cols * t.rows, h),
+            sub_cols: Tables::start((h >> 32) & mask, t.rows, h2),
+            sub_rows: Tables::start((h >> (32 + ORDER_BITS)) & mask, t.cols, h2 >> 32),
         }
-        w
     }
 
+    /// The pick of 1-D dimension `dim`, from the cache where it can.
     #[inline]
-    fn keys_1d(&self, dim: u32) -> Keys1d {
-        let [h0, h1, ..] = self.words(dim);
-        Keys1d { strata: PermKey::new(h0, (h1 >> 32) as u32, self.strata), jitter: h1 }
-    }
-
-    #[inline]
-    fn keys_2d(&self, dim: u32) -> Keys2d {
-        let [h0, h1, h2, h3, h4] = self.words(dim);
-        Keys2d {
-            cells: PermKey::new(h0, h3 as u32, self.cells),
-            sub_cols: PermKey::new(h1, (h3 >> 32) as u32, self.rows_domain),
-            sub_rows: PermKey::new(h2, (h4 >> 32) as u32, self.cols_domain),
-            jitter: h4,
+    fn pick_1d(&mut self, dim: u32) -> u32 {
+        if dim >= 64 {
+            return self.compute_pick_1d(dim);
         }
+        let bit = 1u64 << dim;
+        if self.cached_1d & bit == 0 {
+            self.picks_1d[dim as usize] = self.compute_pick_1d(dim);
+            self.cached_1d |= bit;
+        }
+        self.picks_1d[dim as usize]
     }
 
-    /// 64 random bits for the jitter of this sample from a dimension's jitter key.
+    /// The picks of the 2-D pair starting at `dim`, from the cache where it can.
     #[inline]
-    fn jitter(&self, key: u64) -> u64 {
-        hash_u64(key ^ u64::from(self.r).wrapping_mul(0xD6E8_FEB8_6659_FD93))
+    fn picks_2d(&mut self, dim: u32) -> Picks {
+        if dim >= 64 {
+            return self.compute_picks_2d(dim);
+        }
+        let bit = 1u64 << dim;
+        if self.cached_2d & bit == 0 {
+            self.picks_2d[dim as usize] = self.compute_picks_2d(dim);
+            self.cached_2d |= bit;
+        }
+        self.picks_2d[dim as usize]
+    }
+
+    /// 64 random bits of this sample's jitter in dimension `dim`: a bijection of the (uniformly
+    /// random) sample key, so uniform; one multiply and shift suffice to spread it over both
+    /// 24-bit fields read, as the jitter only places a point inside its sub-cell.
+    #[inline]
+    fn jitter(&self, dim: u32) -> u64 {
+        let x =
+            (self.sample_key ^ u64::from(dim).wrapping_mul(0xD1B5_4A32_D192_ED03)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        x ^ (x >> 32)
     }
 
     /// A number in [0, 1).
@@ -162,37 +284,44 @@ impl CmjSampler {
     pub fn get_1d(&mut self) -> f32 {
         let dim = self.dim;
         self.dim += 1;
-        let k = if dim < 64 {
-            let bit = 1u64 << dim;
-            if self.cached_1d & bit == 0 {
-                self.keys_1d[dim as usize] = self.keys_1d(dim);
-                self.cached_1d |= bit;
-            }
-            self.keys_1d[dim as usize]
-        } else {
-            self.keys_1d(dim)
+        let start = self.pick_1d(dim);
+        let t = &*self.tables;
+        // SAFETY: `start` is the first entry of a cycle of the N strata stored twice over
+        // (`Tables::start`), and r < N.
+        let s = u64::from(unsafe { *t.strata.get_unchecked((start + self.r) as usize) });
+        unit((s << 24) | (self.jitter(dim) >> 40), t.inv_n)
+    }
+
+    /// The x and y strata (each of cols·rows) of this sample in a 2-D pair with picks `p`.
+    #[inline]
+    fn strata_2d(&self, p: Picks) -> (u32, u32) {
+        let t = &*self.tables;
+        let (cols, rows) = (t.cols, t.rows);
+        // SAFETY: `p.cells` is the first entry of a cycle of the cells stored twice over and
+        // r < N ≤ cells; the row and column cycles are stored twice over too, and row < rows,
+        // col < cols (`Tables::start`, `compute_picks_2d`).
+        let (sub_col, sub_row, row, col) = unsafe {
+            let cell = u32::from(*t.cells.get_unchecked((p.cells + self.r) as usize));
+            let (row, col) = (cell >> 8, cell & 0xff);
+            // The correlated shuffle: one cycle of the rows gives each row's sub-column, one
+            // of the columns each column's sub-row.
+            (
+                u32::from(*t.sub_cols.get_unchecked((p.sub_cols + row) as usize)),
+                u32::from(*t.sub_rows.get_unchecked((p.sub_rows + col) as usize)),
+                row,
+                col,
+            )
         };
-        let s = k.strata.permute(self.r, self.strata);
-        ((s as f32 + to_unit(self.jitter(k.jitter) as u32)) * self.inv_n).min(ONE_MINUS_EPSILON)
+        (col * rows + sub_col, row * cols + sub_row)
     }
 
     #[inline]
-    fn point_2d(&self, k: &Keys2d) -> Vec2 {
-        let (cols, rows) = (self.cols, self.rows);
-        let cell = k.cells.permute(self.r, self.cells);
-        let row = if cols == 1 { cell } else { ((u128::from(self.cols_inv) * u128::from(cell)) >> 64) as u32 };
-        let col = cell - row * cols;
-        // The correlated shuffle: one permutation of the rows gives each row's sub-column,
-        // one of the columns each column's sub-row.
-        let sub_col = k.sub_cols.permute_one_round(row, self.rows_domain);
-        let sub_row = k.sub_rows.permute_one_round(col, self.cols_domain);
-        let j = self.jitter(k.jitter);
+    fn point_2d(&self, dim: u32, p: Picks) -> Vec2 {
         // x = (col + (sub_col + jx) / rows) / cols, y = (row + (sub_row + jy) / cols) / rows.
-        let inv = self.inv_cells;
-        Vec2::new(
-            (((col * rows + sub_col) as f32 + to_unit(j as u32)) * inv).min(ONE_MINUS_EPSILON),
-            (((row * cols + sub_row) as f32 + to_unit((j >> 32) as u32)) * inv).min(ONE_MINUS_EPSILON),
-        )
+        let (sx, sy) = self.strata_2d(p);
+        let j = self.jitter(dim);
+        let inv = self.tables.inv_cells;
+        Vec2::new(unit(u64::from(sx) << 24 | (j & 0xff_ffff), inv), unit(u64::from(sy) << 24 | (j >> 40), inv))
     }
 
     /// A point in [0, 1)².
@@ -200,22 +329,69 @@ impl CmjSampler {
     pub fn get_2d(&mut self) -> Vec2 {
         let dim = self.dim;
         self.dim += 2;
-        if dim < 64 {
-            let bit = 1u64 << dim;
-            if self.cached_2d & bit == 0 {
-                self.keys_2d[dim as usize] = self.keys_2d(dim);
-                self.cached_2d |= bit;
-            }
-            self.point_2d(&self.keys_2d[dim as usize])
-        } else {
-            self.point_2d(&self.keys_2d(dim))
-        }
+        let p = self.picks_2d(dim);
+        self.point_2d(dim, p)
     }
 
     /// The position in the pixel: dimensions 0 and 1.
     #[inline]
-    #[must_use]
-    pub fn get_pixel_2d(&self) -> Vec2 {
-        self.point_2d(&self.keys_2d(Dims::PIXEL))
+    pub fn get_pixel_2d(&mut self) -> Vec2 {
+        let p = self.picks_2d(Dims::PIXEL);
+        self.point_2d(Dims::PIXEL, p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_order_is_a_permutation_stored_twice() {
+        for n in [1u32, 2, 7, 64, 1000] {
+            let t = Tables::new(5, n);
+            let cells = t.cols * t.rows;
+            for (table, len, what) in [
+                (&t.cells, cells, "cells"),
+                (&t.strata, n, "strata"),
+                (&t.sub_cols, t.rows, "rows"),
+                (&t.sub_rows, t.cols, "columns"),
+            ] {
+                assert_eq!(table.len() % (2 * len as usize), 0, "{what}");
+                for order in table.chunks(2 * len as usize) {
+                    let (a, b) = order.split_at(len as usize);
+                    assert_eq!(a, b, "n {n}: {what} not stored twice");
+                    let mut v: Vec<u32> = a
+                        .iter()
+                        .map(|&e| {
+                            if what == "cells" {
+                                u32::from(e >> 8) * t.cols + u32::from(e & 0xff)
+                            } else {
+                                u32::from(e)
+                            }
+                        })
+                        .collect();
+                    v.sort_unstable();
+                    assert!(v.iter().copied().eq(0..len), "n {n}: {what} not a permutation");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_largest_layout_fills_every_cell_once_and_is_n_rooks() {
+        // 255 × 256 cells, all used; and the count just above, whose samples [0, MAX_LAYOUT)
+        // are one layout (the rest a second one).
+        let n = CmjSampler::MAX_LAYOUT;
+        for count in [n, n + 1] {
+            let mut s = CmjSampler::new(3, count);
+            let (mut sx, mut sy) = (vec![false; n as usize], vec![false; n as usize]);
+            for i in 0..n {
+                s.start_pixel_sample([5, 9], u64::from(i));
+                let p = s.picks_2d(Dims::bounce(0, 1) + 1);
+                let (x, y) = s.strata_2d(p);
+                assert!(!std::mem::replace(&mut sx[x as usize], true), "count {count}: x stratum {x} twice");
+                assert!(!std::mem::replace(&mut sy[y as usize], true), "count {count}: y stratum {y} twice");
+            }
+        }
     }
 }

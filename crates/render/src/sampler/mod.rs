@@ -35,9 +35,10 @@
 //!   dimension N strata, per 2-D pair an a × b grid with a·b = N), randomly permuted per pixel
 //!   and dimension.
 //! - [`CmjSampler`] (the default for a fixed sample count, [`SamplerKind::default_for`]):
-//!   Kensler's correlated multi-jittered samples of the job's total sample count N, per 2-D
-//!   pair an m × n grid whose points are also N-rooks in both projections, per 1-D dimension N
-//!   strata, in random orders per (seed, pixel, dimension).
+//!   Kensler's correlated multi-jittered samples of the job's total sample count N (at most
+//!   [`CmjSampler::MAX_LAYOUT`] per generation), per 2-D pair an m × n grid whose points are also
+//!   N-rooks in both projections, per 1-D dimension N strata, in random orders per (seed,
+//!   pixel, dimension) read from tables made once per job.
 //! - [`SobolSampler`] (the default with adaptive sampling): the 2-D Sobol (0, 2)-sequence per pair of dimensions,
 //!   with the sample index shuffled and the point Owen-scrambled by hashes of (seed, pixel,
 //!   dimension) (pbrt-v4's padded Sobol with Burley's 2020 hash-based shuffling). Any aligned
@@ -257,8 +258,7 @@ impl Sampler {
     /// The position in the pixel, in [0, 1)²: dimensions 0 and 1, whatever the counter (which
     /// is not moved).
     #[inline]
-    #[must_use]
-    pub fn get_pixel_2d(&self) -> Vec2 {
+    pub fn get_pixel_2d(&mut self) -> Vec2 {
         each!(self, s => s.get_pixel_2d())
     }
 }
@@ -414,25 +414,6 @@ impl PermKey {
             x = (x ^ self.a[1]).wrapping_mul(self.m[1]) & d.mask;
             x ^= x >> d.shift;
             x = (x ^ self.a[2]).wrapping_mul(self.m[2]) & d.mask;
-            x ^= x >> d.shift;
-            if x < d.n {
-                break;
-            }
-        }
-        let y = x + self.rot;
-        if y >= d.n { y - d.n } else { y }
-    }
-
-    /// Like [`Self::permute`] with one round: fewer, more related permutations, for small
-    /// domains where they only need to differ.
-    #[inline]
-    pub(crate) fn permute_one_round(&self, i: u32, d: PermDomain) -> u32 {
-        if d.n <= 1 {
-            return 0;
-        }
-        let mut x = i;
-        loop {
-            x = (x ^ self.a[0]).wrapping_mul(self.m[0]) & d.mask;
             x ^= x >> d.shift;
             if x < d.n {
                 break;

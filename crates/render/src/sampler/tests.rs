@@ -241,10 +241,10 @@ fn cmj_fills_every_cell_once_and_both_projections_are_n_rooks() {
 
 #[test]
 fn cmj_takes_any_sample_count() {
-    // Up to the largest count, whose 65535 × 65537 cells are exactly 2^32 − 1.
-    for n in [u32::MAX, u32::MAX - 70_000, (1 << 30) + 1, 3] {
+    // Counts above the largest layout are sequences of layouts; indices beyond 2^32 too.
+    for n in [u32::MAX, u32::MAX - 70_000, (1 << 30) + 1, CmjSampler::MAX_LAYOUT + 1, 3] {
         let mut s = Sampler::new(SamplerKind::Cmj, 1, n, 0, 0);
-        for i in [0u64, 1, u64::from(n) - 1, u64::from(n) + 5] {
+        for i in [0u64, 1, u64::from(n) - 1, u64::from(n) + 5, 1 << 40] {
             s.start_pixel_sample([1, 2], i);
             let (u, p) = (s.get_1d(), s.get_2d());
             assert!(
@@ -305,4 +305,31 @@ fn permutations_of_different_seeds_are_unrelated() {
     };
     let e = permutations_look_unrelated(weak).expect_err("the weak permutations pass");
     eprintln!("weak permutations: {e}");
+}
+
+#[test]
+fn cmj_dimensions_of_a_pixel_are_paired_at_random() {
+    // Every (pixel, dimension) reads one of the job's few random cell orders from a random
+    // position. Two dimensions that picked the same order are paired by a conjugated rotation
+    // of it, which for one position in N is the identity: every sample falls in the same
+    // cell in both. With 2^3 orders that happens to one pixel in 2^3·64 = 512 for N = 64
+    // (a uniformly random pairing: one in 64!); with a single order, to one in 64.
+    let (n, pixels) = (64u32, 20_000u32);
+    let mut s = Sampler::new(SamplerKind::Cmj, 11, n, 0, 0);
+    let (light, bsdf) = (Dims::bounce(0, 1) + 1, Dims::bsdf(Dims::bounce(0, 1), 1) + 1);
+    let cell = |p: Vec2| ((p.y * 8.0) as u32, (p.x * 8.0) as u32);
+    let mut same = 0;
+    for k in 0..pixels {
+        let pixel = [k % 200, k / 200];
+        let all_equal = (0..n).all(|i| {
+            s.start_pixel_sample(pixel, u64::from(i));
+            s.set_dimension(light);
+            let a = cell(s.get_2d());
+            s.set_dimension(bsdf);
+            a == cell(s.get_2d())
+        });
+        same += u32::from(all_equal);
+    }
+    // Expected about 39 (Poisson); a single order would give about 312.
+    assert!(same <= 80, "{same} of {pixels} pixels have the same cells in two dimensions");
 }
