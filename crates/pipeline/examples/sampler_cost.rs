@@ -11,7 +11,8 @@
 //!   B then A in the next round), and prints the render time of each and their ratio: drifts
 //!   in the machine's speed hit both alike.
 //!
-//! Both use 480 × 360, `-l 1 -m 5`, one thread, seed 0.
+//! Both use 480 × 360, `-l 1 -m 5`, seed 0, and rayon's global pool (one thread per core the
+//! process may run on: `taskset -c 0` for one).
 use pathtracer_pipeline::{Job, JobDesc};
 use pathtracer_render::{SamplerKind, new_film, render_pass};
 use std::sync::atomic::AtomicBool;
@@ -27,7 +28,6 @@ fn job(scene: &str, sampler: &str, spp: u32, cell: Option<[u32; 4]>) -> Result<J
         resolution: Some([480, 360]),
         sampler: Some(sampler),
         cell,
-        threads: Some(1),
         ..JobDesc::default()
     })?)
 }
