@@ -9,6 +9,13 @@ use std::sync::Arc;
 const ORDER_BITS: u32 = 3;
 /// The most table entries (u16) of the cells' and of the strata's orders.
 const TABLE_ENTRIES: usize = 1 << 18;
+/// log₂ of the orders of the rows and of the columns (the shuffles σ and τ; at most 256
+/// entries each, so 2⁷ orders always fit in 128 KiB). These fix a pixel's 2-D point set up to
+/// the jitter, and Kensler's point sets differ in quality: with 2³ orders, 64 × 64 sets were all
+/// the pixels of a job could have, and the error of a whole image moved with the seed
+/// (`bunny_unlit.dae` under `studio.exr`, 64 spp: relMSE 2.65–2.86e-3 over seeds 0–3 against
+/// 2.67–2.71e-3 with 2⁷ orders).
+const SUB_ORDER_BITS: u32 = 7;
 
 /// Correlated multi-jittered samples of a job of N samples per pixel (N ≤ [`Self::MAX_LAYOUT`]; a
 /// larger job uses layouts of [`Self::MAX_LAYOUT`] samples). Each 2-D pair of dimensions is cut into
@@ -20,8 +27,8 @@ const TABLE_ENTRIES: usize = 1 << 18;
 /// cut into N strata.
 ///
 /// The permutations are read from tables made once per job from the seed and N: a few random
-/// orders (Fisher–Yates) of the m·n cells, of the N strata, of the rows and of the columns,
-/// each taken as a cycle. Each (pixel, dimension) picks one order of each kind and a uniformly
+/// orders (Fisher–Yates) of the m·n cells and of the N strata ([`ORDER_BITS`]) and more of the
+/// rows and of the columns ([`SUB_ORDER_BITS`]), each taken as a cycle. Each (pixel, dimension) picks one order of each kind and a uniformly
 /// random starting position in it (hashes of seed, pixel, generation and dimension): sample r
 /// of the pixel takes the cell at position k + r of the picked cells' cycle, and σ and τ are
 /// the picked row and column cycles read from their own starting positions. So every sample is
@@ -127,8 +134,8 @@ impl Tables {
                 .map(|&c| ((c / cols as u16) << 8) | (c % cols as u16))
                 .collect(),
             strata: doubled_permutations(n, 1 << order_bits, &mut rng),
-            sub_cols: doubled_permutations(rows, 1 << ORDER_BITS, &mut rng),
-            sub_rows: doubled_permutations(cols, 1 << ORDER_BITS, &mut rng),
+            sub_cols: doubled_permutations(rows, 1 << SUB_ORDER_BITS, &mut rng),
+            sub_rows: doubled_permutations(cols, 1 << SUB_ORDER_BITS, &mut rng),
             inv_n: 1.0 / (n as f32 * 16_777_216.0),
             inv_cells: 1.0 / (cells as f32 * 16_777_216.0),
         }
@@ -229,15 +236,16 @@ impl CmjSampler {
     fn compute_picks_2d(&self, dim: u32) -> Picks {
         let t = &*self.tables;
         let (h, order) = self.dimension_hash(dim);
-        // Bits 0–31 of h: the starting position in the cells' order; bits 32–36 and 37–41: the
-        // row and column orders; the top bits: the cells' order. The starting positions of the
+        // Bits 0–31 of h: the starting position in the cells' order; bits 32–38 and 39–45: the
+        // row and column orders; the top bits (61–63): the cells' order. The starting positions of the
         // row and column cycles come from a second hash.
         let h2 = hash_u64(h);
-        let mask = (1 << ORDER_BITS) - 1;
+        const _: () = assert!(32 + 2 * SUB_ORDER_BITS <= 64 - ORDER_BITS);
+        let mask = (1 << SUB_ORDER_BITS) - 1;
         Picks {
             cells: Tables::start(order, t.cols * t.rows, h),
             sub_cols: Tables::start((h >> 32) & mask, t.rows, h2),
-            sub_rows: Tables::start((h >> (32 + ORDER_BITS)) & mask, t.cols, h2 >> 32),
+            sub_rows: Tables::start((h >> (32 + SUB_ORDER_BITS)) & mask, t.cols, h2 >> 32),
         }
     }
 

@@ -333,3 +333,29 @@ fn cmj_dimensions_of_a_pixel_are_paired_at_random() {
     // Expected about 39 (Poisson); a single order would give about 312.
     assert!(same <= 80, "{same} of {pixels} pixels have the same cells in two dimensions");
 }
+
+#[test]
+fn cmj_point_sets_differ_between_pixels() {
+    // Up to the jitter, a pixel's 2-D point set is fixed by its row and column shuffles σ and
+    // τ (its cell order only numbers the points). If the job's tables offer few of them, many
+    // pixels share a set and an unlucky draw of the tables raises the error of the whole
+    // image (see `SUB_ORDER_BITS`). Among 4,096 pixels nearly all sets must differ: with 2³
+    // row and column orders (64 × 64 sets) about 2,590 would, with 2⁷ about 4,088.
+    let (n, pixels) = (64u32, 4096u32);
+    let mut s = Sampler::new(SamplerKind::Cmj, 5, n, 0, 0);
+    let light = Dims::bounce(0, 1) + 1;
+    let mut sets = std::collections::HashSet::new();
+    for k in 0..pixels {
+        let mut set: Vec<(u32, u32)> = (0..n)
+            .map(|i| {
+                s.start_pixel_sample([k % 64, k / 64], u64::from(i));
+                s.set_dimension(light);
+                let p = s.get_2d();
+                ((p.x * n as f32) as u32, (p.y * n as f32) as u32)
+            })
+            .collect();
+        set.sort_unstable();
+        sets.insert(set);
+    }
+    assert!(sets.len() >= 4000, "only {} distinct point sets among {pixels} pixels", sets.len());
+}
