@@ -127,6 +127,13 @@ impl Distribution2D {
 /// exactly (Mitsuba 3's approach for bilinearly looked-up maps: choose a cell by its integral,
 /// then invert the interpolant inside it).
 ///
+/// The cell is chosen by hierarchical sample warping (McCool and Harwood 1997, Clarberg et al.
+/// 2005; Mitsuba's `Hierarchical2D`): down a pyramid of cell integrals, each level splits the
+/// square's x at the share of the left children and then y at the share of the upper child,
+/// rescaling the number each time. A small square of numbers mostly lands in a compact patch of
+/// cells, so a stratified sampler's strata stay compact on the map. (The marginal–conditional inversion used before stretched each stratum along a row
+/// of the map: the same density, more error with stratified samples.)
+///
 /// The grid has `nx` equal columns of cells (`nx + 1` node columns) and rows of cells between
 /// the increasing node positions `ys` (`ys[0] = 0`, last = 1). Sampling returns `(x, y)` and the
 /// density there; [`Bilinear2D::pdf`] gives the same density at any point (it is continuous,
@@ -139,11 +146,40 @@ pub struct Bilinear2D {
     f: Vec<f32>,
     /// Row weights, one per node row.
     s: Vec<f32>,
-    /// Cell choice: a marginal over rows of cells, one conditional per row (cell integrals).
-    rows: Vec<Distribution1D>,
-    marginal: Distribution1D,
+    /// The cell choice: integrals over the cells (the last level, `nx` × rows) and sums of
+    /// 2 × 2 blocks of the level below, up to one node (the first level).
+    pyramid: Vec<Level>,
     /// ∫ f·s over [0, 1]².
     integral: f64,
+}
+
+/// One level of [`Bilinear2D`]'s pyramid: `w` × `h` sums, row-major. Node (i, k) is the sum of
+/// nodes (2i, 2k), (2i + 1, 2k), (2i, 2k + 1), (2i + 1, 2k + 1) of the level below, those that
+/// exist.
+#[derive(Clone, Debug, PartialEq)]
+struct Level {
+    w: usize,
+    h: usize,
+    mass: Vec<f32>,
+}
+
+impl Level {
+    fn at(&self, i: usize, k: usize) -> f64 {
+        if i < self.w && k < self.h { f64::from(self.mass[k * self.w + i]) } else { 0.0 }
+    }
+}
+
+/// Chooses between two parts of masses `a` and `b` with the number `u` ∈ [0, 1), which is
+/// rescaled to [0, 1) within the part chosen: whether the second was chosen. A part of mass 0 is
+/// never chosen (unless both are 0: the first).
+#[inline]
+fn split(a: f64, b: f64, u: &mut f64) -> bool {
+    let total = a + b;
+    let share = if total > 0.0 { a / total } else { 1.0 };
+    let second = *u >= share;
+    *u = if second { (*u - share) / (1.0 - share) } else { *u / share };
+    *u = u.clamp(0.0, 1.0 - f64::EPSILON / 2.0);
+    second
 }
 
 impl Bilinear2D {
@@ -160,25 +196,30 @@ impl Bilinear2D {
         assert!(s.iter().all(|&w| w >= 0.0));
         let f: Vec<f32> = f.into_iter().map(|v| if v > 0.0 { v } else { 0.0 }).collect();
         let mut integral = 0.0f64;
-        let mut row_integrals = Vec::with_capacity(ny);
-        let rows: Vec<Distribution1D> = (0..ny)
-            .map(|k| {
-                let dy = f64::from(ys[k + 1] - ys[k]);
-                let cells: Vec<f32> = (0..nx)
-                    .map(|i| {
-                        let (a, c) = (f[k * (nx + 1) + i], f[(k + 1) * (nx + 1) + i]);
-                        let (b, d) = (f[k * (nx + 1) + i + 1], f[(k + 1) * (nx + 1) + i + 1]);
-                        cell_integral(a, b, c, d, s[k], s[k + 1]) as f32
-                    })
-                    .collect();
-                let sum: f64 = cells.iter().map(|&c| f64::from(c)).sum::<f64>() * dy / nx as f64;
-                integral += sum;
-                row_integrals.push(sum as f32);
-                Distribution1D::new(&cells)
-            })
-            .collect();
-        let marginal = Distribution1D::new(&row_integrals);
-        Self { nx, ys, f, s, rows, marginal, integral }
+        let mut cells = Vec::with_capacity(nx * ny);
+        for k in 0..ny {
+            let dy = f64::from(ys[k + 1] - ys[k]);
+            for i in 0..nx {
+                let (a, c) = (f[k * (nx + 1) + i], f[(k + 1) * (nx + 1) + i]);
+                let (b, d) = (f[k * (nx + 1) + i + 1], f[(k + 1) * (nx + 1) + i + 1]);
+                let m = cell_integral(a, b, c, d, s[k], s[k + 1]) * dy / nx as f64;
+                integral += m;
+                cells.push(m as f32);
+            }
+        }
+        let mut pyramid = vec![Level { w: nx, h: ny, mass: cells }];
+        while let Some(below) = pyramid.last().filter(|l| l.w > 1 || l.h > 1) {
+            let (w, h) = (below.w.div_ceil(2), below.h.div_ceil(2));
+            let mass = (0..w * h)
+                .map(|j| {
+                    let (i, k) = (2 * (j % w), 2 * (j / w));
+                    (below.at(i, k) + below.at(i + 1, k) + below.at(i, k + 1) + below.at(i + 1, k + 1)) as f32
+                })
+                .collect();
+            pyramid.push(Level { w, h, mass });
+        }
+        pyramid.reverse();
+        Self { nx, ys, f, s, pyramid, integral }
     }
 
     /// ∫ f·s over [0, 1]² (0: the density is undefined; [`Bilinear2D::pdf`] returns 0).
@@ -195,16 +236,23 @@ impl Bilinear2D {
     /// when [`Bilinear2D::integral`] is positive.
     #[must_use]
     pub fn sample(&self, u: pathtracer_math::Vec2) -> (pathtracer_math::Vec2, f32) {
-        let (k, _, uy) = self.marginal.sample_discrete(u.y);
-        let (i, _, ux) = self.rows[k].sample_discrete(u.x);
+        let (mut ux, mut uy) = (f64::from(u.x), f64::from(u.y));
+        let (mut i, mut k) = (0, 0);
+        for below in &self.pyramid[1..] {
+            let (x, y) = (2 * i, 2 * k);
+            let right =
+                split(below.at(x, y) + below.at(x, y + 1), below.at(x + 1, y) + below.at(x + 1, y + 1), &mut ux);
+            i = x + usize::from(right);
+            k = y + usize::from(split(below.at(i, y), below.at(i, y + 1), &mut uy));
+        }
         let (a, b) = (f64::from(self.node(i, k)), f64::from(self.node(i + 1, k)));
         let (c, d) = (f64::from(self.node(i, k + 1)), f64::from(self.node(i + 1, k + 1)));
         let (s0, s1) = (f64::from(self.s[k]), f64::from(self.s[k + 1]));
         // The marginal in t of the cell, ((1−t)A + tC)((1−t)s0 + t s1), then the conditional
         // in x at that t, which is linear.
-        let t = sample_quadratic(0.5 * (a + b), 0.5 * (c + d), s0, s1, f64::from(uy));
+        let t = sample_quadratic(0.5 * (a + b), 0.5 * (c + d), s0, s1, uy);
         let (p, q) = (a + (c - a) * t, b + (d - b) * t);
-        let x = sample_linear(p, q, f64::from(ux));
+        let x = sample_linear(p, q, ux);
         let (y0, y1) = (f64::from(self.ys[k]), f64::from(self.ys[k + 1]));
         let px = ((i as f64 + x) / self.nx as f64).min(1.0) as f32;
         let py = (y0 + (y1 - y0) * t).clamp(y0, y1) as f32;
@@ -374,6 +422,56 @@ mod tests {
         let got = f64::from(left_bottom) / f64::from(m);
         let se = (want * (1.0 - want) / f64::from(m)).sqrt();
         assert!((got - want).abs() < 4.0 * se, "{got} vs {want} ± {se}");
+    }
+
+    /// Mean squared distance of the images of a stratum's points from their centroid, over the
+    /// 8 × 8 strata of the unit square (16 jittered points each), for a warp `w`.
+    fn stratum_spread(w: impl Fn(Vec2) -> Vec2) -> f64 {
+        let mut rng = Pcg32::new(3, 9);
+        let mut total = 0.0;
+        for j in 0..64 {
+            let pts: Vec<Vec2> = (0..16)
+                .map(|_| {
+                    let u = Vec2::new(((j % 8) as f32 + rng.next_f32()) / 8.0, ((j / 8) as f32 + rng.next_f32()) / 8.0);
+                    w(u.min(Vec2::splat(1.0 - f32::EPSILON)))
+                })
+                .collect();
+            let c = pts.iter().copied().sum::<Vec2>() / 16.0;
+            total += pts.iter().map(|p| f64::from((*p - c).length_squared())).sum::<f64>() / 16.0;
+        }
+        total / 64.0
+    }
+
+    #[test]
+    fn bilinear_sampling_keeps_strata_compact() {
+        // Two bright lamps, left and right, at overlapping heights, on a dim map: in the rows
+        // they share, a row's conditional splits its numbers between the two in a proportion
+        // that changes from row to row. A marginal–conditional inversion (the cell choice of
+        // `Distribution2D`, on the same cells) therefore sends a stratum of numbers that spans
+        // a few rows to both lamps; hierarchical warping splits x first, by halves of the map,
+        // and keeps a stratum on one lamp.
+        let (nx, ny) = (32, 16);
+        let ys: Vec<f32> = (0..=ny).map(|k| k as f32 / ny as f32).collect();
+        let node = |i: usize, k: usize| {
+            let (x, y) = (i as f32 / nx as f32, k as f32 / ny as f32);
+            let lamp = |cx: f32, cy: f32| 100.0 * (-((x - cx).powi(2) + (y - cy).powi(2)) / 0.01).exp();
+            1.0 + lamp(0.25, 0.4) + lamp(0.75, 0.55)
+        };
+        let f: Vec<f32> = (0..=ny).flat_map(|k| (0..=nx).map(move |i| node(i, k))).collect();
+        let d = Bilinear2D::new(nx, ys, f.clone(), vec![1.0; ny + 1]);
+        let cells: Vec<f32> = (0..ny)
+            .flat_map(|k| {
+                let f = &f;
+                (0..nx).map(move |i| {
+                    let at = |i: usize, k: usize| f[k * (nx + 1) + i];
+                    (at(i, k) + at(i + 1, k) + at(i, k + 1) + at(i + 1, k + 1)) / 4.0
+                })
+            })
+            .collect();
+        let mc = Distribution2D::new(&cells, nx);
+        let (hier, marginal_conditional) = (stratum_spread(|u| d.sample(u).0), stratum_spread(|u| mc.sample(u).0));
+        // Measured: 0.0044 against 0.0114.
+        assert!(hier < 0.5 * marginal_conditional, "spread {hier} vs marginal–conditional {marginal_conditional}");
     }
 
     #[test]

@@ -69,8 +69,10 @@ impl EnvSampling {
 /// below the last row of centres), and the density is that interpolant times sin θ, with sin θ
 /// interpolated linearly between the rows of texel centres and 0 at the poles (which differs
 /// from sin θ by less than 1e-5 relative at 512 rows). The bilinear patches are sampled
-/// exactly ([`Bilinear2D`]), so radiance / pdf is constant up to that sin θ error, and the
-/// density is zero only where the looked-up radiance is.
+/// exactly ([`Bilinear2D`]: a patch chosen by hierarchical warping, which keeps a stratified
+/// sampler's strata compact on the map, then the interpolant inverted inside it), so
+/// radiance / pdf is constant up to that sin θ error, and the density is zero only where the
+/// looked-up radiance is.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvironmentLight {
     /// The map (see [`pathtracer_scene::envmap`] for its orientation).
