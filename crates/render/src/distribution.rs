@@ -131,8 +131,9 @@ impl Distribution2D {
 /// 2005; Mitsuba's `Hierarchical2D`): down a pyramid of cell integrals, each level splits the
 /// square's x at the share of the left children and then y at the share of the upper child,
 /// rescaling the number each time. A small square of numbers mostly lands in a compact patch of
-/// cells, so a stratified sampler's strata stay compact on the map. (The marginal–conditional inversion used before stretched each stratum along a row
-/// of the map: the same density, more error with stratified samples.)
+/// cells, so a stratified sampler's strata stay compact on the map. (The marginal–conditional
+/// inversion used before, a row and then a cell in it, sent a stratum that spans a few rows to
+/// distant cells of each: the same density, more error with stratified samples.)
 ///
 /// The grid has `nx` equal columns of cells (`nx + 1` node columns) and rows of cells between
 /// the increasing node positions `ys` (`ys[0] = 0`, last = 1). Sampling returns `(x, y)` and the
