@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Compares `pathtracer bench` with Embree 4 (embree_bench.py, through embreex) and, when its
 # header can be found, tinybvh's BVH8_CPU (tinybvh_bench.cpp, compiled here at run time) on
-# the six ray sets of the two benchmark meshes, and prints a Markdown table of the ratios.
+# the ray sets (primary, diffuse, shadow) of the three benchmark meshes, and prints a Markdown
+# table of the ratios.
 #
 #   benches/embree/run_comparison.sh [WORK_DIR]
 #
@@ -21,7 +22,7 @@ WORK=${1:-${PATHTRACER_BENCH_WORK:-/tmp/pathtracer-bench}}
 VENV=${PATHTRACER_BENCH_VENV:-$HOME/.cache/pathtracer-bench-venv}
 PYTHON=${PYTHON:-python3}
 SHARED=${PATHTRACER_SHARED:-$REPO/../shared}
-MESHES=${PATHTRACER_BENCH_MESHES:-"$SHARED/scenes/cs184/sky/CBbunny.dae $SHARED/scenes/meshes/stanford_dragon_100k.ply"}
+MESHES=${PATHTRACER_BENCH_MESHES:-"$SHARED/scenes/cs184/sky/CBbunny.dae $SHARED/scenes/meshes/stanford_dragon_100k.ply $SHARED/scenes/cs184/keenan/building.dae"}
 OURS_PASSES=${OURS_PASSES:-5}
 EMBREE_PASSES=${EMBREE_PASSES:-3}
 OURS_THREADS=${OURS_THREADS:-2}
