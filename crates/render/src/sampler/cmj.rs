@@ -1,6 +1,6 @@
 //! The correlated multi-jittered sampler (Kensler 2013, "Correlated Multi-Jittered Sampling",
 //! Pixar Technical Memo 13-01).
-use super::{Dims, ONE_MINUS_EPSILON};
+use super::{DimCache, Dims, ONE_MINUS_EPSILON};
 use pathtracer_math::{Pcg32, Vec2, hash_u64};
 use std::sync::Arc;
 
@@ -54,11 +54,8 @@ pub struct CmjSampler {
     dim: u32,
     /// The pixel and generation whose picks the caches hold.
     cached_for: ([u32; 2], u64),
-    /// Which of the first 64 dimensions' picks are in `picks_1d` and `picks_2d`.
-    cached_1d: u64,
-    cached_2d: u64,
-    picks_1d: [u32; 64],
-    picks_2d: [Picks; 64],
+    picks_1d: DimCache<u32>,
+    picks_2d: DimCache<Picks>,
 }
 
 /// Where a 2-D pair reads the tables: the first entry of its cycle in the cells' orders and of
@@ -175,10 +172,8 @@ impl CmjSampler {
             r: 0,
             dim: Dims::FIRST,
             cached_for: ([u32::MAX; 2], u64::MAX),
-            cached_1d: 0,
-            cached_2d: 0,
-            picks_1d: [0; 64],
-            picks_2d: [Picks::default(); 64],
+            picks_1d: DimCache::new(),
+            picks_2d: DimCache::new(),
         }
     }
 
@@ -197,7 +192,9 @@ impl CmjSampler {
         if (pixel, generation) != self.cached_for {
             let p = (u64::from(pixel[1]) << 32) | u64::from(pixel[0]);
             self.key = hash_u64(hash_u64(self.seed ^ hash_u64(p)) ^ generation.wrapping_mul(0xA24B_AED4_963E_E407));
-            (self.cached_for, self.cached_1d, self.cached_2d) = ((pixel, generation), 0, 0);
+            self.cached_for = (pixel, generation);
+            self.picks_1d.clear();
+            self.picks_2d.clear();
         }
         self.sample_key = hash_u64(self.key ^ u64::from(self.r).wrapping_mul(0xD6E8_FEB8_6659_FD93));
         self.dim = Dims::FIRST;
@@ -252,29 +249,19 @@ impl CmjSampler {
     /// The pick of 1-D dimension `dim`, from the cache where it can.
     #[inline]
     fn pick_1d(&mut self, dim: u32) -> u32 {
-        if dim >= 64 {
-            return self.compute_pick_1d(dim);
+        match self.picks_1d.get(dim) {
+            Some(p) => p,
+            None => self.picks_1d.put(dim, self.compute_pick_1d(dim)),
         }
-        let bit = 1u64 << dim;
-        if self.cached_1d & bit == 0 {
-            self.picks_1d[dim as usize] = self.compute_pick_1d(dim);
-            self.cached_1d |= bit;
-        }
-        self.picks_1d[dim as usize]
     }
 
     /// The picks of the 2-D pair starting at `dim`, from the cache where it can.
     #[inline]
     fn picks_2d(&mut self, dim: u32) -> Picks {
-        if dim >= 64 {
-            return self.compute_picks_2d(dim);
+        match self.picks_2d.get(dim) {
+            Some(p) => p,
+            None => self.picks_2d.put(dim, self.compute_picks_2d(dim)),
         }
-        let bit = 1u64 << dim;
-        if self.cached_2d & bit == 0 {
-            self.picks_2d[dim as usize] = self.compute_picks_2d(dim);
-            self.cached_2d |= bit;
-        }
-        self.picks_2d[dim as usize]
     }
 
     /// 64 random bits of this sample's jitter in dimension `dim`: a bijection of the (uniformly

@@ -69,6 +69,43 @@ pub use zsobol::ZSobolSampler;
 
 use pathtracer_math::Vec2;
 
+/// Values a sampler derives per (pixel, dimension) and keeps over the samples of a pixel's
+/// visit, for the first 64 dimensions (later ones are recomputed at every draw).
+#[derive(Clone, Copy, Debug)]
+struct DimCache<T: Copy> {
+    /// Which dimensions' values are in `values`.
+    valid: u64,
+    values: [T; 64],
+}
+
+impl<T: Copy + Default> DimCache<T> {
+    fn new() -> Self {
+        Self { valid: 0, values: [T::default(); 64] }
+    }
+
+    /// Forgets every value (a new pixel).
+    #[inline]
+    fn clear(&mut self) {
+        self.valid = 0;
+    }
+
+    /// The value of `dim`, if kept.
+    #[inline]
+    fn get(&self, dim: u32) -> Option<T> {
+        (dim < 64 && self.valid & (1 << dim) != 0).then(|| self.values[dim as usize])
+    }
+
+    /// Keeps `value` for `dim` (where it fits) and returns it.
+    #[inline]
+    fn put(&mut self, dim: u32, value: T) -> T {
+        if dim < 64 {
+            self.values[dim as usize] = value;
+            self.valid |= 1 << dim;
+        }
+        value
+    }
+}
+
 /// The fixed meaning of dimensions (see the [module documentation](self)).
 #[derive(Clone, Copy, Debug)]
 pub struct Dims;

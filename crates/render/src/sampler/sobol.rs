@@ -1,6 +1,6 @@
 //! The Owen-scrambled, index-shuffled Sobol sampler (pbrt-v4's padded Sobol, with Burley's
 //! hash-based shuffling instead of a permutation of a fixed sample count).
-use super::{Dims, lk_permute, owen_van_der_corput, sobol_2d, to_unit};
+use super::{DimCache, Dims, lk_permute, owen_van_der_corput, sobol_2d, to_unit};
 use pathtracer_math::{Vec2, hash_u64};
 
 /// Per pair of dimensions, the 2-D Sobol (0, 2)-sequence; per single dimension, the van der
@@ -21,16 +21,14 @@ pub struct SobolSampler {
     dim: u32,
     /// The pixel whose per-dimension hashes `hashes` holds (they do not depend on the sample).
     pixel: [u32; 2],
-    /// Which of the first 64 dimensions' hashes are in `hashes`.
-    cached: u64,
-    hashes: [u64; 64],
+    hashes: DimCache<u64>,
 }
 
 impl SobolSampler {
     /// A sampler for the render seed `seed`.
     #[must_use]
     pub fn new(seed: u64) -> Self {
-        Self { seed, pixel_key: 0, index_reversed: 0, dim: Dims::FIRST, pixel: [0; 2], cached: 0, hashes: [0; 64] }
+        Self { seed, pixel_key: 0, index_reversed: 0, dim: Dims::FIRST, pixel: [0; 2], hashes: DimCache::new() }
     }
 
     /// Starts sample `sample_index` of pixel (x, y).
@@ -38,7 +36,8 @@ impl SobolSampler {
     pub fn start_pixel_sample(&mut self, pixel: [u32; 2], sample_index: u64) {
         let key = hash_u64(self.seed ^ hash_u64((u64::from(pixel[1]) << 32) | u64::from(pixel[0])).rotate_left(17));
         if key != self.pixel_key || pixel != self.pixel {
-            (self.pixel_key, self.pixel, self.cached) = (key, pixel, 0);
+            (self.pixel_key, self.pixel) = (key, pixel);
+            self.hashes.clear();
         }
         self.index_reversed = (sample_index as u32).reverse_bits();
         self.dim = Dims::FIRST;
@@ -65,15 +64,10 @@ impl SobolSampler {
     /// [`Self::hash`], kept for the pixel's later samples.
     #[inline]
     fn hash_cached(&mut self, dim: u32) -> u64 {
-        if dim >= 64 {
-            return self.hash(dim);
+        match self.hashes.get(dim) {
+            Some(h) => h,
+            None => self.hashes.put(dim, self.hash(dim)),
         }
-        let bit = 1u64 << dim;
-        if self.cached & bit == 0 {
-            self.hashes[dim as usize] = self.hash(dim);
-            self.cached |= bit;
-        }
-        self.hashes[dim as usize]
     }
 
     /// The index shuffle's seed and the two scrambling seeds from a dimension's hash `h`.
