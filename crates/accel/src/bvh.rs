@@ -4,12 +4,14 @@ use crate::build;
 use crate::leaf::Woop4;
 #[cfg(not(target_arch = "x86_64"))]
 use crate::leaf::leaf_scalar;
+use crate::order::{Stack, push_rest, push_sorted};
+#[cfg(target_arch = "x86_64")]
+use crate::order::{push_rest_avx2, push_sorted_avx2};
 use crate::shape::Shape;
 use crate::simd::SlabRay;
 use crate::sphere::intersect_sphere;
 use crate::triangle::WatertightRay;
 use pathtracer_math::{Bounds3, Ray, Vec3};
-use std::mem::MaybeUninit;
 
 /// How [`Bvh::build`] chooses split planes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -460,11 +462,7 @@ impl Bvh {
             return None;
         }
         let mut best: Option<(f32, u32, f32, f32)> = None;
-        // (child, meta, entry distance)
-        // Left uninitialised: only entries below `sp` are ever read, and `sp` entries have
-        // been written. (Zeroing 2 KiB per ray showed up at ~8 % in profiles.)
-        let mut stack = [const { MaybeUninit::<(u32, u32, f32)>::uninit() }; STACK_SIZE];
-        let mut sp = 0usize;
+        let mut stack = Stack::new();
         let (mut child, mut meta) = self.root;
         'walk: loop {
             if COUNT {
@@ -473,65 +471,39 @@ impl Bvh {
             if meta == META_INTERIOR {
                 let n = &self.nodes[child as usize];
                 #[cfg(target_arch = "x86_64")]
-                let (mask, t) = if AVX2 {
+                if AVX2 {
                     // SAFETY: `AVX2` is set only on the path of `traverse_avx2`, which the
-                    // caller runs only on CPUs with AVX2.
-                    unsafe { slab.hit8_avx2(n, t_min, t_max) }
-                } else {
-                    slab.hit8(n, t_min, t_max)
-                };
-                #[cfg(not(target_arch = "x86_64"))]
-                let (mask, t) = slab.hit8(n, t_min, t_max);
-                if mask != 0 {
-                    let first = mask.trailing_zeros() as usize;
-                    let rest = mask & (mask - 1);
-                    if rest == 0 {
-                        // One child hit: descend.
-                        child = n.child[first];
-                        meta = n.meta[first];
+                    // caller runs only on CPUs with AVX2; the pushes get two or more lanes.
+                    let (mask, t) = unsafe { slab.hit8_avx2(n, t_min, t_max) };
+                    if mask != 0 {
+                        (child, meta) = if mask & (mask - 1) == 0 {
+                            // One child hit: descend.
+                            let i = mask.trailing_zeros() as usize;
+                            (n.child[i], n.meta[i])
+                        } else if ANY {
+                            unsafe { push_rest_avx2(n, mask, &mut stack) }
+                        } else {
+                            unsafe { push_sorted_avx2(n, mask, t, &mut stack) }
+                        };
                         continue;
                     }
-                    if ANY {
-                        // Any hit will do: no sorting (descending into the nearest child
-                        // instead measured no faster). Descend into the first child entered,
-                        // push the others; popped entries need no distance check.
-                        let mut m = rest;
-                        while m != 0 {
-                            let i = m.trailing_zeros() as usize;
-                            m &= m - 1;
-                            stack[sp].write((n.child[i], n.meta[i], 0.0));
-                            sp += 1;
-                        }
-                        child = n.child[first];
-                        meta = n.meta[first];
+                }
+                if !AVX2 {
+                    let (mask, t) = slab.hit8(n, t_min, t_max);
+                    if mask != 0 {
+                        (child, meta) = if mask & (mask - 1) == 0 {
+                            let i = mask.trailing_zeros() as usize;
+                            (n.child[i], n.meta[i])
+                        } else if ANY {
+                            // Any hit will do: no sorting (descending into the nearest child
+                            // instead measured no faster); popped entries need no distance check.
+                            push_rest(n, mask, &mut stack)
+                        } else {
+                            // Nearest first, the others pushed farthest first.
+                            push_sorted(n, mask, &t, &mut stack)
+                        };
                         continue;
                     }
-                    // Two to eight hit: sort them by entry distance, push all but the nearest
-                    // (farthest first), descend into the nearest.
-                    let mut order = [(0f32, 0usize); WIDTH];
-                    let mut k = 0;
-                    let mut m = mask;
-                    while m != 0 {
-                        let i = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        // Insertion sort, descending by distance.
-                        let mut j = k;
-                        while j > 0 && order[j - 1].0 < t[i] {
-                            order[j] = order[j - 1];
-                            j -= 1;
-                        }
-                        order[j] = (t[i], i);
-                        k += 1;
-                    }
-                    debug_assert!(sp + k - 1 <= STACK_SIZE);
-                    for &(ti, i) in &order[..k - 1] {
-                        stack[sp].write((n.child[i], n.meta[i], ti));
-                        sp += 1;
-                    }
-                    let i = order[k - 1].1;
-                    child = n.child[i];
-                    meta = n.meta[i];
-                    continue;
                 }
             } else {
                 let start = child as usize;
@@ -573,12 +545,7 @@ impl Bvh {
             }
             // Pop the next node whose entry distance is not past the closest hit so far.
             loop {
-                if sp == 0 {
-                    break 'walk;
-                }
-                sp -= 1;
-                // SAFETY: entries `..sp` have been written (see above).
-                let (c, m, t_entry) = unsafe { stack[sp].assume_init() };
+                let Some((c, m, t_entry)) = stack.pop() else { break 'walk };
                 if ANY || t_entry <= t_max {
                     child = c;
                     meta = m;

@@ -102,6 +102,7 @@ mod build;
 mod bvh;
 mod leaf;
 mod levels;
+mod order;
 pub mod rayset;
 mod shape;
 mod simd;

@@ -117,14 +117,14 @@ impl SlabRay {
     }
 
     /// [`SlabRay::hit8`] in one pass of 8-lane AVX operations (the same operations, so the
-    /// same bits).
+    /// same bits), the distances left in a register.
     ///
     /// # Safety
     /// The CPU must support AVX2 (checked once by the caller).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(crate) unsafe fn hit8_avx2(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
+    pub(crate) unsafe fn hit8_avx2(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, std::arch::x86_64::__m256) {
         use std::arch::x86_64::*;
         // SAFETY (whole body): `Node` is 64-byte aligned, so its rows of eight `f32` are
         // 32-byte aligned; AVX is enabled on this function.
@@ -145,9 +145,7 @@ impl SlabRay {
                 t1 = _mm256_min_ps(tf, t1);
             }
             let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
-            let mut out = [0f32; WIDTH];
-            _mm256_storeu_ps(out.as_mut_ptr(), t0);
-            (mask, out)
+            (mask, t0)
         }
     }
 

@@ -312,6 +312,10 @@ fn simd_box_test_matches_scalar() {
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 was just detected.
             let (ma, ta) = unsafe { slab.hit8_avx2(&n, 0.0, 10.0) };
+            let mut ta_out = [0f32; WIDTH];
+            // SAFETY: as above.
+            unsafe { std::arch::x86_64::_mm256_storeu_ps(ta_out.as_mut_ptr(), ta) };
+            let ta = ta_out;
             assert_eq!(ma, m, "{ray:?} {n:?}");
             for i in 0..WIDTH {
                 if m & (1 << i) != 0 {
