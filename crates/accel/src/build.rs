@@ -10,8 +10,8 @@
 //! on the two halves of a split, and the root's bins in parallel chunks); below
 //! [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit work stack.
 use crate::bvh::{
-    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node,
-    SplitMethod, WIDTH, pack,
+    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node,
+    SplitMethod, WIDTH, pack, to_soa,
 };
 use crate::shape::Shape;
 use rayon::prelude::*;
@@ -706,7 +706,7 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     let bin = build_range(&cfg, &mut refs, 0, 0, info);
     let is_sphere = |r: &PrimRef| matches!(shapes[r.index() as usize], Shape::Sphere { .. });
     let (nodes, root) = collapse(&bin, |start, count| refs[start..start + count].iter().any(is_sphere));
-    let (prims, prim_ids) = if refs.len() >= PARALLEL_THRESHOLD {
+    let (mut prims, prim_ids): (Vec<_>, Vec<_>) = if refs.len() >= PARALLEL_THRESHOLD {
         (
             refs.par_iter().map(|r| pack(&shapes[r.index() as usize])).collect(),
             refs.par_iter().map(PrimRef::index).collect(),
@@ -714,6 +714,19 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     } else {
         (refs.iter().map(|r| pack(&shapes[r.index() as usize])).collect(), refs.iter().map(PrimRef::index).collect())
     };
+    // Leaves of triangles only take the layout of the four-lane test; then the padding record.
+    let mut leaf = |(start, meta): (u32, u32)| {
+        if meta != META_INTERIOR && meta != META_EMPTY && meta & META_SPHERES == 0 {
+            to_soa(&mut prims, start as usize, (meta & META_COUNT) as usize);
+        }
+    };
+    leaf(root);
+    for n in &nodes {
+        for i in 0..WIDTH {
+            leaf((n.child[i], n.meta[i]));
+        }
+    }
+    prims.push([0.0; 9]);
     let b = &info.bounds;
     Bvh {
         nodes,

@@ -198,10 +198,47 @@ impl Node {
 
 /// A primitive in the leaf-ordered array: 36 bytes, no padding.
 ///
-/// A triangle is its three vertices `v0, v1, v2` (exactly as given, so the watertight test
-/// sees bit-identical inputs to [`intersect_triangle`](crate::intersect_triangle)). A sphere
-/// is `[cx, cy, cz, r, NaN × 5]`; only leaves flagged [`META_SPHERES`] look for the marker.
+/// In a leaf flagged [`META_SPHERES`] each record is one primitive: a triangle's three
+/// vertices `v0, v1, v2`, or a sphere as `[cx, cy, cz, r, NaN × 5]` (the NaN marks it). The
+/// records of a leaf of triangles only are laid out for the four-lane test instead (see
+/// [`soa_offset`]). Either way the coordinates are exactly as given, so the watertight test
+/// sees bit-identical inputs to [`intersect_triangle`](crate::intersect_triangle).
 pub(crate) type Prim = [f32; 9];
+
+/// Where coordinate `a` of vertex `v` of triangle `i` lies among the `9 × count` floats of a
+/// leaf of `count` triangles (no spheres): the triangles form groups of four (the last one
+/// `m = count mod 4` if that is not 0), each group nine rows of `m` floats, one per lane
+/// (`v0.x, v0.y, v0.z, v1.x, …, v2.z`). So the four-lane test loads each row with one
+/// unaligned load (the lanes past `m` read the next floats and are ignored), with no
+/// transposition; one record of padding after the last leaf keeps those loads inside the array.
+#[inline(always)]
+pub(crate) fn soa_offset(count: usize, i: usize, v: usize, a: usize) -> usize {
+    let g = i / 4;
+    let m = (count - 4 * g).min(4);
+    36 * g + (3 * v + a) * m + i % 4
+}
+
+/// The vertices of triangle `i` of a leaf of `count` triangles laid out by [`soa_offset`]
+/// (`leaf` starts at the leaf's first float).
+#[inline(always)]
+pub(crate) fn soa_verts(leaf: &[f32], count: usize, i: usize) -> [[f32; 3]; 3] {
+    std::array::from_fn(|v| std::array::from_fn(|a| leaf[soa_offset(count, i, v, a)]))
+}
+
+/// Rewrites the records `start .. start + count` (a leaf of triangles) from one record per
+/// triangle into the layout of [`soa_offset`].
+pub(crate) fn to_soa(prims: &mut [Prim], start: usize, count: usize) {
+    let mut tris = [[0f32; 9]; MAX_LEAF_SIZE];
+    tris[..count].copy_from_slice(&prims[start..start + count]);
+    let flat = prims[start..start + count].as_flattened_mut();
+    for (i, p) in tris[..count].iter().enumerate() {
+        for v in 0..3 {
+            for a in 0..3 {
+                flat[soa_offset(count, i, v, a)] = p[3 * v + a];
+            }
+        }
+    }
+}
 
 /// Packs a valid shape into its leaf-array form.
 #[inline]
@@ -229,7 +266,7 @@ pub(crate) fn verts(p: &Prim) -> (&[f32; 3], &[f32; 3], &[f32; 3]) {
     (a, b, c)
 }
 
-/// Unpacks a leaf-array primitive (tests).
+/// Unpacks a record of a leaf flagged [`META_SPHERES`] (tests).
 #[cfg(test)]
 pub(crate) fn unpack(p: &Prim) -> Shape {
     if is_sphere(p) {
@@ -237,6 +274,19 @@ pub(crate) fn unpack(p: &Prim) -> Shape {
     } else {
         let (a, b, c) = verts(p);
         Shape::Triangle([Vec3::from_array(*a), Vec3::from_array(*b), Vec3::from_array(*c)])
+    }
+}
+
+impl Bvh {
+    /// The primitives of the leaf `(start, meta)`, decoded from either layout (tests).
+    #[cfg(test)]
+    pub(crate) fn leaf_shapes(&self, start: u32, meta: u32) -> Vec<Shape> {
+        let (start, count) = (start as usize, (meta & META_COUNT) as usize);
+        let recs = &self.prims[start..start + count];
+        if meta & META_SPHERES != 0 {
+            return recs.iter().map(unpack).collect();
+        }
+        (0..count).map(|i| Shape::Triangle(soa_verts(recs.as_flattened(), count, i).map(Vec3::from_array))).collect()
     }
 }
 
@@ -254,7 +304,8 @@ pub struct Bvh {
     pub(crate) root: (u32, u32),
     /// Bounds of everything stored.
     pub(crate) bounds: Bounds3,
-    /// Valid primitives in leaf order.
+    /// Valid primitives in leaf order (each leaf in one of the two layouts of [`Prim`]),
+    /// then one record of padding (none when the tree is empty).
     pub(crate) prims: Vec<Prim>,
     /// `prim_ids[i]` is the input index of `prims[i]`.
     pub(crate) prim_ids: Vec<u32>,
@@ -356,33 +407,33 @@ impl Bvh {
     /// Bounds of everything stored ([`Bounds3::EMPTY`] for an empty tree).
     #[must_use]
     pub fn bounds(&self) -> Bounds3 {
-        if self.prims.is_empty() { Bounds3::EMPTY } else { self.bounds }
+        if self.is_empty() { Bounds3::EMPTY } else { self.bounds }
     }
 
     /// Number of valid primitives stored.
     #[must_use]
     pub fn len(&self) -> usize {
-        self.prims.len()
+        self.prim_ids.len()
     }
 
     /// Whether the tree holds no primitive.
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.prims.is_empty()
+        self.prim_ids.is_empty()
     }
 
     /// Structural statistics (a walk over the whole tree).
     #[must_use]
     pub fn stats(&self) -> BvhStats {
         let mut s = BvhStats {
-            prims: self.prims.len(),
+            prims: self.len(),
             interior_nodes: self.nodes.len(),
             leaf_size_histogram: vec![0; MAX_LEAF_SIZE + 1],
             node_bytes: std::mem::size_of_val(self.nodes.as_slice()),
             prim_bytes: std::mem::size_of_val(self.prims.as_slice()) + std::mem::size_of_val(self.prim_ids.as_slice()),
             ..BvhStats::default()
         };
-        if self.prims.is_empty() {
+        if self.is_empty() {
             return s;
         }
         let root_area = f64::from(self.bounds.surface_area());
@@ -449,7 +500,7 @@ impl Bvh {
         ray: &Ray,
         counters: &mut TraversalCounters,
     ) -> Option<Hit> {
-        if self.prims.is_empty() {
+        if self.is_empty() {
             return None;
         }
         let wt = WatertightRay::new(ray)?;
@@ -511,12 +562,14 @@ impl Bvh {
                 if COUNT {
                     counters.prims += count as u64;
                 }
-                let prims = &self.prims[start..start + count];
                 if meta & META_SPHERES == 0 {
+                    // The leaf's floats and the three after them that its last group's loads
+                    // may read (the padding record guarantees them).
+                    let leaf = &self.prims.as_flattened()[9 * start..9 * (start + count) + 3];
                     #[cfg(target_arch = "x86_64")]
-                    let hit = w4.leaf::<ANY>(&wt, prims, t_min, t_max);
+                    let hit = w4.leaf::<ANY>(&wt, leaf, count, t_min, t_max);
                     #[cfg(not(target_arch = "x86_64"))]
-                    let hit = leaf_scalar::<ANY>(&wt, prims, t_min, t_max);
+                    let hit = leaf_scalar::<ANY>(&wt, leaf, count, 0..count, t_min, t_max);
                     if let Some((t, i, u, v)) = hit {
                         t_max = t;
                         best = Some((t, (start + i) as u32, u, v));
@@ -525,7 +578,7 @@ impl Bvh {
                         }
                     }
                 } else {
-                    for (i, p) in prims.iter().enumerate() {
+                    for (i, p) in self.prims[start..start + count].iter().enumerate() {
                         let hit = if is_sphere(p) {
                             let r = Ray { t_max, ..*ray };
                             intersect_sphere(&r, Vec3::new(p[0], p[1], p[2]), p[3]).map(|t| (t, 0.0, 0.0))

@@ -1,32 +1,38 @@
 //! The watertight triangle test over a whole leaf, four triangles at a time (SSE on x86-64).
 //!
-//! The leaf's triangles stay in the packed 36-byte array-of-structures form; each group of four
-//! is loaded with twelve unaligned loads and transposed into structure-of-arrays registers
-//! (three 4×4 transposes), then [`WatertightRay::intersect_verts`] runs on the four lanes at
+//! A leaf of triangles is stored in groups of four, each group as nine rows of one coordinate
+//! for its (up to) four triangles ([`soa_offset`]): each row is one unaligned load, already in
+//! structure-of-arrays form. [`WatertightRay::intersect_verts`] then runs on the four lanes at
 //! once with the same operations in the same order, so every lane yields bit-identical
 //! `t`, `u`, `v` (no FMA contraction, a true division for `1/det`). When an edge function of
 //! any lane comes out exactly zero (an edge or vertex hit, which the scalar test re-evaluates
 //! in `f64`), the group is redone with the scalar test, in order. The closest lane wins, ties
 //! going to the lower index: exactly what the sequential scalar loop returns.
-use crate::bvh::{Prim, verts};
+#[cfg(target_arch = "x86_64")]
+use crate::bvh::soa_offset;
+use crate::bvh::soa_verts;
 use crate::triangle::WatertightRay;
+use std::ops::Range;
 
 /// A leaf hit: `(t, index in the leaf, u, v)`.
 pub(crate) type LeafHit = (f32, usize, f32, f32);
 
-/// The scalar loop over a leaf's triangles (the reference, and the path off x86-64).
-/// `ANY`: return the first hit found instead of the closest.
+/// The scalar loop over the triangles `range` of a leaf of `count` triangles (`leaf`: its
+/// floats, laid out by [`soa_offset`](crate::bvh::soa_offset)): the reference, and the path
+/// off x86-64. `ANY`: return the first hit found instead of the closest.
 #[inline(always)]
 pub(crate) fn leaf_scalar<const ANY: bool>(
     wt: &WatertightRay,
-    prims: &[Prim],
+    leaf: &[f32],
+    count: usize,
+    range: Range<usize>,
     t_min: f32,
     mut t_max: f32,
 ) -> Option<LeafHit> {
     let mut best = None;
-    for (i, p) in prims.iter().enumerate() {
-        let (a, b, c) = verts(p);
-        if let Some((t, u, v)) = wt.intersect_verts(a, b, c, t_min, t_max) {
+    for i in range {
+        let [a, b, c] = soa_verts(leaf, count, i);
+        if let Some((t, u, v)) = wt.intersect_verts(&a, &b, &c, t_min, t_max) {
             t_max = t;
             best = Some((t, i, u, v));
             if ANY {
@@ -69,62 +75,51 @@ impl Woop4 {
         }
     }
 
-    /// The closest hit among `prims` (all triangles) with `t` in `(t_min, t_max)`, or with
-    /// `ANY` some hit; bit-identical to [`leaf_scalar`].
+    /// The closest hit among the `count` triangles of `leaf` (its floats, laid out by
+    /// [`soa_offset`], and at least three more after them) with `t` in `(t_min, t_max)`, or
+    /// with `ANY` some hit; bit-identical to [`leaf_scalar`].
     #[inline(always)]
     pub(crate) fn leaf<const ANY: bool>(
         &self,
         wt: &WatertightRay,
-        prims: &[Prim],
+        leaf: &[f32],
+        count: usize,
         t_min: f32,
         mut t_max: f32,
     ) -> Option<LeafHit> {
         use std::arch::x86_64::*;
-        let n = prims.len();
+        debug_assert!(leaf.len() >= 9 * count + 3);
         let mut best: Option<LeafHit> = None;
         let mut start = 0;
-        while start < n {
-            let lanes = (n - start).min(4);
-            // SAFETY: every pointer read stays inside `prims[start + l]` for `l < lanes`
-            // (lanes past the end repeat the last triangle): the loads at float offsets
-            // 0, 3 and 5 of a 9-float primitive read floats 0..4, 3..7 and 5..9. SSE/SSE2 are
-            // baseline on x86-64.
+        while start < count {
+            let lanes = (count - start).min(4);
+            let valid = (1u32 << lanes) - 1;
+            // SAFETY: the group's rows start at `soa_offset(count, start, v, k)` and hold
+            // `lanes` floats; each load reads four, at most three past the group's last float,
+            // which `leaf` holds (see above). SSE/SSE2 are baseline on x86-64.
             let (mask, t, u, v) = unsafe {
-                let p = prims.as_ptr().add(start).cast::<f32>();
-                let at = |l: usize| p.add(9 * l.min(lanes - 1));
-                let (q0, q1, q2, q3) = (at(0), at(1), at(2), at(3));
-                // v0: [x0 y0 z0 ·], v1: [x1 y1 z1 ·], v2 (loaded from offset 5): [· x2 y2 z2].
-                let v0 = transpose(_mm_loadu_ps(q0), _mm_loadu_ps(q1), _mm_loadu_ps(q2), _mm_loadu_ps(q3));
-                let v1 = transpose(
-                    _mm_loadu_ps(q0.add(3)),
-                    _mm_loadu_ps(q1.add(3)),
-                    _mm_loadu_ps(q2.add(3)),
-                    _mm_loadu_ps(q3.add(3)),
-                );
-                let v2 = transpose(
-                    _mm_loadu_ps(q0.add(5)),
-                    _mm_loadu_ps(q1.add(5)),
-                    _mm_loadu_ps(q2.add(5)),
-                    _mm_loadu_ps(q3.add(5)),
-                );
                 let (kx, ky, kz) = (self.kx, self.ky, self.kz);
+                let row = |v: usize, k: usize| {
+                    debug_assert!(soa_offset(count, start, v, k) + 4 <= leaf.len());
+                    _mm_loadu_ps(leaf.as_ptr().add(soa_offset(count, start, v, k)))
+                };
                 let (ox, oy, oz) = (self.o[kx], self.o[ky], self.o[kz]);
-                let az = _mm_sub_ps(v0[kz], oz);
-                let bz = _mm_sub_ps(v1[kz], oz);
-                let cz = _mm_sub_ps(v2[kz + 1], oz);
-                let ax = _mm_sub_ps(_mm_sub_ps(v0[kx], ox), _mm_mul_ps(self.sx, az));
-                let ay = _mm_sub_ps(_mm_sub_ps(v0[ky], oy), _mm_mul_ps(self.sy, az));
-                let bx = _mm_sub_ps(_mm_sub_ps(v1[kx], ox), _mm_mul_ps(self.sx, bz));
-                let by = _mm_sub_ps(_mm_sub_ps(v1[ky], oy), _mm_mul_ps(self.sy, bz));
-                let cx = _mm_sub_ps(_mm_sub_ps(v2[kx + 1], ox), _mm_mul_ps(self.sx, cz));
-                let cy = _mm_sub_ps(_mm_sub_ps(v2[ky + 1], oy), _mm_mul_ps(self.sy, cz));
+                let az = _mm_sub_ps(row(0, kz), oz);
+                let bz = _mm_sub_ps(row(1, kz), oz);
+                let cz = _mm_sub_ps(row(2, kz), oz);
+                let ax = _mm_sub_ps(_mm_sub_ps(row(0, kx), ox), _mm_mul_ps(self.sx, az));
+                let ay = _mm_sub_ps(_mm_sub_ps(row(0, ky), oy), _mm_mul_ps(self.sy, az));
+                let bx = _mm_sub_ps(_mm_sub_ps(row(1, kx), ox), _mm_mul_ps(self.sx, bz));
+                let by = _mm_sub_ps(_mm_sub_ps(row(1, ky), oy), _mm_mul_ps(self.sy, bz));
+                let cx = _mm_sub_ps(_mm_sub_ps(row(2, kx), ox), _mm_mul_ps(self.sx, cz));
+                let cy = _mm_sub_ps(_mm_sub_ps(row(2, ky), oy), _mm_mul_ps(self.sy, cz));
                 let eu = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
                 let ev = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
                 let ew = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
                 let zero = _mm_setzero_ps();
                 let any_zero =
                     _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(eu, zero), _mm_cmpeq_ps(ev, zero)), _mm_cmpeq_ps(ew, zero));
-                if _mm_movemask_ps(any_zero) != 0 {
+                if _mm_movemask_ps(any_zero) as u32 & valid != 0 {
                     // An exact zero somewhere: the scalar test (with its f64 re-evaluation),
                     // lane by lane in order.
                     (u32::MAX, _mm_setzero_ps(), zero, zero)
@@ -147,14 +142,14 @@ impl Woop4 {
                             _mm_and_ps(_mm_cmpgt_ps(t, _mm_set1_ps(t_min)), _mm_cmplt_ps(t, _mm_set1_ps(t_max))),
                         ),
                     );
-                    let mask = _mm_movemask_ps(ok) as u32 & ((1u32 << lanes) - 1);
+                    let mask = _mm_movemask_ps(ok) as u32 & valid;
                     (mask, t, _mm_mul_ps(ev, inv_det), _mm_mul_ps(ew, inv_det))
                 }
             };
             if mask == u32::MAX {
-                if let Some((t, i, u, v)) = leaf_scalar::<ANY>(wt, &prims[start..start + lanes], t_min, t_max) {
+                if let Some((t, i, u, v)) = leaf_scalar::<ANY>(wt, leaf, count, start..start + lanes, t_min, t_max) {
                     t_max = t;
-                    best = Some((t, start + i, u, v));
+                    best = Some((t, i, u, v));
                     if ANY {
                         return best;
                     }
@@ -180,26 +175,6 @@ impl Woop4 {
             start += 4;
         }
         best
-    }
-}
-
-/// Columns 0..4 of the 4×4 matrix with rows `a, b, c, d`.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn transpose(
-    a: std::arch::x86_64::__m128,
-    b: std::arch::x86_64::__m128,
-    c: std::arch::x86_64::__m128,
-    d: std::arch::x86_64::__m128,
-) -> [std::arch::x86_64::__m128; 4] {
-    use std::arch::x86_64::*;
-    // SAFETY: SSE is baseline on x86-64.
-    unsafe {
-        let t0 = _mm_unpacklo_ps(a, b);
-        let t1 = _mm_unpacklo_ps(c, d);
-        let t2 = _mm_unpackhi_ps(a, b);
-        let t3 = _mm_unpackhi_ps(c, d);
-        [_mm_movelh_ps(t0, t1), _mm_movehl_ps(t1, t0), _mm_movelh_ps(t2, t3), _mm_movehl_ps(t3, t2)]
     }
 }
 

@@ -11,7 +11,7 @@ impl Bvh {
     /// Depth of the deepest node (0 for a tree that is a single leaf or empty).
     #[must_use]
     pub fn depth(&self) -> usize {
-        if self.prims.is_empty() {
+        if self.is_empty() {
             return 0;
         }
         let mut deepest = 0;
@@ -35,7 +35,7 @@ impl Bvh {
     #[must_use]
     pub fn boxes_at_depth(&self, depth: usize) -> Vec<(Bounds3, u32)> {
         let mut out = Vec::new();
-        if self.prims.is_empty() {
+        if self.is_empty() {
             return out;
         }
         let mut stack = vec![(self.root.0, self.root.1, self.bounds, 0usize)];

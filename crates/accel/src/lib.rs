@@ -28,17 +28,21 @@
 //!   the primitives `child .. child + count`; `meta = u32::MAX`: unused slot, with an inverted
 //!   box that no ray enters. A tree of a single leaf has no node at all (the root is kept as
 //!   such a `(child, meta)` pair, next to the scene bounds).
-//! - **Primitives**: packed in leaf order, 36 bytes each: a triangle's three vertices exactly as
-//!   given (so the watertight test sees the same inputs as [`intersect_triangle`] and returns
-//!   bit-identical hits), or a sphere as centre, radius and a NaN marker (looked for only in
-//!   leaves flagged as holding spheres). A `u32` map back to the input indices is read once
-//!   per query, for the final hit. With the default options the dragon (100k triangles) takes
-//!   about 67 bytes per triangle in all: ~27 for nodes, 36 + 4 for primitives and ids (the
-//!   4-wide tree of earlier versions took ~60: the 8-wide nodes near the leaves are about half
-//!   empty).
+//! - **Primitives**: packed in leaf order, 36 bytes each, every coordinate exactly as given (so
+//!   the watertight test sees the same inputs as [`intersect_triangle`] and returns
+//!   bit-identical hits). A leaf of triangles only is stored for the four-lane leaf test: in
+//!   groups of four triangles, each group as nine rows (`v0.x`, `v0.y`, … `v2.z`) of one float
+//!   per triangle, so each row is one load with no transposition. A leaf holding a sphere keeps
+//!   one record per primitive: a triangle's three vertices, or a sphere as centre, radius and a
+//!   NaN marker. One record of padding follows the last leaf. A `u32` map back to the input
+//!   indices is read once per query, for the final hit. With the default options the dragon
+//!   (100k triangles) takes about 67 bytes per triangle in all: ~27 for nodes, 36 + 4 for
+//!   primitives and ids (the 4-wide tree of earlier versions took ~60: the 8-wide nodes near
+//!   the leaves are about half empty).
 //!
 //! # Traversal
-//! A fixed stack of `(child, meta, entry distance)` (seven entries per level). At an interior
+//! A fixed stack of `(child, meta, entry distance)` (seven entries per level, in three arrays).
+//! At an interior
 //! node the ray is tested against the eight child boxes at once: one 8-lane AVX pass on x86-64
 //! CPUs with AVX2 (detected at run time with `is_x86_feature_detected!`; the whole traversal
 //! loop is compiled a second time with `#[target_feature(enable = "avx2")]`), two 4-lane SSE
@@ -46,14 +50,16 @@
 //! three do the same operations in the same order (no FMA), so they return the same bits;
 //! the tests check the kernels against each other and every path of whole trees against brute
 //! force, and the AVX2 and baseline traversals return bit-identical hits (primitive, `t`, `u`,
-//! `v`) on every test ray: the image does not depend on the path. Closest-hit queries visit the children entered nearest entry distance first and
-//! push the others farthest first; `t_max` shrinks as hits are found and popped nodes entered
-//! beyond it are skipped. Occlusion queries do no sorting at all (descend into the first child
-//! entered, push the others, no distance check on pop) and stop at the first hit.
+//! `v`) on every test ray: the image does not depend on the path. Closest-hit queries visit
+//! the children entered nearest entry distance first and push the others farthest first, in the
+//! order of a 32-bit key per child (the distance's bits, the lane breaking near ties), which
+//! the AVX2 path sorts with an 8-lane sorting network and pushes with vector stores; `t_max`
+//! shrinks as hits are found and popped nodes entered beyond it are skipped. Occlusion queries
+//! do no sorting at all (descend into the first child entered, push the others, no distance
+//! check on pop) and stop at the first hit.
 //!
-//! A leaf of triangles is tested four triangles at a time (SSE on x86-64): the packed
-//! triangles are loaded and transposed into structure-of-arrays registers and the watertight
-//! test runs on four lanes with the scalar test's operations in the same order, so `t`, `u`,
+//! A leaf of triangles is tested four triangles at a time (SSE on x86-64): each row of a group
+//! is one load into a structure-of-arrays register and the watertight test runs on four lanes with the scalar test's operations in the same order, so `t`, `u`,
 //! `v` are bit-identical to [`intersect_triangle`]'s. A group in which some edge function is
 //! exactly zero (a ray through an edge or a vertex) is redone with the scalar test and its
 //! `f64` re-evaluation, keeping the test watertight. Leaves holding spheres, and every leaf off

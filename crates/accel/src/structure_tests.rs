@@ -1,5 +1,5 @@
 //! Structural invariants of built trees (white-box: they read the node array).
-use crate::bvh::{MAX_DEPTH, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node, WIDTH, unpack};
+use crate::bvh::{MAX_DEPTH, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node, WIDTH};
 use crate::simd::SlabRay;
 use crate::{BuildOptions, Bvh, Shape, SplitMethod};
 use pathtracer_math::{Bounds3, Pcg32, Vec3};
@@ -38,18 +38,17 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
     assert_eq!(std::mem::align_of::<Node>(), 64);
     // Every valid primitive exactly once, invalid ones never.
     let mut seen = vec![0u32; shapes.len()];
-    assert_eq!(bvh.prims.len(), bvh.prim_ids.len());
-    for (p, &id) in bvh.prims.iter().zip(&bvh.prim_ids) {
+    for &id in &bvh.prim_ids {
         seen[id as usize] += 1;
-        assert_eq!(unpack(p), shapes[id as usize], "leaf-ordered copy matches the input");
     }
     for (i, s) in shapes.iter().enumerate() {
         assert_eq!(seen[i], u32::from(s.is_valid()), "primitive {i} ({s:?})");
     }
-    if bvh.prims.is_empty() {
-        assert!(bvh.nodes.is_empty());
+    if bvh.is_empty() {
+        assert!(bvh.nodes.is_empty() && bvh.prims.is_empty());
         return 0;
     }
+    assert_eq!(bvh.prims.len(), bvh.prim_ids.len() + 1, "one padding record");
     // Walk: each node reached once; leaves tile the primitive array in order (depth-first).
     let mut reached = vec![false; bvh.nodes.len()];
     let mut next_prim = 0u32;
@@ -91,16 +90,19 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
             assert!(count >= 1 && count as usize <= max_leaf, "leaf of {count} > {max_leaf}");
             assert_eq!(child, next_prim, "leaves are contiguous and in depth-first order");
             next_prim += count;
-            let prims = &bvh.prims[child as usize..next_prim as usize];
-            let spheres = prims.iter().any(|p| matches!(unpack(p), Shape::Sphere { .. }));
+            let prims = bvh.leaf_shapes(child, meta);
+            for (p, &id) in prims.iter().zip(&bvh.prim_ids[child as usize..next_prim as usize]) {
+                assert_eq!(*p, shapes[id as usize], "leaf-ordered copy matches the input");
+            }
+            let spheres = prims.iter().any(|p| matches!(p, Shape::Sphere { .. }));
             assert_eq!(meta & META_SPHERES != 0, spheres, "sphere flag");
             assert_eq!(meta & !(META_COUNT | META_SPHERES), 0);
-            for p in prims {
-                assert!(contains(&b, &unpack(p).bounds()), "leaf bounds hold its primitives");
+            for p in &prims {
+                assert!(contains(&b, &p.bounds()), "leaf bounds hold its primitives");
             }
         }
     }
-    assert_eq!(next_prim as usize, bvh.prims.len());
+    assert_eq!(next_prim as usize, bvh.len());
     assert!(reached.iter().all(|&r| r), "no orphan nodes");
     assert!(max_depth <= MAX_DEPTH, "depth {max_depth}");
     // Stats agree.
@@ -113,7 +115,7 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
     let total: usize = s.leaf_size_histogram.iter().enumerate().map(|(k, n)| k * n).sum();
     assert_eq!(total, s.prims);
     assert_eq!(s.node_bytes, 256 * s.interior_nodes);
-    assert_eq!(s.prim_bytes, 40 * s.prims);
+    assert_eq!(s.prim_bytes, 40 * s.prims + 36, "the records, the padding record and the ids");
     assert!(s.sah_cost.is_finite() && s.sah_cost >= 1.0);
     max_depth
 }
@@ -342,7 +344,7 @@ fn simd_box_test_matches_scalar() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn simd_leaf_test_matches_scalar() {
-    use crate::bvh::{Prim, pack};
+    use crate::bvh::{Prim, pack, to_soa, verts};
     use crate::leaf::{Woop4, leaf_scalar};
     use crate::triangle::WatertightRay;
     let mut rng = Pcg32::new(11, 7);
@@ -370,12 +372,26 @@ fn simd_leaf_test_matches_scalar() {
         let w4 = Woop4::new(&wt);
         let t_max = if round % 3 == 0 { 1.5 } else { f32::INFINITY };
         let bits = |h: Option<(f32, usize, f32, f32)>| h.map(|(t, i, u, v)| (t.to_bits(), i, u.to_bits(), v.to_bits()));
-        let want = leaf_scalar::<false>(&wt, &prims, 0.0, t_max);
-        assert_eq!(bits(w4.leaf::<false>(&wt, &prims, 0.0, t_max)), bits(want), "{ray:?} {prims:?}");
-        assert_eq!(
-            w4.leaf::<true>(&wt, &prims, 0.0, t_max).is_some(),
-            leaf_scalar::<true>(&wt, &prims, 0.0, t_max).is_some()
-        );
+        // The reference: one record per triangle, the scalar test in order.
+        let mut want = None;
+        let mut t_best = t_max;
+        for (i, p) in prims.iter().enumerate() {
+            let (a, b, c) = verts(p);
+            if let Some((t, u, v)) = wt.intersect_verts(a, b, c, 0.0, t_best) {
+                t_best = t;
+                want = Some((t, i, u, v));
+            }
+        }
+        // The leaf layout, followed by three floats of padding (zeros: lanes past the end
+        // must be ignored even where their edge functions come out exactly zero).
+        let mut soa = prims.clone();
+        to_soa(&mut soa, 0, count);
+        let mut leaf = soa.as_flattened().to_vec();
+        leaf.extend([0.0; 3]);
+        assert_eq!(bits(leaf_scalar::<false>(&wt, &leaf, count, 0..count, 0.0, t_max)), bits(want));
+        assert_eq!(bits(w4.leaf::<false>(&wt, &leaf, count, 0.0, t_max)), bits(want), "{ray:?} {prims:?}");
+        assert_eq!(w4.leaf::<true>(&wt, &leaf, count, 0.0, t_max).is_some(), want.is_some());
+        assert_eq!(leaf_scalar::<true>(&wt, &leaf, count, 0..count, 0.0, t_max).is_some(), want.is_some());
         hits += usize::from(want.is_some());
         zero_paths += usize::from(!fine && want.is_some());
     }
