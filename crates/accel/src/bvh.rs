@@ -8,7 +8,7 @@ use crate::order::{Stack, push_rest, push_sorted};
 #[cfg(target_arch = "x86_64")]
 use crate::order::{push_rest_avx2, push_sorted_avx2};
 use crate::shape::Shape;
-use crate::simd::SlabRay;
+use crate::simd::{SlabRay, octant};
 use crate::sphere::intersect_sphere;
 use crate::triangle::WatertightRay;
 use pathtracer_math::{Bounds3, Ray, Vec3};
@@ -66,8 +66,9 @@ pub struct Hit {
 /// Work counted by [`Bvh::intersect_counted`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct TraversalCounters {
-    /// Nodes visited: every node whose box the ray entered and whose children or primitives
-    /// were then examined (the root included).
+    /// Nodes visited: the root (always, also for a ray that misses the scene's box: its
+    /// children's boxes are the first test), then every node whose box the ray entered and
+    /// whose children or primitives were examined.
     pub nodes: u64,
     /// Ray–primitive tests performed.
     pub prims: u64,
@@ -474,28 +475,56 @@ impl Bvh {
             // and `SimdPath::detect`).
             return unsafe { self.traverse_avx2::<ANY, COUNT>(ray, counters) };
         }
-        self.traverse_impl::<ANY, COUNT, false>(ray, counters)
+        self.traverse_impl::<ANY, COUNT, false, 0>(ray, counters)
     }
 
-    /// The traversal compiled with AVX2 enabled, so that the 8-lane box test inlines.
+    /// The traversal compiled with AVX2 enabled, so that the 8-lane box test inlines, and once
+    /// for each octant of ray directions (`OCT` bit `a`: the direction is negative on axis
+    /// `a`, as [`SlabRay`] counts it), so that the box test's near and far rows are constants.
     ///
     /// # Safety
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[inline(always)]
     unsafe fn traverse_avx2<const ANY: bool, const COUNT: bool>(
         &self,
         ray: &Ray,
         counters: &mut TraversalCounters,
     ) -> Option<Hit> {
-        self.traverse_impl::<ANY, COUNT, true>(ray, counters)
+        // SAFETY (each call): the caller guarantees AVX2.
+        unsafe {
+            match octant(ray) {
+                0 => self.traverse_avx2_octant::<ANY, COUNT, 0>(ray, counters),
+                1 => self.traverse_avx2_octant::<ANY, COUNT, 1>(ray, counters),
+                2 => self.traverse_avx2_octant::<ANY, COUNT, 2>(ray, counters),
+                3 => self.traverse_avx2_octant::<ANY, COUNT, 3>(ray, counters),
+                4 => self.traverse_avx2_octant::<ANY, COUNT, 4>(ray, counters),
+                5 => self.traverse_avx2_octant::<ANY, COUNT, 5>(ray, counters),
+                6 => self.traverse_avx2_octant::<ANY, COUNT, 6>(ray, counters),
+                _ => self.traverse_avx2_octant::<ANY, COUNT, 7>(ray, counters),
+            }
+        }
+    }
+
+    /// [`Bvh::traverse_avx2`] for the rays of one octant.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2; the ray's direction must lie in octant `OCT`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn traverse_avx2_octant<const ANY: bool, const COUNT: bool, const OCT: u32>(
+        &self,
+        ray: &Ray,
+        counters: &mut TraversalCounters,
+    ) -> Option<Hit> {
+        self.traverse_impl::<ANY, COUNT, true, OCT>(ray, counters)
     }
 
     /// The traversal loop. `ANY`: stop at the first hit (occlusion). `COUNT`: fill `counters`
-    /// (compiled out otherwise). `AVX2`: the 8-lane box test (only called from
-    /// [`Bvh::traverse_avx2`]).
+    /// (compiled out otherwise). `AVX2`: the 8-lane box test for rays of octant `OCT` (only
+    /// called from [`Bvh::traverse_avx2_octant`]; `OCT` is unused otherwise).
     #[inline(always)]
-    fn traverse_impl<const ANY: bool, const COUNT: bool, const AVX2: bool>(
+    fn traverse_impl<const ANY: bool, const COUNT: bool, const AVX2: bool, const OCT: u32>(
         &self,
         ray: &Ray,
         counters: &mut TraversalCounters,
@@ -509,9 +538,8 @@ impl Bvh {
         let slab = SlabRay::new(ray);
         let t_min = ray.t_min;
         let mut t_max = ray.t_max;
-        if slab.entry(&self.bounds, t_min, t_max) == f32::INFINITY {
-            return None;
-        }
+        // No test against the scene's box: the root's test of its children's boxes is as
+        // cheap, and rays that hit something pass it anyway.
         let mut best: Option<(f32, u32, f32, f32)> = None;
         let mut stack = Stack::new();
         let (mut child, mut meta) = self.root;
@@ -525,7 +553,7 @@ impl Bvh {
                 if AVX2 {
                     // SAFETY: `AVX2` is set only on the path of `traverse_avx2`, which the
                     // caller runs only on CPUs with AVX2; the pushes get two or more lanes.
-                    let (mask, t) = unsafe { slab.hit8_avx2(n, t_min, t_max) };
+                    let (mask, t) = unsafe { slab.hit8_avx2::<OCT>(n, t_min, t_max) };
                     if mask != 0 {
                         (child, meta) = if mask & (mask - 1) == 0 {
                             // One child hit: descend.

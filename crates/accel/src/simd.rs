@@ -4,7 +4,9 @@
 //! loop elsewhere). All of them do the same operations in the same order (no FMA), so they
 //! return bit-identical masks and distances; the tests check it.
 use crate::bvh::{Node, WIDTH};
-use pathtracer_math::{Bounds3, Ray};
+#[cfg(test)]
+use pathtracer_math::Bounds3;
+use pathtracer_math::Ray;
 
 /// `1 + 2·γ(3)` (pbrt-v4): the far slab distances are scaled by this so that rounding never
 /// culls a box the ray really passes through. It is folded into the per-ray reciprocal used
@@ -14,6 +16,15 @@ const FAR_SCALE: f32 = 1.0 + 2.0 * gamma(3);
 const fn gamma(n: u32) -> f32 {
     let e = f32::EPSILON * 0.5 * n as f32;
     e / (1.0 - e)
+}
+
+/// The octant of a ray's direction: bit `a` set when the direction is negative on axis `a`
+/// (a negative zero counts as negative, as `1/−0 = −∞` does for [`SlabRay`]).
+#[inline(always)]
+pub(crate) fn octant(ray: &Ray) -> u32 {
+    u32::from(ray.d.x.is_sign_negative())
+        | u32::from(ray.d.y.is_sign_negative()) << 1
+        | u32::from(ray.d.z.is_sign_negative()) << 2
 }
 
 /// Per-ray constants of the slab test.
@@ -41,13 +52,23 @@ impl SlabRay {
         }
     }
 
+    /// The octant of the ray's direction: bit `a` set when the direction is negative on axis
+    /// `a` (a negative zero counts as negative), that is when the near plane on that axis is
+    /// the box's upper bound.
+    #[inline(always)]
+    pub(crate) fn octant(&self) -> u32 {
+        u32::from(self.near[0] == 3) | u32::from(self.near[1] == 4) << 1 | u32::from(self.near[2] == 5) << 2
+    }
+
     /// Entry distance of the ray into `b` clipped to `(t_min, t_max)`, or `+∞` on a miss.
     ///
     /// The near and far planes are picked by the sign of the direction, so no per-axis
     /// min/max is needed. For a zero direction component the distances are `±∞`, or `NaN`
     /// (`0·∞`) when the origin lies on the slab's plane; the comparisons below ignore `NaN`,
     /// which makes that axis impose no constraint (the origin is inside the closed slab).
-    #[inline(always)]
+    /// The reference the eight-box kernels are tested against (the traversal no longer tests
+    /// the scene's box on its own).
+    #[cfg(test)]
     pub(crate) fn entry(&self, b: &Bounds3, t_min: f32, t_max: f32) -> f32 {
         let mut t0 = t_min;
         let mut t1 = t_max;
@@ -117,14 +138,21 @@ impl SlabRay {
     }
 
     /// [`SlabRay::hit8`] in one pass of 8-lane AVX operations (the same operations, so the
-    /// same bits), the distances left in a register.
+    /// same bits), the distances left in a register. The ray's direction lies in octant `OCT`
+    /// ([`SlabRay::octant`]), so the rows of the near and far planes are constants.
     ///
     /// # Safety
     /// The CPU must support AVX2 (checked once by the caller).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(crate) unsafe fn hit8_avx2(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, std::arch::x86_64::__m256) {
+    pub(crate) unsafe fn hit8_avx2<const OCT: u32>(
+        &self,
+        n: &Node,
+        t_min: f32,
+        t_max: f32,
+    ) -> (u32, std::arch::x86_64::__m256) {
+        debug_assert_eq!(self.octant(), OCT);
         use std::arch::x86_64::*;
         // SAFETY (whole body): `Node` is 64-byte aligned, so its rows of eight `f32` are
         // 32-byte aligned; AVX is enabled on this function.
@@ -132,8 +160,7 @@ impl SlabRay {
             let mut t0 = _mm256_set1_ps(t_min);
             let mut t1 = _mm256_set1_ps(t_max);
             for a in 0..3 {
-                let near = self.near[a];
-                let far = if near == a { 3 + a } else { a };
+                let (near, far) = if OCT >> a & 1 == 1 { (3 + a, a) } else { (a, 3 + a) };
                 let o = _mm256_set1_ps(self.o[a]);
                 let inv = _mm256_set1_ps(self.inv_d[a]);
                 let inv_far = _mm256_set1_ps(self.inv_far[a]);

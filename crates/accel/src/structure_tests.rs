@@ -313,7 +313,18 @@ fn simd_box_test_matches_scalar() {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 was just detected.
-            let (ma, ta) = unsafe { slab.hit8_avx2(&n, 0.0, 10.0) };
+            let (ma, ta) = unsafe {
+                match slab.octant() {
+                    0 => slab.hit8_avx2::<0>(&n, 0.0, 10.0),
+                    1 => slab.hit8_avx2::<1>(&n, 0.0, 10.0),
+                    2 => slab.hit8_avx2::<2>(&n, 0.0, 10.0),
+                    3 => slab.hit8_avx2::<3>(&n, 0.0, 10.0),
+                    4 => slab.hit8_avx2::<4>(&n, 0.0, 10.0),
+                    5 => slab.hit8_avx2::<5>(&n, 0.0, 10.0),
+                    6 => slab.hit8_avx2::<6>(&n, 0.0, 10.0),
+                    _ => slab.hit8_avx2::<7>(&n, 0.0, 10.0),
+                }
+            };
             let mut ta_out = [0f32; WIDTH];
             // SAFETY: as above.
             unsafe { std::arch::x86_64::_mm256_storeu_ps(ta_out.as_mut_ptr(), ta) };
