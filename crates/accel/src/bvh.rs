@@ -323,8 +323,8 @@ pub enum SimdPath {
     /// is part of x86-64), a 4-lane SSE leaf test; elsewhere the portable scalar code.
     #[default]
     Baseline,
-    /// x86-64 with AVX2: the eight child boxes in one 8-lane AVX pass; the leaf test as in
-    /// [`SimdPath::Baseline`] (VEX-encoded, no FMA).
+    /// x86-64 with AVX2 (and POPCNT, which every AVX2 CPU has): the eight child boxes in one
+    /// 8-lane AVX pass; the leaf test as in [`SimdPath::Baseline`] (VEX-encoded, no FMA).
     Avx2,
 }
 
@@ -341,7 +341,7 @@ impl SimdPath {
         match self {
             Self::Baseline => true,
             #[cfg(target_arch = "x86_64")]
-            Self::Avx2 => std::is_x86_feature_detected!("avx2"),
+            Self::Avx2 => std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt"),
             #[cfg(not(target_arch = "x86_64"))]
             Self::Avx2 => false,
         }
@@ -511,7 +511,7 @@ impl Bvh {
     /// # Safety
     /// The CPU must support AVX2; the ray's direction must lie in octant `OCT`.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     unsafe fn traverse_avx2_octant<const ANY: bool, const COUNT: bool, const OCT: u32>(
         &self,
         ray: &Ray,
@@ -553,7 +553,7 @@ impl Bvh {
                 if AVX2 {
                     // SAFETY: `AVX2` is set only on the path of `traverse_avx2`, which the
                     // caller runs only on CPUs with AVX2; the pushes get two or more lanes.
-                    let (mask, t) = unsafe { slab.hit8_avx2::<OCT>(n, t_min, t_max) };
+                    let (mask, t, entered) = unsafe { slab.hit8_avx2::<OCT>(n, t_min, t_max) };
                     if mask != 0 {
                         (child, meta) = if mask & (mask - 1) == 0 {
                             // One child hit: descend.
@@ -562,7 +562,7 @@ impl Bvh {
                         } else if ANY {
                             unsafe { push_rest_avx2(n, mask, &mut stack) }
                         } else {
-                            unsafe { push_sorted_avx2(n, mask, t, &mut stack) }
+                            unsafe { push_sorted_avx2(n, mask, t, entered, &mut stack) }
                         };
                         continue;
                     }

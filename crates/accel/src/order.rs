@@ -144,15 +144,18 @@ static COMPRESS: [u64; 256] = {
 /// 19 compare-exchanges, then the children, their metadata and distances permuted into that
 /// order and stored eight at a time. Same keys, so the same order as [`push_sorted`].
 ///
+/// `entered` is all ones in the lanes set in `mask`, zero in the others.
+///
 /// # Safety
-/// The CPU must support AVX2; `mask` must have at least two bits set.
+/// The CPU must support AVX2 and POPCNT; `mask` must have at least two bits set.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 #[inline]
 pub(crate) unsafe fn push_sorted_avx2(
     n: &Node,
     mask: u32,
     t: std::arch::x86_64::__m256,
+    entered: std::arch::x86_64::__m256,
     stack: &mut Stack,
 ) -> (u32, u32) {
     use std::arch::x86_64::*;
@@ -173,11 +176,7 @@ pub(crate) unsafe fn push_sorted_avx2(
         let bits = _mm256_and_si256(_mm256_castps_si256(t), _mm256_set1_epi32(!15));
         let keys = _mm256_or_si256(bits, _mm256_or_si256(_mm256_set1_epi32(8), lanes));
         // Lanes not entered get key 0, below every real key.
-        let entered = _mm256_cmpeq_epi32(
-            _mm256_and_si256(_mm256_set1_epi32(mask as i32), _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128)),
-            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
-        );
-        let mut v = _mm256_and_si256(keys, entered);
+        let mut v = _mm256_and_si256(keys, _mm256_castps_si256(entered));
         // The 19-comparator, depth-6 network for eight inputs:
         // (0,2)(1,3)(4,6)(5,7) (0,4)(1,5)(2,6)(3,7) (0,1)(2,3)(4,5)(6,7) (2,4)(3,5) (1,4)(3,6)
         // (1,2)(3,4)(5,6). In each layer the blend mask marks the lower lane of every pair,
@@ -211,9 +210,9 @@ pub(crate) unsafe fn push_sorted_avx2(
 /// distances are not stored: occlusion never reads them).
 ///
 /// # Safety
-/// The CPU must support AVX2; `mask` must have at least two bits set.
+/// The CPU must support AVX2 and POPCNT; `mask` must have at least two bits set.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 #[inline]
 pub(crate) unsafe fn push_rest_avx2(n: &Node, mask: u32, stack: &mut Stack) -> (u32, u32) {
     use std::arch::x86_64::*;
@@ -290,7 +289,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_pushes_match_the_scalar_ones() {
-        if !std::is_x86_feature_detected!("avx2") {
+        if !crate::SimdPath::Avx2.is_supported() {
             return;
         }
         let n = node();
@@ -314,8 +313,13 @@ mod tests {
                 b.push(j, j, j as f32);
             }
             let first_a = push_sorted(&n, mask, &t, &mut a);
-            // SAFETY: AVX2 was just detected; `mask` has two or more bits.
-            let first_b = unsafe { push_sorted_avx2(&n, mask, std::arch::x86_64::_mm256_loadu_ps(t.as_ptr()), &mut b) };
+            // SAFETY: AVX2 and POPCNT were just detected; `mask` has two or more bits.
+            let entered: [u32; WIDTH] = std::array::from_fn(|i| if mask & (1 << i) != 0 { u32::MAX } else { 0 });
+            let first_b = unsafe {
+                use std::arch::x86_64::*;
+                let entered = _mm256_castsi256_ps(_mm256_loadu_si256(entered.as_ptr().cast()));
+                push_sorted_avx2(&n, mask, _mm256_loadu_ps(t.as_ptr()), entered, &mut b)
+            };
             assert_eq!(first_a, first_b, "mask {mask:08b} t {t:?}");
             assert_eq!(drain(&mut a), drain(&mut b), "mask {mask:08b} t {t:?}");
 

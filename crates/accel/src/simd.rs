@@ -138,7 +138,7 @@ impl SlabRay {
     }
 
     /// [`SlabRay::hit8`] in one pass of 8-lane AVX operations (the same operations, so the
-    /// same bits), the distances left in a register. The ray's direction lies in octant `OCT`
+    /// same bits), the distances and the mask also left in registers. The ray's direction lies in octant `OCT`
     /// ([`SlabRay::octant`]), so the rows of the near and far planes are constants.
     ///
     /// # Safety
@@ -151,7 +151,7 @@ impl SlabRay {
         n: &Node,
         t_min: f32,
         t_max: f32,
-    ) -> (u32, std::arch::x86_64::__m256) {
+    ) -> (u32, std::arch::x86_64::__m256, std::arch::x86_64::__m256) {
         debug_assert_eq!(self.octant(), OCT);
         use std::arch::x86_64::*;
         // SAFETY (whole body): `Node` is 64-byte aligned, so its rows of eight `f32` are
@@ -171,8 +171,8 @@ impl SlabRay {
                 t0 = _mm256_max_ps(tn, t0);
                 t1 = _mm256_min_ps(tf, t1);
             }
-            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
-            (mask, t0)
+            let entered = _mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1);
+            (_mm256_movemask_ps(entered) as u32, t0, entered)
         }
     }
 

@@ -313,7 +313,7 @@ fn simd_box_test_matches_scalar() {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 was just detected.
-            let (ma, ta) = unsafe {
+            let (ma, ta, _) = unsafe {
                 match slab.octant() {
                     0 => slab.hit8_avx2::<0>(&n, 0.0, 10.0),
                     1 => slab.hit8_avx2::<1>(&n, 0.0, 10.0),
