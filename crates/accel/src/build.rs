@@ -98,10 +98,39 @@ impl V4 {
     v4_op!(sub, _mm_sub_ps, -);
     v4_op!(mul, _mm_mul_ps, *);
 
-    /// The first three lanes (the fourth set to 0).
+    /// The first three lanes (the fourth set to 0), by a bitwise mask: no floating-point
+    /// operation reads the fourth lane, which may hold an index's bits (a subnormal float).
     #[inline(always)]
     fn xyz(self) -> V4 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE2 is part of the x86-64 baseline; `V4` is 16-byte aligned.
+            unsafe {
+                let m = _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0));
+                let r = _mm_and_ps(_mm_load_ps(self.0.as_ptr()), m);
+                let mut out = V4([0.0; 4]);
+                _mm_store_ps(out.0.as_mut_ptr(), r);
+                out
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
         V4([self.0[0], self.0[1], self.0[2], 0.0])
+    }
+
+    /// The lanes truncated to integers (each must be in `0 .. 2^31`).
+    #[inline(always)]
+    fn to_indices(self) -> [u32; 4] {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            let mut out = [0u32; 4];
+            // SAFETY: SSE2 is part of the x86-64 baseline; unaligned store into a local array.
+            unsafe { _mm_storeu_si128(out.as_mut_ptr().cast(), _mm_cvttps_epi32(_mm_load_ps(self.0.as_ptr()))) };
+            out
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.0.map(|x| x as u32)
     }
 }
 
@@ -119,10 +148,12 @@ impl PrimRef {
         self.hi.0[3].to_bits()
     }
 
-    /// Twice the centroid of the box (fourth lane 0).
+    /// Twice the centroid of the box (fourth lane 0). The index lane of `hi` is masked off
+    /// before the sum: adding its bits as a float would be arithmetic on a subnormal, which
+    /// some CPUs run slowly.
     #[inline(always)]
     fn centroid2(&self) -> V4 {
-        self.lo.add(self.hi).xyz()
+        self.lo.add(self.hi.xyz())
     }
 }
 
@@ -243,8 +274,9 @@ impl Binning {
         Binning { c_min: centroids.lo, scale: V4([s(0), s(1), s(2), 0.0]), last: V4([(bins - 1) as f32; 4]), n: bins }
     }
 
-    /// The bin of `p` on each axis, as floats holding integers `0..bins` (clamped; a `NaN`
-    /// goes to bin 0). Used for binning and for the partition, so both agree exactly.
+    /// The bin of `p` on each axis, as floats in `0 ..= bins − 1` (clamped; a `NaN` goes to
+    /// 0) whose integer part is the bin. Used for binning and for the partition, so both
+    /// agree exactly.
     #[inline(always)]
     fn bins(&self, p: &PrimRef) -> V4 {
         let f = p.centroid2().sub(self.c_min).mul(self.scale);
@@ -253,9 +285,11 @@ impl Binning {
         f.min(self.last)
     }
 
+    /// Whether the bin of `p` on `axis` is at most `last`: compared as floats, with no
+    /// conversion (for `f ≥ 0`, `trunc(f) ≤ last` exactly when `f < last + 1`).
     #[inline(always)]
-    fn bin(&self, p: &PrimRef, axis: usize) -> usize {
-        self.bins(p).0[axis] as usize
+    fn at_most(&self, p: &PrimRef, axis: usize, last: usize) -> bool {
+        self.bins(p).0[axis] < (last + 1) as f32
     }
 }
 
@@ -283,11 +317,17 @@ impl Bins {
     #[inline(always)]
     fn add(&mut self, p: &PrimRef, binning: &Binning) {
         let nb = binning.n;
-        let b = binning.bins(p).0;
-        for (axis, &bf) in b.iter().take(3).enumerate() {
-            let k = axis * nb + bf as usize;
-            self.boxes[k].grow(p.lo, p.hi);
-            self.counts[k] += 1;
+        debug_assert!(self.boxes.len() >= 3 * nb && self.counts.len() >= 3 * nb);
+        let b = binning.bins(p).to_indices();
+        for (axis, &bin) in b.iter().take(3).enumerate() {
+            let k = axis * nb + bin as usize;
+            debug_assert!((bin as usize) < nb);
+            // SAFETY: `Binning::bins` clamps every lane to `0 ..= nb − 1`, so `k < 3 · nb`,
+            // and both arrays hold at least `3 · nb` bins (`Bins::new` with at least `nb`).
+            unsafe {
+                self.boxes.get_unchecked_mut(k).grow(p.lo, p.hi);
+                *self.counts.get_unchecked_mut(k) += 1;
+            }
         }
     }
 
@@ -452,7 +492,7 @@ impl Builder {
                 if fits && C_ISECT * count as f32 <= cost {
                     return Decision::Leaf;
                 }
-                let part = partition(range, |p| binning.bin(p, axis) <= bin);
+                let part = partition(range, |p| binning.at_most(p, axis, bin));
                 if part.0 == 0 || part.0 == count {
                     return Decision::split(median_split(range, axis));
                 }

@@ -408,3 +408,36 @@ fn simd_leaf_test_matches_scalar() {
     }
     assert!(hits > 2_000 && zero_paths > 800, "{hits} hits, {zero_paths} on the lattice");
 }
+
+/// A fingerprint of the whole tree: nodes (boxes, children, metadata), the primitive order
+/// and the leaf records (FNV-1a over their bits).
+fn fingerprint(bvh: &Bvh) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |x: u32| {
+        for b in x.to_le_bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for n in &bvh.nodes {
+        n.bounds.iter().flatten().for_each(|f| eat(f.to_bits()));
+        n.child.iter().chain(&n.meta).for_each(|&x| eat(x));
+    }
+    eat(bvh.root.0);
+    eat(bvh.root.1);
+    bvh.prim_ids.iter().for_each(|&x| eat(x));
+    bvh.prims.iter().flatten().for_each(|f| eat(f.to_bits()));
+    h
+}
+
+/// The builder's speed work must not change the tree it builds (and so the traversal order
+/// and the image): the SAH tree of a fixed soup, large enough for the parallel binning of
+/// the top levels, is pinned. A deliberate change of the builder updates the constants (and
+/// says why in its commit); the midpoint tree is pinned too.
+#[test]
+fn built_trees_are_pinned() {
+    let shapes = soup(2024, 40_000);
+    let sah = Bvh::build(&shapes, &BuildOptions::default());
+    let mid = Bvh::build(&shapes, &BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() });
+    let got = (fingerprint(&sah), fingerprint(&mid));
+    assert_eq!(got, (0x1832_8ad7_1bca_4a48, 0xf906_ae1e_5c3d_90b4), "fingerprints {got:#x?}");
+}
