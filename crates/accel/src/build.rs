@@ -587,50 +587,56 @@ fn par_bins(cfg: &Builder, range: &[PrimRef], info: &Info) -> Option<Bins> {
     )
 }
 
-/// Builds the binary subtree over `refs` (which start at `base` in the leaf order) and returns
-/// its nodes, depth-first with relative second-child offsets. Splits the range here and builds
-/// both halves in parallel while it is large; then builds with an explicit stack.
-fn build_range(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, info: Info) -> Vec<BinaryNode> {
+/// Builds the binary subtree over `refs` (which start at `base` in the leaf order) into
+/// `out`, depth-first with relative second-child offsets; `out` holds `2·refs.len() − 1`
+/// nodes, the most a subtree of that many primitives can have. Splits the range here and
+/// builds both halves in parallel while it is large, each into its own part of `out` (the
+/// left half's `2·mid − 1` nodes after this one, the right half's after those), so nothing
+/// is copied or reallocated; parts a subtree leaves unused are gaps that no offset reaches.
+/// Small ranges are built with an explicit stack.
+fn build_range(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, info: Info, out: &mut [BinaryNode]) {
+    debug_assert_eq!(out.len(), 2 * refs.len() - 1);
     if refs.len() < PARALLEL_SPLIT {
-        return build_serial(cfg, refs, base, depth, info);
+        build_serial(cfg, refs, base, depth, info, out);
+        return;
     }
     let mut builder = cfg.fresh();
     let bins = par_bins(cfg, refs, &info);
     match builder.decide(refs, &info, depth, bins.as_ref()) {
-        Decision::Leaf => vec![node(&info.bounds, base as u32, refs.len() as u16)],
+        Decision::Leaf => out[0] = node(&info.bounds, base as u32, refs.len() as u16),
         Decision::Split { mid, left, right } => {
+            out[0] = node(&info.bounds, (2 * mid) as u32, 0);
             let (l_refs, r_refs) = refs.split_at_mut(mid);
-            let (l, r) = rayon::join(
-                || build_range(cfg, l_refs, base, depth + 1, left),
-                || build_range(cfg, r_refs, base + mid, depth + 1, right),
+            let (l_out, r_out) = out[1..].split_at_mut(2 * mid - 1);
+            rayon::join(
+                || build_range(cfg, l_refs, base, depth + 1, left, l_out),
+                || build_range(cfg, r_refs, base + mid, depth + 1, right, r_out),
             );
-            let mut out = Vec::with_capacity(1 + l.len() + r.len());
-            out.push(node(&info.bounds, 1 + l.len() as u32, 0));
-            out.extend_from_slice(&l);
-            out.extend_from_slice(&r);
-            out
         }
     }
 }
 
-/// The single-threaded builder: an explicit stack of ranges.
-fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, info: Info) -> Vec<BinaryNode> {
+/// The single-threaded builder: an explicit stack of ranges, the nodes written to `out`
+/// (which has room for `2·refs.len() − 1`) one after the other.
+fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, info: Info, out: &mut [BinaryNode]) {
     let mut builder = cfg.fresh();
-    let mut nodes: Vec<BinaryNode> = Vec::with_capacity(2 * refs.len().div_ceil(cfg.max_leaf));
+    let mut len = 0;
     let mut work = vec![Task { start: 0, end: refs.len(), depth, info, parent: None }];
     while let Some(task) = work.pop() {
-        let index = nodes.len();
+        let index = len;
         if let Some(parent) = task.parent {
-            nodes[parent].offset = (index - parent) as u32;
+            out[parent].offset = (index - parent) as u32;
         }
         let range = &mut refs[task.start..task.end];
         match builder.decide(range, &task.info, task.depth, None) {
             Decision::Leaf => {
                 debug_assert!(range.len() <= MAX_LEAF_SIZE);
-                nodes.push(node(&task.info.bounds, (base + task.start) as u32, range.len() as u16));
+                out[index] = node(&task.info.bounds, (base + task.start) as u32, range.len() as u16);
+                len += 1;
             }
             Decision::Split { mid, left, right } => {
-                nodes.push(node(&task.info.bounds, 0, 0));
+                out[index] = node(&task.info.bounds, 0, 0);
+                len += 1;
                 let split = task.start + mid;
                 let depth = task.depth + 1;
                 // The second child is built later and patches `offset`; the first child is
@@ -640,7 +646,6 @@ fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, 
             }
         }
     }
-    nodes
 }
 
 /// Collapses the binary tree into 8-wide nodes: each 8-wide node takes a binary node's
@@ -743,7 +748,8 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         right_cost: Vec::new(),
     };
     let info = par_range_info(&refs);
-    let bin = build_range(&cfg, &mut refs, 0, 0, info);
+    let mut bin = vec![BinaryNode::default(); 2 * refs.len() - 1];
+    build_range(&cfg, &mut refs, 0, 0, info, &mut bin);
     let is_sphere = |r: &PrimRef| matches!(shapes[r.index() as usize], Shape::Sphere { .. });
     let (nodes, root) = collapse(&bin, |start, count| refs[start..start + count].iter().any(is_sphere));
     let (mut prims, prim_ids): (Vec<_>, Vec<_>) = if refs.len() >= PARALLEL_THRESHOLD {
