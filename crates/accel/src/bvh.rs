@@ -475,6 +475,17 @@ impl Bvh {
             // and `SimdPath::detect`).
             return unsafe { self.traverse_avx2::<ANY, COUNT>(ray, counters) };
         }
+        self.traverse_baseline::<ANY, COUNT>(ray, counters)
+    }
+
+    /// The baseline traversal, out of line so that the dispatch in [`Bvh::traverse`] (inlined
+    /// into every query) stays small.
+    #[inline(never)]
+    fn traverse_baseline<const ANY: bool, const COUNT: bool>(
+        &self,
+        ray: &Ray,
+        counters: &mut TraversalCounters,
+    ) -> Option<Hit> {
         self.traverse_impl::<ANY, COUNT, false, 0>(ray, counters)
     }
 
