@@ -20,15 +20,36 @@ fn turn_fraction(x: f32, y: f32) -> f32 {
 }
 
 /// Shirley–Chiu concentric map of `[0,1)²` onto the unit disk (uniform by area).
+///
+/// The angle is `π/4 · t` (or `π/2 − π/4 · t`) with `|t| ≤ 1`, so its sine and cosine come
+/// from a short polynomial (`sin_cos_quarter`) instead of the general-range `sin`/`cos`,
+/// several times cheaper; the points agree with the trigonometric map to within 2·10⁻⁷.
 #[must_use]
 pub fn square_to_uniform_disk_concentric(u: Vec2) -> Vec2 {
     let o = 2.0 * u - Vec2::ONE;
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) =
-        if o.x.abs() > o.y.abs() { (o.x, FRAC_PI_4 * (o.y / o.x)) } else { (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y)) };
-    r * Vec2::new(theta.cos(), theta.sin())
+    if o.x.abs() > o.y.abs() {
+        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.y / o.x));
+        o.x * Vec2::new(c, s)
+    } else {
+        // cos(π/2 − x) = sin x and sin(π/2 − x) = cos x.
+        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.x / o.y));
+        o.y * Vec2::new(s, c)
+    }
+}
+
+/// `(sin x, cos x)` for `|x| ≤ π/4`, by the Taylor polynomials to degree 9 and 8 in Horner
+/// form. Their truncation errors there are below 2·10⁻⁹ and 3·10⁻⁸, under half an ulp of
+/// the results (`cos x ≥ 0.7`), so what remains is the rounding of the few operations: at
+/// most 1.2·10⁻⁷ from the exact values (a test checks it over the whole interval).
+#[inline]
+fn sin_cos_quarter(x: f32) -> (f32, f32) {
+    let x2 = x * x;
+    let sin = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0)))));
+    let cos = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40_320.0))));
+    (sin, cos)
 }
 
 /// Density of [`square_to_uniform_disk_concentric`] per unit area: 1/π inside the disk.
@@ -233,6 +254,34 @@ mod tests {
             |p| f64::from(square_to_uniform_disk_concentric_pdf(p)),
         );
         accept("concentric disk", &out, c.samples);
+    }
+
+    /// The polynomial sine and cosine against `f64` over all of `[−π/4, π/4]`, and the disk
+    /// map against its trigonometric form.
+    #[test]
+    fn quarter_sin_cos_is_accurate() {
+        let n = 200_000;
+        let mut worst = 0f64;
+        for i in 0..=n {
+            let x = (-FRAC_PI_4 + std::f32::consts::FRAC_PI_2 * i as f32 / n as f32).clamp(-FRAC_PI_4, FRAC_PI_4);
+            let (s, c) = sin_cos_quarter(x);
+            let xd = f64::from(x);
+            worst = worst.max((f64::from(s) - xd.sin()).abs()).max((f64::from(c) - xd.cos()).abs());
+        }
+        assert!(worst <= 1.2e-7, "worst error {worst:e}");
+        let mut r = Pcg32::new(21, 5);
+        for _ in 0..100_000 {
+            let u = u2(&mut r);
+            let o = 2.0 * u - Vec2::ONE;
+            let (rad, theta) = if o.x.abs() > o.y.abs() {
+                (o.x, FRAC_PI_4 * (o.y / o.x))
+            } else {
+                (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y))
+            };
+            let want = rad * Vec2::new(theta.cos(), theta.sin());
+            let got = square_to_uniform_disk_concentric(u);
+            assert!((got - want).abs().max_element() <= 2e-7, "{u:?}: {got:?} vs {want:?}");
+        }
     }
 
     #[test]
