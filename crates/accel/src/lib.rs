@@ -45,7 +45,9 @@
 //! At an interior
 //! node the ray is tested against the eight child boxes at once: one 8-lane AVX pass on x86-64
 //! CPUs with AVX2 (detected at run time with `is_x86_feature_detected!`; the whole traversal
-//! loop is compiled a second time with `#[target_feature(enable = "avx2")]`), two 4-lane SSE
+//! loop is compiled again with `#[target_feature(enable = "avx2,popcnt")]`, once for each of
+//! the eight octants of ray directions, so that the rows of the near and far planes are
+//! constants; a query picks its octant from the signs of the direction), two 4-lane SSE
 //! passes on other x86-64 CPUs (SSE2 is always there), an equivalent scalar loop elsewhere. The
 //! three do the same operations in the same order (no FMA), so they return the same bits;
 //! the tests check the kernels against each other and every path of whole trees against brute

@@ -174,6 +174,7 @@ fn uniform_sphere_y_up(u: Vec2) -> Vec3 {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Light {
     /// A one-sided parallelogram `corner + s·e1 + t·e2`, `s, t ∈ [0, 1]`, emitting toward `n`.
+    /// Made with [`Light::rect`], which derives `area`.
     Rect {
         /// One corner.
         corner: Vec3,
@@ -185,13 +186,20 @@ pub enum Light {
         n: Vec3,
         /// Emitted radiance.
         radiance: Vec3,
+        /// `|e1 × e2|`, kept so that sampling and densities do not recompute it.
+        area: f32,
     },
-    /// A two-sided emitting triangle.
+    /// A two-sided emitting triangle. Made with [`Light::triangle`], which derives `n` and
+    /// `area`.
     Triangle {
         /// Vertices.
         p: [Vec3; 3],
         /// Emitted radiance.
         radiance: Vec3,
+        /// Unit normal `(p1 − p0) × (p2 − p0)`, normalised.
+        n: Vec3,
+        /// `|(p1 − p0) × (p2 − p0)| / 2`.
+        area: f32,
     },
     /// An emitting sphere (both sides: seen from inside it lights its interior).
     Sphere {
@@ -243,6 +251,19 @@ pub enum Light {
 }
 
 impl Light {
+    /// A one-sided parallelogram light (see [`Light::Rect`]).
+    #[must_use]
+    pub fn rect(corner: Vec3, e1: Vec3, e2: Vec3, n: Vec3, radiance: Vec3) -> Light {
+        Light::Rect { corner, e1, e2, n, radiance, area: e1.cross(e2).length() }
+    }
+
+    /// A two-sided triangle light (see [`Light::Triangle`]).
+    #[must_use]
+    pub fn triangle(p: [Vec3; 3], radiance: Vec3) -> Light {
+        let c = (p[1] - p[0]).cross(p[2] - p[0]);
+        Light::Triangle { p, radiance, n: c.normalize(), area: 0.5 * c.length() }
+    }
+
     /// Whether the light is a delta light (cannot be hit by rays).
     #[must_use]
     pub fn is_delta(&self) -> bool {
@@ -259,8 +280,8 @@ impl Light {
     #[must_use]
     pub fn power(&self) -> f32 {
         let phi = match *self {
-            Self::Rect { e1, e2, radiance, .. } => radiance * PI * e1.cross(e2).length(),
-            Self::Triangle { p, radiance } => radiance * 2.0 * PI * 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
+            Self::Rect { radiance, area, .. } => radiance * PI * area,
+            Self::Triangle { radiance, area, .. } => radiance * 2.0 * PI * area,
             Self::Sphere { radius, radiance, .. } => radiance * PI * 4.0 * PI * radius * radius,
             Self::Point { intensity, .. } => intensity * 4.0 * PI,
             Self::Spot { intensity, cos_cutoff, exponent, .. } => {
@@ -305,21 +326,19 @@ impl Light {
     #[must_use]
     pub fn sample_li(&self, p: Vec3, u: Vec2) -> Option<LightSample> {
         match *self {
-            Self::Rect { corner, e1, e2, n, radiance } => {
+            Self::Rect { corner, e1, e2, n, radiance, area } => {
                 let q = corner + u.x * e1 + u.y * e2;
                 // One-sided: nothing reaches points behind the panel.
                 if n.dot(p - q) <= 0.0 {
                     return None;
                 }
-                area_sample(p, q, n, e1.cross(e2).length(), radiance)
+                area_sample(p, q, n, area, radiance)
             }
-            Self::Triangle { p: v, radiance } => {
+            Self::Triangle { p: v, radiance, n, area } => {
                 // Uniform by area; the third barycentric as 1 − b0 − b1 (the plane's rounding).
                 let b = warp::square_to_uniform_triangle(u);
                 let q = b.x * v[0] + b.y * v[1] + (1.0 - b.x - b.y) * v[2];
-                let c = (v[1] - v[0]).cross(v[2] - v[0]);
-                let area = 0.5 * c.length();
-                area_sample(p, q, c.normalize(), area, radiance)
+                area_sample(p, q, n, area, radiance)
             }
             Self::Sphere { center, radius, radiance } => {
                 let to_c = center - p;
@@ -387,14 +406,14 @@ impl Light {
             if cos == 0.0 || area == 0.0 { 0.0 } else { d2 / (cos * area) }
         };
         match *self {
-            Self::Rect { e1, e2, n, .. } => {
+            Self::Rect { n, area, .. } => {
                 if n.dot(-wi) > 0.0 {
-                    area_pdf(e1.cross(e2).length())
+                    area_pdf(area)
                 } else {
                     0.0
                 }
             }
-            Self::Triangle { p: v, .. } => area_pdf(0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length()),
+            Self::Triangle { area, .. } => area_pdf(area),
             Self::Sphere { center, radius, .. } => {
                 let d2 = (center - p).length_squared();
                 if d2 <= radius * radius {

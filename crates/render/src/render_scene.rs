@@ -45,9 +45,7 @@ impl RenderScene {
         for (mi, m) in scene.meshes.iter().enumerate() {
             if let Some(radiance) = scene.materials[m.material as usize].emission() {
                 mesh_emitters[mi] = Emitter::PerTriangle(lights.len() as u32);
-                lights.extend(
-                    m.indices.iter().map(|t| Light::Triangle { p: t.map(|i| m.positions[i as usize]), radiance }),
-                );
+                lights.extend(m.indices.iter().map(|t| Light::triangle(t.map(|i| m.positions[i as usize]), radiance)));
             }
         }
         for (si, s) in scene.spheres.iter().enumerate() {
@@ -79,7 +77,7 @@ impl RenderScene {
                     panel.compute_vertex_normals();
                     scene.meshes.push(panel);
                     mesh_emitters.push(Emitter::Whole(index));
-                    Light::Rect { corner, e1: dim_x, e2: dim_y, n: normal, radiance }
+                    Light::rect(corner, dim_x, dim_y, normal, radiance)
                 }
                 SceneLight::Point { position, intensity, .. } => Light::Point { p: position, intensity },
                 SceneLight::Spot { position, direction, intensity, falloff_angle, falloff_exponent, .. } => {

@@ -280,7 +280,7 @@ fn light_choice_and_light_pdfs_are_consistent() {
             // The normal at the sampled point, from the light's own geometry.
             let nq = match *l {
                 Light::Rect { n, .. } => n,
-                Light::Triangle { p: v, .. } => (v[1] - v[0]).cross(v[2] - v[0]).normalize(),
+                Light::Triangle { n, .. } => n,
                 Light::Sphere { center, .. } => (q - center).normalize(),
                 _ => Vec3::ZERO,
             };
