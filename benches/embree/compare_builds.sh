@@ -1,0 +1,90 @@
+#!/usr/bin/env bash
+# Compares two builds of `pathtracer` on the ray sets that run_comparison.sh made, in a way
+# that the wandering speed of a shared host does not decide:
+#
+#   benches/embree/compare_builds.sh time      BIN_A BIN_B [ROUNDS] [MESH:SET ...]
+#   benches/embree/compare_builds.sh callgrind BIN_A BIN_B [SLICE]  [MESH:SET ...]
+#
+# `time` alternates the two binaries ROUNDS times (default 5) per set, one tracing thread
+# pinned to CPU 0, and prints the median CPU-time throughput of each and their ratio.
+# `callgrind` runs both under valgrind on the middle SLICE rays (default 60,000) of each set,
+# counting only the queries (`Bvh::intersect` / `Bvh::occluded`), and prints instructions,
+# mispredicted conditional branches, L1 data read misses and a rough cost estimate
+# (Ir + 15·Bcm + 10·D1m + 60·LLm) of B relative to A: deterministic, so small differences
+# show. Sets default to all nine; the ray sets come from $SETS (default
+# /tmp/pathtracer-bench/sets, as run_comparison.sh leaves them). A manual benchmark.
+set -euo pipefail
+
+if [[ -n "${CI:-}" ]]; then
+    echo "compare_builds.sh: a manual benchmark, not for CI (CI is set); nothing done" >&2
+    exit 0
+fi
+[[ $# -ge 3 ]] || { sed -n '2,15p' "$0" >&2; exit 2; }
+MODE=$1 A=$2 B=$3
+shift 3
+N=${1:-}
+[[ $N =~ ^[0-9]+$ ]] && shift || N=""
+SETS_DIR=${SETS:-/tmp/pathtracer-bench/sets}
+PYTHON=${PYTHON:-python3}
+ALL="CBbunny:primary CBbunny:diffuse CBbunny:shadow stanford_dragon_100k:primary stanford_dragon_100k:diffuse stanford_dragon_100k:shadow building:primary building:diffuse building:shadow"
+LIST=${*:-$ALL}
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+
+for ms in $LIST; do
+    m=${ms%%:*} s=${ms##*:}
+    occ=()
+    [[ $s == shadow ]] && occ=(--occlusion)
+    tris=$SETS_DIR/$m/$m.tris rays=$SETS_DIR/$m/$s.rays
+    [[ -f $tris && -f $rays ]] || { echo "compare_builds.sh: no $tris or $rays (run run_comparison.sh first)" >&2; exit 1; }
+    case $MODE in
+    time)
+        ra=() rb=()
+        for _ in $(seq "${N:-5}"); do
+            for w in A B; do
+                bin=$A
+                [[ $w == B ]] && bin=$B
+                v=$(taskset -c 0 "$bin" bench --mesh "$tris" --rays "$rays" "${occ[@]}" -t 1 --passes 3 --json 2>/dev/null |
+                    tail -n 1 | "$PYTHON" -c 'import json, sys; o = json.load(sys.stdin); print(o.get("cpu_mrays_per_s", o["mrays_per_s"]))')
+                if [[ $w == A ]]; then ra+=("$v"); else rb+=("$v"); fi
+            done
+        done
+        "$PYTHON" - "$ms" "${ra[*]}" "${rb[*]}" <<'EOF'
+import statistics as st, sys
+a = [float(x) for x in sys.argv[2].split()]; b = [float(x) for x in sys.argv[3].split()]
+print(f"{sys.argv[1]:32s} A {st.median(a):7.2f}  B {st.median(b):7.2f} Mrays/s (CPU time)  B/A {st.median(b) / st.median(a):.3f}")
+EOF
+        ;;
+    callgrind)
+        slice=$TMP/$m-$s.rays
+        "$PYTHON" - "$rays" "$slice" "${N:-60000}" <<'EOF'
+import struct, sys
+d = open(sys.argv[1], "rb").read()
+n = struct.unpack("<Q", d[8:16])[0]; c = min(n, int(sys.argv[3])); a = (n - c) // 2
+open(sys.argv[2], "wb").write(d[:8] + struct.pack("<Q", c) + d[16 + 32 * a:16 + 32 * (a + c)])
+EOF
+        out=()
+        for bin in "$A" "$B"; do
+            f=$TMP/cg.out
+            valgrind --tool=callgrind --branch-sim=yes --cache-sim=yes --callgrind-out-file="$f" \
+                --toggle-collect='*Bvh::intersect*' --toggle-collect='*Bvh::occluded*' \
+                "$bin" bench --mesh "$tris" --rays "$slice" "${occ[@]}" -t 1 --passes 1 >/dev/null 2>&1
+            out+=("$(callgrind_annotate "$f" 2>/dev/null | awk '/PROGRAM TOTALS/ && !done { print; done = 1 }')")
+        done
+        "$PYTHON" - "$ms" "${out[0]}" "${out[1]}" <<'EOF'
+import sys
+def parse(t):
+    v = [int(x.replace(",", "")) if x != "." else 0 for x in t.replace("PROGRAM TOTALS", "").split() if not x.startswith("(")]
+    ir, _dr, _dw, _i1, d1r, d1w, _il, dlr, dlw, _bc, bcm = v[:11]
+    return ir, bcm, d1r, ir + 15 * bcm + 10 * (d1r + d1w) + 60 * (dlr + dlw)
+a, b = parse(sys.argv[2]), parse(sys.argv[3])
+print(f"{sys.argv[1]:32s} Ir {a[0] / 1e6:7.1f}M -> {b[0] / 1e6:7.1f}M ({b[0] / a[0]:.3f})  "
+      f"Bcm {a[1] / 1e3:6.0f}k -> {b[1] / 1e3:6.0f}k  D1mr {a[2] / 1e3:6.0f}k -> {b[2] / 1e3:6.0f}k  est {b[3] / a[3]:.3f}")
+EOF
+        ;;
+    *)
+        echo "compare_builds.sh: MODE is time or callgrind" >&2
+        exit 2
+        ;;
+    esac
+done
