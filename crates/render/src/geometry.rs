@@ -59,9 +59,9 @@ impl RayCounters {
 /// Every primitive of a [`Scene`] in one BVH.
 pub struct SceneGeometry {
     bvh: Bvh,
-    /// For each triangle primitive: its mesh.
-    tri_mesh: Vec<u32>,
-    /// First primitive index of each mesh.
+    /// First primitive index of each mesh (non-decreasing; a hit's mesh is found by binary
+    /// search, which stays in cache, rather than by a per-triangle table, one more cache
+    /// miss in the chain of loads that build a hit record).
     mesh_start: Vec<u32>,
     mesh_emitters: Vec<Emitter>,
     sphere_emitters: Vec<Option<u32>>,
@@ -81,18 +81,16 @@ impl SceneGeometry {
         mesh_emitters.resize(scene.meshes.len(), Emitter::None);
         sphere_emitters.resize(scene.spheres.len(), None);
         let mut shapes = Vec::with_capacity(scene.triangle_count() + scene.spheres.len());
-        let mut tri_mesh = Vec::with_capacity(scene.triangle_count());
         let mut mesh_start = Vec::with_capacity(scene.meshes.len());
-        for (mi, m) in scene.meshes.iter().enumerate() {
+        for m in &scene.meshes {
             mesh_start.push(shapes.len() as u32);
             for t in &m.indices {
                 shapes.push(Shape::Triangle(t.map(|i| m.positions[i as usize])));
-                tri_mesh.push(mi as u32);
             }
         }
         let n_tris = shapes.len() as u32;
         shapes.extend(scene.spheres.iter().map(|s| Shape::Sphere { center: s.center, radius: s.radius }));
-        Self { bvh: Bvh::build(&shapes, opts), tri_mesh, mesh_start, mesh_emitters, sphere_emitters, n_tris }
+        Self { bvh: Bvh::build(&shapes, opts), mesh_start, mesh_emitters, sphere_emitters, n_tris }
     }
 
     /// The BVH.
@@ -113,9 +111,11 @@ impl SceneGeometry {
         }?;
         let p_ray = ray.at(hit.t);
         if hit.prim < self.n_tris {
-            let mi = self.tri_mesh[hit.prim as usize];
-            let mesh = &scene.meshes[mi as usize];
-            let local = (hit.prim - self.mesh_start[mi as usize]) as usize;
+            // The last mesh starting at or before the hit (empty meshes share their start
+            // with the next one, and the last of them is the one that holds the triangle).
+            let mi = self.mesh_start.partition_point(|&s| s <= hit.prim) - 1;
+            let mesh = &scene.meshes[mi];
+            let local = (hit.prim - self.mesh_start[mi]) as usize;
             let idx = mesh.indices[local];
             let [p0, p1, p2] = idx.map(|i| mesh.positions[i as usize]);
             let (u, v) = (hit.u, hit.v);
@@ -127,7 +127,7 @@ impl SceneGeometry {
                 let [a, b, c] = uvs[local];
                 w * a + u * b + v * c
             });
-            let light = match self.mesh_emitters[mi as usize] {
+            let light = match self.mesh_emitters[mi] {
                 Emitter::None => None,
                 Emitter::PerTriangle(base) => Some(base + local as u32),
                 Emitter::Whole(l) => Some(l),
