@@ -27,7 +27,13 @@ impl WatertightRay {
     #[inline]
     pub(crate) fn new(ray: &Ray) -> Option<Self> {
         let d = ray.d.to_array();
-        if !ray.d.is_finite() || !ray.o.is_finite() || ray.d == Vec3::ZERO {
+        // Finite origin and direction, direction not zero: one branch on the magnitudes' bits
+        // (a float is finite when its exponent is not all ones; ±0 has no other bits).
+        let mag = |x: f32| x.to_bits() & 0x7fff_ffff;
+        let o = ray.o.to_array();
+        let largest = mag(d[0]).max(mag(d[1])).max(mag(d[2])).max(mag(o[0])).max(mag(o[1])).max(mag(o[2]));
+        let dir_bits = mag(d[0]) | mag(d[1]) | mag(d[2]);
+        if largest >= 0x7f80_0000 || dir_bits == 0 {
             return None;
         }
         let ad = ray.d.abs();

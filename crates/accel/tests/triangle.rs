@@ -86,6 +86,14 @@ fn zero_or_nan_direction_misses() {
     let o = Vec3::new(0.25, 0.25, -1.0);
     assert_eq!(intersect_triangle(&Ray::new(o, Vec3::ZERO), V0, V1, V2), None);
     assert_eq!(intersect_triangle(&Ray::new(o, Vec3::new(0.0, 0.0, f32::NAN)), V0, V1, V2), None);
+    assert_eq!(intersect_triangle(&Ray::new(o, Vec3::new(-0.0, 0.0, -0.0)), V0, V1, V2), None);
+    assert_eq!(intersect_triangle(&Ray::new(o, Vec3::new(0.0, 0.0, f32::INFINITY)), V0, V1, V2), None);
+    assert_eq!(intersect_triangle(&Ray::new(o, Vec3::new(0.0, f32::NEG_INFINITY, 1.0)), V0, V1, V2), None);
+    // A non-finite origin never hits either; a huge finite one still does.
+    let d = Vec3::Z;
+    assert_eq!(intersect_triangle(&Ray::new(Vec3::new(f32::NAN, 0.25, -1.0), d), V0, V1, V2), None);
+    assert_eq!(intersect_triangle(&Ray::new(Vec3::new(0.25, f32::INFINITY, -1.0), d), V0, V1, V2), None);
+    assert!(intersect_triangle(&Ray::new(Vec3::new(0.25, 0.25, -f32::MAX / 2.0), d), V0, V1, V2).is_some());
 }
 
 #[test]
