@@ -8,7 +8,9 @@ use crate::order::{Stack, push_rest, push_sorted};
 #[cfg(target_arch = "x86_64")]
 use crate::order::{push_rest_avx2, push_sorted_avx2};
 use crate::shape::Shape;
-use crate::simd::{SlabRay, octant};
+use crate::simd::SlabRay;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::octant;
 use crate::sphere::intersect_sphere;
 use crate::triangle::WatertightRay;
 use pathtracer_math::{Bounds3, Ray, Vec3};
@@ -308,7 +310,8 @@ pub struct Bvh {
     /// Valid primitives in leaf order (each leaf in one of the two layouts of [`Prim`]),
     /// then one record of padding (none when the tree is empty).
     pub(crate) prims: Vec<Prim>,
-    /// `prim_ids[i]` is the input index of `prims[i]`.
+    /// `prim_ids[i]` is the input index of the `i`-th primitive in leaf order (its
+    /// coordinates lie in the records of its leaf, where that leaf's layout puts them).
     pub(crate) prim_ids: Vec<u32>,
     /// The traversal kernel queries use (the best this CPU has, from [`SimdPath::detect`]).
     pub(crate) simd: SimdPath,

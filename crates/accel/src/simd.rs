@@ -20,6 +20,7 @@ const fn gamma(n: u32) -> f32 {
 
 /// The octant of a ray's direction: bit `a` set when the direction is negative on axis `a`
 /// (a negative zero counts as negative, as `1/−0 = −∞` does for [`SlabRay`]).
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(crate) fn octant(ray: &Ray) -> u32 {
     u32::from(ray.d.x.is_sign_negative())
@@ -55,6 +56,7 @@ impl SlabRay {
     /// The octant of the ray's direction: bit `a` set when the direction is negative on axis
     /// `a` (a negative zero counts as negative), that is when the near plane on that axis is
     /// the box's upper bound.
+    #[cfg(any(test, target_arch = "x86_64"))]
     #[inline(always)]
     pub(crate) fn octant(&self) -> u32 {
         u32::from(self.near[0] == 3) | u32::from(self.near[1] == 4) << 1 | u32::from(self.near[2] == 5) << 2
