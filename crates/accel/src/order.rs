@@ -6,10 +6,10 @@
 //! key is distinct and non-zero). Distances within 16 ulps of each other are ordered by lane,
 //! the higher lane visited first (as for exact ties before these keys): which child of such a
 //! near tie is visited first is arbitrary anyway, and a distinct key makes the order a total
-//! one that every path reproduces exactly. The AVX2
-//! path sorts the eight keys of a node with a sorting network in one register and pushes the
-//! children with three vector stores ([`push_sorted_avx2`]); the baseline path sorts the same
-//! keys by insertion ([`push_sorted`]): same keys, same order, the same nodes visited.
+//! one that every path reproduces exactly. The AVX2 path sorts the eight keys of a node with a
+//! sorting network in one register and pushes the children with three vector stores
+//! ([`push_sorted_avx2`]); the baseline path sorts the same keys by insertion
+//! ([`push_sorted`]): same keys, same order, the same nodes visited.
 //!
 //! Occlusion queries do not sort: they descend into the lowest lane entered and push the
 //! others in lane order ([`push_rest`], [`push_rest_avx2`]).
@@ -170,7 +170,7 @@ pub(crate) unsafe fn push_sorted_avx2(
         }
     }
     // SAFETY (whole body): AVX2 is enabled on this function; the stores write lanes
-    // `sp .. sp + 8` of arrays of `STACK_SIZE + 8` slots, `sp + (k − 1) <= STACK_SIZE`.
+    // `sp .. sp + 8` of arrays of `STACK_SIZE + 8` slots, and `sp + 8 <= SLOTS` is asserted.
     unsafe {
         let lanes = _mm256_setr_epi32(7, 6, 5, 4, 3, 2, 1, 0);
         let bits = _mm256_and_si256(_mm256_castps_si256(t), _mm256_set1_epi32(!15));
@@ -195,6 +195,9 @@ pub(crate) unsafe fn push_sorted_avx2(
         let sp = stack.sp;
         let k = mask.count_ones() as usize;
         debug_assert!(k >= 2 && sp + k - 1 <= STACK_SIZE);
+        // The tree's depth bound keeps `sp` within `STACK_SIZE`; checked here all the same,
+        // as the unchecked stores below rely on it (one predictable branch).
+        assert!(sp + WIDTH <= SLOTS, "traversal stack overflow");
         _mm256_storeu_si256(stack.child.as_mut_ptr().add(sp).cast(), child);
         _mm256_storeu_si256(stack.meta.as_mut_ptr().add(sp).cast(), meta);
         _mm256_storeu_ps(stack.t.as_mut_ptr().add(sp).cast(), dist);
@@ -219,13 +222,14 @@ pub(crate) unsafe fn push_rest_avx2(n: &Node, mask: u32, stack: &mut Stack) -> (
     let first = mask.trailing_zeros() as usize;
     let rest = mask & (mask - 1);
     // SAFETY: AVX2 is enabled on this function; `rest < 256` indexes the table; the stores
-    // write lanes `sp .. sp + 8` of arrays of `STACK_SIZE + 8` slots.
+    // write lanes `sp .. sp + 8` of arrays of `STACK_SIZE + 8` slots (asserted below).
     unsafe {
         let order = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(COMPRESS[rest as usize] as i64));
         let child = _mm256_permutevar8x32_epi32(_mm256_load_si256(n.child.as_ptr().cast()), order);
         let meta = _mm256_permutevar8x32_epi32(_mm256_load_si256(n.meta.as_ptr().cast()), order);
         let sp = stack.sp;
         debug_assert!(sp + rest.count_ones() as usize <= STACK_SIZE);
+        assert!(sp + WIDTH <= SLOTS, "traversal stack overflow");
         _mm256_storeu_si256(stack.child.as_mut_ptr().add(sp).cast(), child);
         _mm256_storeu_si256(stack.meta.as_mut_ptr().add(sp).cast(), meta);
         // Occlusion pops ignore the distance, but every entry below `sp` must be initialised.
