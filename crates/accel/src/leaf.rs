@@ -18,7 +18,7 @@ use std::ops::Range;
 pub(crate) type LeafHit = (f32, usize, f32, f32);
 
 /// The scalar loop over the triangles `range` of a leaf of `count` triangles (`leaf`: its
-/// floats, laid out by [`soa_offset`](crate::bvh::soa_offset)): the reference, and the path
+/// floats, laid out by [`crate::bvh::soa_offset`]): the reference, and the path
 /// off x86-64. `ANY`: return the first hit found instead of the closest.
 #[inline(always)]
 pub(crate) fn leaf_scalar<const ANY: bool>(

@@ -81,8 +81,9 @@
 //! A range of at least 4096 primitives is split on the calling thread (its bins filled in
 //! parallel chunks when it holds at least 16k) and its two halves built in parallel with
 //! `rayon::join`, bounded by the tree depth; smaller ranges are built on one thread with an
-//! explicit work stack. Subtree node arrays use relative child offsets, so the halves are simply
-//! concatenated. The binary tree is then collapsed into 8-wide nodes (each node repeatedly
+//! explicit work stack. The whole binary tree is written into one array of `2n − 1` nodes for
+//! `n` primitives, each parallel half into its own part (relative child offsets, so the gaps a
+//! subtree leaves unused cost nothing but memory). The binary tree is then collapsed into 8-wide nodes (each node repeatedly
 //! opens its largest-area interior child) with another explicit stack.
 //!
 //! # Example

@@ -1,5 +1,5 @@
-//! The ray–box slab test, one box ([`SlabRay::entry`]) or the eight children of a [`Node`]
-//! at once: [`SlabRay::hit8_avx2`] (one 8-lane AVX pass, x86-64 CPUs with AVX2),
+//! The ray–box slab test, one box (`SlabRay::entry`, the tests' reference) or the eight
+//! children of a [`Node`] at once: [`SlabRay::hit8_avx2`] (one 8-lane AVX pass, x86-64 CPUs with AVX2),
 //! [`SlabRay::hit8`] (two 4-lane SSE passes on x86-64, where SSE2 is always present; a scalar
 //! loop elsewhere). All of them do the same operations in the same order (no FMA), so they
 //! return bit-identical masks and distances; the tests check it.
@@ -90,7 +90,7 @@ impl SlabRay {
 
     /// The slab test against the eight child boxes of `n` on the baseline path: a mask of the
     /// children entered (bit `i` for child `i`) and their entry distances (meaningful for set
-    /// bits only). Same arithmetic, `NaN` rules and results as [`SlabRay::entry`], lane by
+    /// bits only). Same arithmetic, `NaN` rules and results as `SlabRay::entry`, lane by
     /// lane; unused slots have inverted boxes and are never entered.
     #[inline(always)]
     pub(crate) fn hit8(&self, n: &Node, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
