@@ -4,6 +4,7 @@
 #
 #   benches/embree/compare_builds.sh time      BIN_A BIN_B [ROUNDS] [MESH:SET ...]
 #   benches/embree/compare_builds.sh callgrind BIN_A BIN_B [SLICE]  [MESH:SET ...]
+#   benches/embree/compare_builds.sh build     BIN_A BIN_B [ROUNDS] [MESH:SET ...]
 #
 # `time` alternates the two binaries ROUNDS times (default 5) per set, one tracing thread
 # pinned to CPU 0, and prints the median CPU-time throughput of each and their ratio.
@@ -11,7 +12,10 @@
 # counting only the queries (`Bvh::intersect` / `Bvh::occluded`), and prints instructions,
 # mispredicted conditional branches, L1 data read misses and a rough cost estimate
 # (Ir + 15·Bcm + 10·D1m + 60·LLm) of B relative to A: deterministic, so small differences
-# show. Sets default to all nine; the ray sets come from $SETS (default
+# show. `build` times the BVH build of each set's mesh (a one-ray query, `build_ms` of
+# `bench --json`, ROUNDS alternations, default 8; RAYON_NUM_THREADS=1 for one thread) and
+# counts the instructions of the whole one-ray process (load + build) under callgrind.
+# Sets default to all nine (for `build`: the three meshes); the ray sets come from $SETS (default
 # /tmp/pathtracer-bench/sets, as run_comparison.sh leaves them). A manual benchmark.
 set -euo pipefail
 
@@ -19,7 +23,7 @@ if [[ -n "${CI:-}" ]]; then
     echo "compare_builds.sh: a manual benchmark, not for CI (CI is set); nothing done" >&2
     exit 0
 fi
-[[ $# -ge 3 ]] || { sed -n '2,15p' "$0" >&2; exit 2; }
+[[ $# -ge 3 ]] || { sed -n '2,19p' "$0" >&2; exit 2; }
 MODE=$1 A=$2 B=$3
 shift 3
 N=${1:-}
@@ -27,6 +31,7 @@ N=${1:-}
 SETS_DIR=${SETS:-/tmp/pathtracer-bench/sets}
 PYTHON=${PYTHON:-python3}
 ALL="CBbunny:primary CBbunny:diffuse CBbunny:shadow stanford_dragon_100k:primary stanford_dragon_100k:diffuse stanford_dragon_100k:shadow building:primary building:diffuse building:shadow"
+[[ $MODE == build ]] && ALL="CBbunny:primary stanford_dragon_100k:primary building:primary"
 LIST=${*:-$ALL}
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
@@ -82,8 +87,34 @@ print(f"{sys.argv[1]:32s} Ir {a[0] / 1e6:7.1f}M -> {b[0] / 1e6:7.1f}M ({b[0] / a
       f"Bcm {a[1] / 1e3:6.0f}k -> {b[1] / 1e3:6.0f}k  D1mr {a[2] / 1e3:6.0f}k -> {b[2] / 1e3:6.0f}k  est {b[3] / a[3]:.3f}")
 EOF
         ;;
+    build)
+        one=$TMP/$m-one.rays
+        "$PYTHON" -c 'import struct, sys; d = open(sys.argv[1], "rb").read(); open(sys.argv[2], "wb").write(d[:8] + struct.pack("<Q", 1) + d[16:48])' "$rays" "$one"
+        ra=() rb=()
+        for _ in $(seq "${N:-8}"); do
+            for w in A B; do
+                bin=$A
+                [[ $w == B ]] && bin=$B
+                v=$("$bin" bench --mesh "$tris" --rays "$one" -t 1 --passes 1 --json 2>/dev/null |
+                    tail -n 1 | "$PYTHON" -c 'import json, sys; print(json.load(sys.stdin)["build_ms"])')
+                if [[ $w == A ]]; then ra+=("$v"); else rb+=("$v"); fi
+            done
+        done
+        ir=()
+        for bin in "$A" "$B"; do
+            valgrind --tool=callgrind --callgrind-out-file="$TMP/cg.out" "$bin" bench --mesh "$tris" --rays "$one" -t 1 --passes 1 >/dev/null 2>&1
+            ir+=("$(callgrind_annotate "$TMP/cg.out" 2>/dev/null | awk '/PROGRAM TOTALS/ && !done { gsub(",", "", $1); print $1; done = 1 }')")
+        done
+        "$PYTHON" - "$m" "${ra[*]}" "${rb[*]}" "${ir[0]}" "${ir[1]}" <<'EOF'
+import statistics as st, sys
+a = [float(x) for x in sys.argv[2].split()]; b = [float(x) for x in sys.argv[3].split()]
+ia, ib = int(sys.argv[4]), int(sys.argv[5])
+print(f"{sys.argv[1]:24s} build ms A {st.median(a):6.1f}  B {st.median(b):6.1f} (medians)  "
+      f"load+build instructions A {ia / 1e6:6.1f}M  B {ib / 1e6:6.1f}M ({ib / ia:.3f})")
+EOF
+        ;;
     *)
-        echo "compare_builds.sh: MODE is time or callgrind" >&2
+        echo "compare_builds.sh: MODE is time, callgrind or build" >&2
         exit 2
         ;;
     esac
