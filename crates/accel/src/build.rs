@@ -648,66 +648,199 @@ fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, 
     }
 }
 
-/// Collapses the binary tree into 8-wide nodes: each 8-wide node takes a binary node's
-/// children and keeps replacing its largest-area interior child by that child's two children
-/// until it has eight. Nodes are emitted depth-first; an explicit stack again.
-fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node>, (u32, u32)) {
-    let slot = |i: usize| -> (u32, u32) {
-        let b = &bin[i];
-        if b.is_leaf() {
-            let (start, count) = (b.offset as usize, usize::from(b.count));
-            let meta = count as u32 | if has_sphere(start, count) { META_SPHERES } else { 0 };
-            (b.offset, meta)
+/// Cost of testing the eight child boxes of one 8-wide node, in the collapse's cost model
+/// (the binary build has its own constants). Tuned on the ray sets of `benches/embree` under
+/// callgrind: from 0.6 to 1 the trees hardly change; at 2 the Cornell box's walls join the
+/// bunny's leaves and CBbunny's shadow rays cost 1.5×.
+pub(crate) const NODE_COST: f32 = 1.0;
+/// Cost of one group of up to four triangles of a leaf (one four-lane watertight test).
+const LEAF_GROUP_COST: f32 = 1.0;
+/// Cost of each primitive of a leaf on top of its group's (so that of two leaves of equal
+/// cost otherwise the one with fewer primitives wins).
+const LEAF_PRIM_COST: f32 = 0.05;
+
+/// The collapse's cost of a leaf of `count` primitives, per unit of relative area.
+pub(crate) fn leaf_cost(count: u32) -> f32 {
+    LEAF_GROUP_COST * count.div_ceil(4) as f32 + LEAF_PRIM_COST * count as f32
+}
+
+/// How the collapse represents a binary subtree given `i` slots of an 8-wide node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Choice {
+    /// One slot: a leaf of all the subtree's primitives.
+    Leaf,
+    /// One slot: an 8-wide interior node, its eight slots shared between the two binary
+    /// children as by `Choice::Split(k)` with eight slots.
+    Interior(u8),
+    /// As with one slot fewer.
+    Fewer,
+    /// `k` slots to the first binary child, `i − k` to the second.
+    Split(u8),
+}
+
+/// A reachable binary node in preorder, with the position of its second child in that order
+/// (its first child is the next position).
+#[derive(Clone, Copy)]
+struct Reached {
+    bin: u32,
+    second: u32,
+}
+
+/// The SAH-optimal collapse of the binary tree into 8-wide nodes (the dynamic program of
+/// Ylitie, Karras and Laine 2017, §3.1). For every binary node and every number of slots `i`
+/// in `1..=8`, `cost[p][i − 1]` is the least expected cost of the node's subtree when it may
+/// fill `i` slots of its 8-wide parent: one leaf of all its primitives (if they fit in one),
+/// one interior node, or its two children sharing the slots. A cost is a surface area times
+/// [`NODE_COST`] per 8-wide node, and [`LEAF_GROUP_COST`] per group of four primitives plus
+/// [`LEAF_PRIM_COST`] per primitive for a leaf. So binary subtrees of a few primitives become
+/// one leaf, and 8-wide nodes fill their slots where that pays: on the dragon the greedy
+/// collapse of earlier versions (open the largest child until there are eight) made 10,691
+/// nodes of 4.3 children on average, this one 6,830 of 6.0.
+struct Collapse {
+    /// Reachable binary nodes in preorder (the array has gaps where parallel parts left room).
+    order: Vec<Reached>,
+    cost: Vec<[f32; WIDTH]>,
+    choice: Vec<[Choice; WIDTH]>,
+    /// The primitives of each subtree (contiguous in the leaf order): first and count.
+    range: Vec<(u32, u32)>,
+    /// Binary leaves of each subtree, at most [`WIDTH`]: more slots than that do not help
+    /// (the tables hold the same cost and `Choice::Fewer` for them).
+    slots: Vec<u8>,
+}
+
+impl Collapse {
+    fn new(bin: &[BinaryNode], max_leaf: usize) -> Collapse {
+        let mut order: Vec<Reached> = Vec::with_capacity(bin.len());
+        // (binary node, position of the parent whose second child it is)
+        let mut stack = vec![(0usize, None::<usize>)];
+        while let Some((b, parent)) = stack.pop() {
+            if let Some(p) = parent {
+                order[p].second = order.len() as u32;
+            }
+            let p = order.len();
+            order.push(Reached { bin: b as u32, second: 0 });
+            if !bin[b].is_leaf() {
+                stack.push((b + bin[b].offset as usize, Some(p)));
+                stack.push((b + 1, None));
+            }
+        }
+        let n = order.len();
+        let mut c = Collapse {
+            order,
+            cost: vec![[0.0; WIDTH]; n],
+            choice: vec![[Choice::Fewer; WIDTH]; n],
+            range: vec![(0, 0); n],
+            slots: vec![0; n],
+        };
+        // Children come after their parents in preorder: fill the tables backwards.
+        for p in (0..n).rev() {
+            let node = &bin[c.order[p].bin as usize];
+            let area = node.bounds().surface_area();
+            if node.is_leaf() {
+                let count = u32::from(node.count);
+                c.range[p] = (node.offset, count);
+                c.cost[p] = [area * leaf_cost(count); WIDTH];
+                c.choice[p][0] = Choice::Leaf;
+                c.slots[p] = 1;
+                continue;
+            }
+            let (l, r) = (p + 1, c.order[p].second as usize);
+            let (cl, cr) = (c.cost[l], c.cost[r]);
+            c.range[p] = (c.range[l].0, c.range[l].1 + c.range[r].1);
+            // `split[j]`: the best sharing of `j + 1` slots between the children. A subtree
+            // of `m` binary leaves costs the same with more than `m` slots (each leaf has its
+            // own already), so only `k ≤ m_l` and `j + 1 − k ≤ m_r` are tried (which skips
+            // most of the work near the leaves); more slots than `m_l + m_r` stay unused.
+            let (ml, mr) = (usize::from(c.slots[l]), usize::from(c.slots[r]));
+            c.slots[p] = (ml + mr).min(WIDTH) as u8;
+            let mut split = [(f32::INFINITY, 0u8); WIDTH];
+            for (j, s) in split.iter_mut().enumerate().take(ml + mr).skip(1) {
+                for k in (j + 1).saturating_sub(mr).max(1)..=j.min(ml) {
+                    let v = cl[k - 1] + cr[j - k];
+                    if v < s.0 {
+                        *s = (v, k as u8);
+                    }
+                }
+            }
+            let count = c.range[p].1;
+            // As an interior node, all the slots that help (`Interior(k)` hands the second
+            // child `8 − k`, of which it uses what it can).
+            let all = split[usize::from(c.slots[p]) - 1];
+            let (mut best, mut how) = (area * NODE_COST + all.0, Choice::Interior(all.1));
+            if count as usize <= max_leaf {
+                let leaf = area * leaf_cost(count);
+                if leaf <= best {
+                    (best, how) = (leaf, Choice::Leaf);
+                }
+            }
+            let (cost, choice) = (&mut c.cost[p], &mut c.choice[p]);
+            (cost[0], choice[0]) = (best, how);
+            for i in 1..WIDTH {
+                (cost[i], choice[i]) = if split[i].0 < cost[i - 1] {
+                    (split[i].0, Choice::Split(split[i].1))
+                } else {
+                    (cost[i - 1], Choice::Fewer)
+                };
+            }
+        }
+        c
+    }
+
+    /// Appends to `out` the positions of the binary nodes that fill the `slots` slots given
+    /// to the subtree at position `p`, in depth-first (leaf) order.
+    fn gather(&self, p: usize, mut slots: usize, out: &mut Vec<usize>) {
+        loop {
+            match self.choice[p][slots - 1] {
+                Choice::Leaf | Choice::Interior(_) => return out.push(p),
+                Choice::Fewer => slots -= 1,
+                Choice::Split(k) => {
+                    let k = usize::from(k);
+                    self.gather(p + 1, k, out);
+                    return self.gather(self.order[p].second as usize, slots - k, out);
+                }
+            }
+        }
+    }
+}
+
+/// Collapses the binary tree into 8-wide nodes as [`Collapse`] plans it. Nodes are emitted
+/// depth-first; an explicit stack again.
+fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node>, (u32, u32)) {
+    let plan = Collapse::new(bin, max_leaf);
+    let slot = |p: usize| -> (u32, u32) {
+        if plan.choice[p][0] == Choice::Leaf {
+            let (start, count) = plan.range[p];
+            (start, count | if has_sphere(start as usize, count as usize) { META_SPHERES } else { 0 })
         } else {
             (0, META_INTERIOR)
         }
     };
-    if bin[0].is_leaf() {
+    if plan.choice[0][0] == Choice::Leaf {
         return (Vec::new(), slot(0));
     }
-    let mut nodes: Vec<Node> = Vec::with_capacity(bin.len() / 3 + 1);
-    // (binary node, parent 8-wide node and slot to patch)
+    let mut nodes: Vec<Node> = Vec::with_capacity(plan.order.len() / 8 + 1);
+    let mut kids = Vec::with_capacity(WIDTH);
+    // (position of the binary node, parent 8-wide node and slot to patch)
     let mut work: Vec<(usize, Option<(usize, usize)>)> = vec![(0, None)];
-    while let Some((b, parent)) = work.pop() {
+    while let Some((p, parent)) = work.pop() {
         let index = nodes.len();
-        if let Some((p, i)) = parent {
-            nodes[p].child[i] = index as u32;
+        if let Some((q, i)) = parent {
+            nodes[q].child[i] = index as u32;
         }
-        let mut kids: [usize; WIDTH] = [0; WIDTH];
-        kids[0] = b + 1;
-        kids[1] = b + bin[b].offset as usize;
-        let mut k = 2;
-        while k < WIDTH {
-            // The interior child with the largest surface area.
-            let mut pick = None;
-            let mut best = f32::NEG_INFINITY;
-            for (j, &c) in kids[..k].iter().enumerate() {
-                if !bin[c].is_leaf() {
-                    let a = bin[c].bounds().surface_area();
-                    if a > best {
-                        best = a;
-                        pick = Some(j);
-                    }
-                }
-            }
-            let Some(j) = pick else { break };
-            // Replace it by its two children, in place, so the slots keep the depth-first
-            // (leaf) order.
-            let c = kids[j];
-            kids.copy_within(j + 1..k, j + 2);
-            kids[j] = c + 1;
-            kids[j + 1] = c + bin[c].offset as usize;
-            k += 1;
-        }
+        let Choice::Interior(k) = plan.choice[p][0] else { unreachable!("only interior nodes are queued") };
+        let k = usize::from(k);
+        kids.clear();
+        plan.gather(p + 1, k, &mut kids);
+        plan.gather(plan.order[p].second as usize, WIDTH - k, &mut kids);
         let mut n = Node::EMPTY;
-        for (i, &c) in kids[..k].iter().enumerate() {
-            n.set_child_bounds(i, &bin[c].bounds());
+        for (i, &c) in kids.iter().enumerate() {
+            n.set_child_bounds(i, &bin[plan.order[c].bin as usize].bounds());
             (n.child[i], n.meta[i]) = slot(c);
         }
         nodes.push(n);
         // Interior children, first child on top so it is emitted next (depth-first order).
-        for (i, &c) in kids[..k].iter().enumerate().rev() {
-            if !bin[c].is_leaf() {
+        for (i, &c) in kids.iter().enumerate().rev() {
+            if n.meta[i] == META_INTERIOR {
                 work.push((c, Some((index, i))));
             }
         }
@@ -716,7 +849,9 @@ fn collapse(bin: &[BinaryNode], has_sphere: impl Fn(usize, usize) -> bool) -> (V
     (nodes, (0, META_INTERIOR))
 }
 
-pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
+/// The binary tree over the valid shapes: their references in leaf order and the nodes
+/// (`None` when no shape is valid).
+fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, Vec<BinaryNode>, Info)> {
     assert!(u32::try_from(shapes.len()).is_ok(), "at most u32::MAX primitives");
     let make = |(i, s): (usize, &Shape)| {
         if !s.is_valid() {
@@ -734,15 +869,12 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         shapes.iter().enumerate().filter_map(make).collect()
     };
     if refs.is_empty() {
-        return Bvh { simd: crate::bvh::SimdPath::detect(), ..Bvh::default() };
+        return None;
     }
-
-    let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
-    let bins = opts.buckets.clamp(2, 256);
     let cfg = Builder {
-        max_leaf,
+        max_leaf: opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE),
         split: opts.split,
-        bins,
+        bins: opts.buckets.clamp(2, 256),
         scratch: Bins::new(0),
         scratch_alt: Bins::new(0),
         right_cost: Vec::new(),
@@ -750,8 +882,16 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     let info = par_range_info(&refs);
     let mut bin = vec![BinaryNode::default(); 2 * refs.len() - 1];
     build_range(&cfg, &mut refs, 0, 0, info, &mut bin);
+    Some((refs, bin, info))
+}
+
+pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
+    let Some((refs, bin, info)) = build_binary(shapes, opts) else {
+        return Bvh { simd: crate::bvh::SimdPath::detect(), ..Bvh::default() };
+    };
+    let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
     let is_sphere = |r: &PrimRef| matches!(shapes[r.index() as usize], Shape::Sphere { .. });
-    let (nodes, root) = collapse(&bin, |start, count| refs[start..start + count].iter().any(is_sphere));
+    let (nodes, root) = collapse(&bin, max_leaf, |start, count| refs[start..start + count].iter().any(is_sphere));
     let (mut prims, prim_ids): (Vec<_>, Vec<_>) = if refs.len() >= PARALLEL_THRESHOLD {
         (
             refs.par_iter().map(|r| pack(&shapes[r.index() as usize])).collect(),
@@ -784,5 +924,119 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         prims,
         prim_ids,
         simd: crate::bvh::SimdPath::detect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pathtracer_math::{Pcg32, Vec3};
+
+    fn area(bin: &[BinaryNode], b: usize) -> f32 {
+        bin[b].bounds().surface_area()
+    }
+
+    fn count(bin: &[BinaryNode], b: usize) -> usize {
+        if bin[b].is_leaf() {
+            usize::from(bin[b].count)
+        } else {
+            count(bin, b + 1) + count(bin, b + bin[b].offset as usize)
+        }
+    }
+
+    /// Every frontier (cut) of the subtree of `b` with at most `limit` nodes, as lists.
+    fn frontiers(bin: &[BinaryNode], b: usize, limit: usize) -> Vec<Vec<usize>> {
+        let mut out = vec![vec![b]];
+        if !bin[b].is_leaf() {
+            for l in frontiers(bin, b + 1, limit) {
+                for r in frontiers(bin, b + bin[b].offset as usize, limit) {
+                    if l.len() + r.len() <= limit {
+                        out.push([l.clone(), r].concat());
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The least cost of the subtree of `b` in one slot, by trying every frontier of its
+    /// children for its 8-wide node (exponential; small trees only).
+    fn brute_slot(bin: &[BinaryNode], b: usize, max_leaf: usize) -> f32 {
+        let n = count(bin, b);
+        let leaf = if bin[b].is_leaf() || n <= max_leaf { area(bin, b) * leaf_cost(n as u32) } else { f32::INFINITY };
+        if bin[b].is_leaf() {
+            return leaf;
+        }
+        let mut best = f32::INFINITY;
+        for l in frontiers(bin, b + 1, WIDTH - 1) {
+            for r in frontiers(bin, b + bin[b].offset as usize, WIDTH - l.len()) {
+                let v: f32 = l.iter().chain(&r).map(|&c| brute_slot(bin, c, max_leaf)).sum();
+                best = best.min(v);
+            }
+        }
+        leaf.min(area(bin, b) * NODE_COST + best)
+    }
+
+    /// The cost of an emitted 8-wide tree in the collapse's model.
+    fn tree_cost(nodes: &[Node], (child, meta): (u32, u32), area: f32) -> f32 {
+        if meta != META_INTERIOR {
+            return area * leaf_cost(meta & META_COUNT);
+        }
+        let n = &nodes[child as usize];
+        let kids = (0..WIDTH).filter(|&i| n.meta[i] != META_EMPTY);
+        area * NODE_COST
+            + kids.map(|i| tree_cost(nodes, (n.child[i], n.meta[i]), n.child_bounds(i).surface_area())).sum::<f32>()
+    }
+
+    /// The dynamic program finds the cheapest collapse that an exhaustive search over all
+    /// frontiers finds, and the emitted tree costs what the program says (so the
+    /// reconstruction follows the plan), on small random trees with leaves of one to four
+    /// primitives and merges into leaves of up to one, four or eight.
+    #[test]
+    fn collapse_is_optimal_on_small_trees() {
+        let mut rng = Pcg32::new(77, 5);
+        let mut rand = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let mut interior_roots = 0;
+        for round in 0..150 {
+            let n = 2 + round % 13;
+            let shapes: Vec<Shape> = (0..n)
+                .map(|_| {
+                    let p = rand();
+                    let s = 0.05 + 0.3 * rand().x;
+                    Shape::Triangle([p, p + s * (rand() - 0.5), p + s * (rand() - 0.5)])
+                })
+                .collect();
+            let opts = BuildOptions { max_leaf_size: 1 + round % 4, ..BuildOptions::default() };
+            let (_, bin, _) = build_binary(&shapes, &opts).unwrap();
+            for max_leaf in [1, 4, 8] {
+                let plan = Collapse::new(&bin, max_leaf);
+                let want = brute_slot(&bin, 0, max_leaf);
+                let got = plan.cost[0][0];
+                assert!((got - want).abs() <= 1e-5 * want, "round {round}, leaves ≤ {max_leaf}: {got} vs {want}");
+                let (nodes, root) = collapse(&bin, max_leaf, |_, _| false);
+                interior_roots += usize::from(root.1 == META_INTERIOR);
+                let emitted = tree_cost(&nodes, root, area(&bin, 0));
+                assert!((emitted - want).abs() <= 1e-5 * want, "round {round}: emitted {emitted} vs {want}");
+            }
+        }
+        assert!(interior_roots > 300, "{interior_roots}");
+    }
+
+    /// [`BvhStats::collapse_cost`](crate::BvhStats) reports the cost the collapse minimised.
+    #[test]
+    fn stats_report_the_collapse_cost() {
+        let mut rng = Pcg32::new(9, 1);
+        let mut rand = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let shapes: Vec<Shape> = (0..3000)
+            .map(|_| {
+                let p = rand();
+                Shape::Triangle([p, p + 0.05 * (rand() - 0.5), p + 0.05 * (rand() - 0.5)])
+            })
+            .collect();
+        let opts = BuildOptions::default();
+        let (_, bin, _) = build_binary(&shapes, &opts).unwrap();
+        let want = Collapse::new(&bin, opts.max_leaf_size).cost[0][0] / area(&bin, 0);
+        let got = Bvh::build(&shapes, &opts).stats().collapse_cost;
+        assert!((got - want).abs() <= 1e-4 * want, "{got} vs {want}");
     }
 }

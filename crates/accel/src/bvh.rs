@@ -95,10 +95,15 @@ pub struct BvhStats {
     /// `Σ_interior SA(n)/SA(root) + Σ_leaf SA(n)/SA(root)·count(n)` (0 for an empty tree).
     /// That is the expected number of 8-wide nodes visited plus primitives tested by a random
     /// line through the root's box (no early exit), the figures
-    /// [`TraversalCounters`] counts. It is not the cost the SAH builder minimises, which
-    /// weighs the nodes of the binary tree before the collapse with its own constants
-    /// (`C_trav = 2`, `C_isect = 1`, in `build.rs`).
+    /// [`TraversalCounters`] counts. It is not a cost the builder minimises: see
+    /// [`BvhStats::collapse_cost`].
     pub sah_cost: f32,
+    /// The cost the builder's collapse into 8-wide nodes minimises, with its weights: 1 per
+    /// 8-wide node, and per leaf 1 for each group of up to four primitives (one four-lane
+    /// test) plus 0.05 per primitive, each times the node's area relative to the root's (0 for
+    /// an empty tree). The binary tree before the collapse is built with the binned SAH's
+    /// own weights (`C_trav = 2`, `C_isect = 1` per binary node, in `build.rs`).
+    pub collapse_cost: f32,
     /// Bytes of the node array (256 per interior node).
     pub node_bytes: usize,
     /// Bytes of the primitive storage (36-byte packed primitives plus the 4-byte index map).
@@ -445,11 +450,13 @@ impl Bvh {
             if root_area > 0.0 { f64::from(b.surface_area()) / root_area } else { 1.0 }
         };
         let mut cost = 0.0f64;
+        let mut collapse = 0.0f64;
         // (child, meta, bounds, depth)
         let mut stack = vec![(self.root.0, self.root.1, self.bounds, 0usize)];
         while let Some((child, meta, bounds, depth)) = stack.pop() {
             if meta == META_INTERIOR {
                 cost += rel(&bounds);
+                collapse += rel(&bounds) * f64::from(build::NODE_COST);
                 let n = &self.nodes[child as usize];
                 for i in 0..WIDTH {
                     if n.meta[i] != META_EMPTY {
@@ -462,10 +469,12 @@ impl Bvh {
                 s.max_depth = s.max_depth.max(depth);
                 s.leaf_size_histogram[count] += 1;
                 cost += rel(&bounds) * count as f64;
+                collapse += rel(&bounds) * f64::from(build::leaf_cost(count as u32));
             }
         }
         s.nodes = s.interior_nodes + s.leaves;
         s.sah_cost = cost as f32;
+        s.collapse_cost = collapse as f32;
         s
     }
 

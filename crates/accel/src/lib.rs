@@ -36,9 +36,9 @@
 //!   one record per primitive: a triangle's three vertices, or a sphere as centre, radius and a
 //!   NaN marker. One record of padding follows the last leaf. A `u32` map back to the input
 //!   indices is read once per query, for the final hit. With the default options the dragon
-//!   (100k triangles) takes about 67 bytes per triangle in all: ~27 for nodes, 36 + 4 for
-//!   primitives and ids (the 4-wide tree of earlier versions took ~60: the 8-wide nodes near
-//!   the leaves are about half empty).
+//!   (100k triangles) takes about 57.5 bytes per triangle in all: ~17.5 for nodes, 36 + 4 for
+//!   primitives and ids (the greedy collapse of earlier versions left the nodes near the
+//!   leaves half empty: ~27 for nodes, 67 in all).
 //!
 //! # Traversal
 //! A fixed stack of `(child, meta, entry distance)` (seven entries per level, in three arrays).
@@ -83,8 +83,12 @@
 //! `rayon::join`, bounded by the tree depth; smaller ranges are built on one thread with an
 //! explicit work stack. The whole binary tree is written into one array of `2n − 1` nodes for
 //! `n` primitives, each parallel half into its own part (relative child offsets, so the gaps a
-//! subtree leaves unused cost nothing but memory). The binary tree is then collapsed into 8-wide nodes (each node repeatedly
-//! opens its largest-area interior child) with another explicit stack.
+//! subtree leaves unused cost nothing but memory). The binary tree is then collapsed into 8-wide
+//! nodes by the dynamic program of Ylitie, Karras and Laine (2017): for every binary node and
+//! every number of slots from one to eight, the least SAH cost of its subtree (a leaf of all its
+//! primitives when they fit in one, an 8-wide node, or its children sharing the slots), so nodes
+//! fill their slots where that pays and small subtrees become one leaf; the nodes are then
+//! emitted with another explicit stack.
 //!
 //! # Example
 //! ```

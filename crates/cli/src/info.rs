@@ -55,6 +55,11 @@ pub fn run(args: &InfoArgs) -> Result<()> {
         s.leaf_size_histogram.iter().enumerate().filter(|(_, n)| **n > 0).map(|(k, n)| format!("{k}:{n}")).collect();
     outln!(out, "leaf sizes  {}", hist.join(" "));
     outln!(out, "SAH cost    {:.3} (C_trav = 1, C_isect = 1, relative to the root's area)", s.sah_cost);
+    outln!(
+        out,
+        "build cost  {:.3} (the collapse's weights: 1 per 8-wide node; a leaf 1 per group of 4 + 0.05 per primitive)",
+        s.collapse_cost
+    );
     let per = |b: usize| b as f64 / prims.max(1) as f64;
     outln!(
         out,
