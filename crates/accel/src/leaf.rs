@@ -50,7 +50,10 @@ pub(crate) struct Woop4 {
     kx: usize,
     ky: usize,
     kz: usize,
-    o: [std::arch::x86_64::__m128; 3],
+    /// The origin's coordinates on the axes `kx`, `ky`, `kz`, broadcast.
+    ox: std::arch::x86_64::__m128,
+    oy: std::arch::x86_64::__m128,
+    oz: std::arch::x86_64::__m128,
     sx: std::arch::x86_64::__m128,
     sy: std::arch::x86_64::__m128,
     sz: std::arch::x86_64::__m128,
@@ -67,7 +70,9 @@ impl Woop4 {
                 kx: wt.kx,
                 ky: wt.ky,
                 kz: wt.kz,
-                o: [_mm_set1_ps(wt.o[0]), _mm_set1_ps(wt.o[1]), _mm_set1_ps(wt.o[2])],
+                ox: _mm_set1_ps(wt.ox),
+                oy: _mm_set1_ps(wt.oy),
+                oz: _mm_set1_ps(wt.oz),
                 sx: _mm_set1_ps(wt.sx),
                 sy: _mm_set1_ps(wt.sy),
                 sz: _mm_set1_ps(wt.sz),
@@ -103,7 +108,7 @@ impl Woop4 {
                     debug_assert!(soa_offset(count, start, v, k) + 4 <= leaf.len());
                     _mm_loadu_ps(leaf.as_ptr().add(soa_offset(count, start, v, k)))
                 };
-                let (ox, oy, oz) = (self.o[kx], self.o[ky], self.o[kz]);
+                let (ox, oy, oz) = (self.ox, self.oy, self.oz);
                 let az = _mm_sub_ps(row(0, kz), oz);
                 let bz = _mm_sub_ps(row(1, kz), oz);
                 let cz = _mm_sub_ps(row(2, kz), oz);

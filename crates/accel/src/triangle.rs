@@ -13,7 +13,11 @@ use pathtracer_math::{Ray, Vec3};
 /// Per-ray constants of the watertight test (the permutation and the shear).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct WatertightRay {
-    pub(crate) o: [f32; 3],
+    /// The origin's coordinates on the axes `kx`, `ky`, `kz` (permuted once per ray, so the
+    /// tests index only the vertices by the permutation).
+    pub(crate) ox: f32,
+    pub(crate) oy: f32,
+    pub(crate) oz: f32,
     pub(crate) kx: usize,
     pub(crate) ky: usize,
     pub(crate) kz: usize,
@@ -52,7 +56,7 @@ impl WatertightRay {
             std::mem::swap(&mut kx, &mut ky);
         }
         let sz = 1.0 / d[kz];
-        Some(Self { o: ray.o.to_array(), kx, ky, kz, sx: d[kx] * sz, sy: d[ky] * sz, sz })
+        Some(Self { ox: o[kx], oy: o[ky], oz: o[kz], kx, ky, kz, sx: d[kx] * sz, sy: d[ky] * sz, sz })
     }
 
     /// The test itself: `(t, u, v)` with `t_min < t < t_max`, `u`/`v` the barycentrics of
@@ -73,17 +77,17 @@ impl WatertightRay {
         t_max: f32,
     ) -> Option<(f32, f32, f32)> {
         let (kx, ky, kz) = (self.kx, self.ky, self.kz);
-        let o = &self.o;
+        let (ox, oy, oz) = (self.ox, self.oy, self.oz);
         // Components are read straight from memory by (per-ray) index; indexing a local array
         // or a `Vec3` by a runtime index would go through the stack or a branch.
         // Vertices relative to the ray origin, then sheared into ray space.
-        let (az, bz, cz) = (p0[kz] - o[kz], p1[kz] - o[kz], p2[kz] - o[kz]);
-        let ax = (p0[kx] - o[kx]) - self.sx * az;
-        let ay = (p0[ky] - o[ky]) - self.sy * az;
-        let bx = (p1[kx] - o[kx]) - self.sx * bz;
-        let by = (p1[ky] - o[ky]) - self.sy * bz;
-        let cx = (p2[kx] - o[kx]) - self.sx * cz;
-        let cy = (p2[ky] - o[ky]) - self.sy * cz;
+        let (az, bz, cz) = (p0[kz] - oz, p1[kz] - oz, p2[kz] - oz);
+        let ax = (p0[kx] - ox) - self.sx * az;
+        let ay = (p0[ky] - oy) - self.sy * az;
+        let bx = (p1[kx] - ox) - self.sx * bz;
+        let by = (p1[ky] - oy) - self.sy * bz;
+        let cx = (p2[kx] - ox) - self.sx * cz;
+        let cy = (p2[ky] - oy) - self.sy * cz;
         // Scaled barycentrics: U for v0 (edge v1→v2), V for v1, W for v2.
         let mut eu = cx * by - cy * bx;
         let mut ev = ax * cy - ay * cx;
