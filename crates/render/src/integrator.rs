@@ -557,7 +557,10 @@ impl Integrator<'_> {
         if ls.pdf <= 0.0 || ls.li == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        let f = bsdf.f(wo, ls.wi) * bsdf.abs_cos(ls.wi);
+        // The density too, before the shadow ray: the two share their frame change, which
+        // costs more than the density itself.
+        let (f, p_bsdf) = bsdf.eval_pdf(wo, ls.wi);
+        let f = f * bsdf.abs_cos(ls.wi);
         if f == Vec3::ZERO {
             return Vec3::ZERO;
         }
@@ -566,7 +569,7 @@ impl Integrator<'_> {
         }
         let p_light = p_choose * ls.pdf;
         let weight = match mis_count {
-            Some(n) if !ls.is_delta => power_heuristic(n, p_light, 1.0, bsdf.pdf(wo, ls.wi)),
+            Some(n) if !ls.is_delta => power_heuristic(n, p_light, 1.0, p_bsdf),
             _ => 1.0,
         };
         f * ls.li * weight / p_light

@@ -277,6 +277,17 @@ impl Bxdf {
         }
     }
 
+    /// [`Bxdf::f`] and [`Bxdf::pdf`] together (Mitsuba's `eval_pdf`): the same values, with
+    /// the work they share done once.
+    #[must_use]
+    pub fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        match *self {
+            Self::Diffuse { r } if wo.z * wi.z > 0.0 => (r * FRAC_1_PI, wi.z.abs() * FRAC_1_PI),
+            Self::Diffuse { .. } => (Vec3::ZERO, 0.0),
+            _ => (self.f(wo, wi), self.pdf(wo, wi)),
+        }
+    }
+
     /// Samples `wi` given `wo` (local frame) from uniform numbers: `uc` chooses among lobes
     /// (reflection vs transmission), `u` places the direction.
     #[must_use]
@@ -386,6 +397,17 @@ impl Bsdf {
             return 0.0;
         }
         self.bxdf.pdf(lo, li)
+    }
+
+    /// [`Bsdf::f`] and [`Bsdf::pdf`] together, each exactly as those return it, with the
+    /// frame change and the leak check done once (Mitsuba's `eval_pdf`).
+    #[must_use]
+    pub fn eval_pdf(&self, wo: Vec3, wi: Vec3) -> (Vec3, f32) {
+        let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
+        if !self.admits(wo, wi, lo, li) {
+            return (Vec3::ZERO, 0.0);
+        }
+        self.bxdf.eval_pdf(lo, li)
     }
 
     /// Samples an incident direction (world space) given `wo`; `uc` chooses among lobes, `u`

@@ -413,6 +413,50 @@ fn sampled_f_and_pdf_match_evaluation() {
     }
 }
 
+/// `eval_pdf` returns exactly `(f, pdf)`, bit for bit, for every model (delta ones and black
+/// included) and for world-space BSDFs with tilted shading normals (where the leak check
+/// refuses some pairs): light sampling uses it in their place, so images must not move.
+#[test]
+fn eval_pdf_is_f_and_pdf_exactly() {
+    let mut rng = Pcg32::new(8, 13);
+    let mut models = rough_models();
+    models.extend([
+        Bxdf::Black,
+        Bxdf::Mirror { r: Vec3::ONE },
+        smooth_glass(1.5),
+        Bxdf::Diffuse { r: Vec3::new(0.2, 0.4, 0.8) },
+    ]);
+    let (mut nonzero, mut refused) = (0, 0);
+    for b in &models {
+        for _ in 0..500 {
+            let (wo, wi) = (uniform_sphere(&mut rng), uniform_sphere(&mut rng));
+            let (f, pdf) = b.eval_pdf(wo, wi);
+            assert_eq!(
+                (f.to_array().map(f32::to_bits), pdf.to_bits()),
+                (b.f(wo, wi).to_array().map(f32::to_bits), b.pdf(wo, wi).to_bits()),
+                "{b:?}"
+            );
+            let ng = uniform_sphere(&mut rng);
+            let ns = (ng + 0.5 * uniform_sphere(&mut rng)).normalize();
+            let bsdf = Bsdf::new(*b, ns, ng);
+            let (f, pdf) = bsdf.eval_pdf(wo, wi);
+            let want = (bsdf.f(wo, wi), bsdf.pdf(wo, wi));
+            assert_eq!(
+                (f.to_array().map(f32::to_bits), pdf.to_bits()),
+                (want.0.to_array().map(f32::to_bits), want.1.to_bits()),
+                "{b:?}"
+            );
+            nonzero += usize::from(pdf > 0.0);
+            refused += usize::from(b.pdf(bsdf_local(&bsdf, wo), bsdf_local(&bsdf, wi)) > 0.0 && pdf == 0.0);
+        }
+    }
+    assert!(nonzero > 3000 && refused > 50, "{nonzero} non-zero densities, {refused} refused by the leak check");
+}
+
+fn bsdf_local(b: &Bsdf, w: Vec3) -> Vec3 {
+    pathtracer_math::Frame::from_normal(b.frame.n).to_local(w)
+}
+
 /// f(wo, wi) = f(wi, wo) for reflection; for transmission under radiance transport
 /// f(wo, wi)/η(wo)² = f(wi, wo)/η(wi)² (η(w): the index on w's side).
 #[test]
