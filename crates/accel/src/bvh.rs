@@ -215,15 +215,17 @@ pub(crate) type Prim = [f32; 9];
 
 /// Where coordinate `a` of vertex `v` of triangle `i` lies among the `9 × count` floats of a
 /// leaf of `count` triangles (no spheres): the triangles form groups of four (the last one
-/// `m = count mod 4` if that is not 0), each group nine rows of `m` floats, one per lane
-/// (`v0.x, v0.y, v0.z, v1.x, …, v2.z`). So the four-lane test loads each row with one
+/// `m = count mod 4` if that is not 0), each group nine rows of `m` floats, one per lane,
+/// axis by axis (`v0.x, v1.x, v2.x, v0.y, …, v2.z`: the three rows of an axis are adjacent, so
+/// the test, which reads the axes in a per-ray order, finds them from one offset per axis).
+/// So the four-lane test loads each row with one
 /// unaligned load (the lanes past `m` read the next floats and are ignored), with no
 /// transposition; one record of padding after the last leaf keeps those loads inside the array.
 #[inline(always)]
 pub(crate) fn soa_offset(count: usize, i: usize, v: usize, a: usize) -> usize {
     let g = i / 4;
     let m = (count - 4 * g).min(4);
-    36 * g + (3 * v + a) * m + i % 4
+    36 * g + (3 * a + v) * m + i % 4
 }
 
 /// The vertices of triangle `i` of a leaf of `count` triangles laid out by [`soa_offset`]

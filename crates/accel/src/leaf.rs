@@ -47,9 +47,10 @@ pub(crate) fn leaf_scalar<const ANY: bool>(
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
 pub(crate) struct Woop4 {
-    kx: usize,
-    ky: usize,
-    kz: usize,
+    /// `3·kx`, `3·ky`, `3·kz`: the first row of each axis in a group, in rows.
+    kx3: usize,
+    ky3: usize,
+    kz3: usize,
     /// The origin's coordinates on the axes `kx`, `ky`, `kz`, broadcast.
     ox: std::arch::x86_64::__m128,
     oy: std::arch::x86_64::__m128,
@@ -67,9 +68,9 @@ impl Woop4 {
         // SAFETY: SSE is part of the x86-64 baseline.
         unsafe {
             Self {
-                kx: wt.kx,
-                ky: wt.ky,
-                kz: wt.kz,
+                kx3: 3 * wt.kx,
+                ky3: 3 * wt.ky,
+                kz3: 3 * wt.kz,
                 ox: _mm_set1_ps(wt.ox),
                 oy: _mm_set1_ps(wt.oy),
                 oz: _mm_set1_ps(wt.oz),
@@ -103,21 +104,28 @@ impl Woop4 {
             // `lanes` floats; each load reads four, at most three past the group's last float,
             // which `leaf` holds (see above). SSE/SSE2 are baseline on x86-64.
             let (mask, t, u, v) = unsafe {
-                let (kx, ky, kz) = (self.kx, self.ky, self.kz);
-                let row = |v: usize, k: usize| {
-                    debug_assert!(soa_offset(count, start, v, k) + 4 <= leaf.len());
-                    _mm_loadu_ps(leaf.as_ptr().add(soa_offset(count, start, v, k)))
+                // The group's first float, and the first of each axis's three rows (one row
+                // of `lanes` floats per vertex).
+                let group = leaf.as_ptr().add(9 * start);
+                let axis = |k3: usize| group.add(k3 * lanes);
+                let (px, py, pz) = (axis(self.kx3), axis(self.ky3), axis(self.kz3));
+                debug_assert!([(px, self.kx3), (py, self.ky3), (pz, self.kz3)].iter().all(|&(p, k3)| {
+                    (0..3).all(|v| p.add(v * lanes) == leaf.as_ptr().add(soa_offset(count, start, v, k3 / 3)))
+                }));
+                let row = |p: *const f32, v: usize| {
+                    debug_assert!(p.add(v * lanes).offset_from(leaf.as_ptr()) as usize + 4 <= leaf.len());
+                    _mm_loadu_ps(p.add(v * lanes))
                 };
                 let (ox, oy, oz) = (self.ox, self.oy, self.oz);
-                let az = _mm_sub_ps(row(0, kz), oz);
-                let bz = _mm_sub_ps(row(1, kz), oz);
-                let cz = _mm_sub_ps(row(2, kz), oz);
-                let ax = _mm_sub_ps(_mm_sub_ps(row(0, kx), ox), _mm_mul_ps(self.sx, az));
-                let ay = _mm_sub_ps(_mm_sub_ps(row(0, ky), oy), _mm_mul_ps(self.sy, az));
-                let bx = _mm_sub_ps(_mm_sub_ps(row(1, kx), ox), _mm_mul_ps(self.sx, bz));
-                let by = _mm_sub_ps(_mm_sub_ps(row(1, ky), oy), _mm_mul_ps(self.sy, bz));
-                let cx = _mm_sub_ps(_mm_sub_ps(row(2, kx), ox), _mm_mul_ps(self.sx, cz));
-                let cy = _mm_sub_ps(_mm_sub_ps(row(2, ky), oy), _mm_mul_ps(self.sy, cz));
+                let az = _mm_sub_ps(row(pz, 0), oz);
+                let bz = _mm_sub_ps(row(pz, 1), oz);
+                let cz = _mm_sub_ps(row(pz, 2), oz);
+                let ax = _mm_sub_ps(_mm_sub_ps(row(px, 0), ox), _mm_mul_ps(self.sx, az));
+                let ay = _mm_sub_ps(_mm_sub_ps(row(py, 0), oy), _mm_mul_ps(self.sy, az));
+                let bx = _mm_sub_ps(_mm_sub_ps(row(px, 1), ox), _mm_mul_ps(self.sx, bz));
+                let by = _mm_sub_ps(_mm_sub_ps(row(py, 1), oy), _mm_mul_ps(self.sy, bz));
+                let cx = _mm_sub_ps(_mm_sub_ps(row(px, 2), ox), _mm_mul_ps(self.sx, cz));
+                let cy = _mm_sub_ps(_mm_sub_ps(row(py, 2), oy), _mm_mul_ps(self.sy, cz));
                 let eu = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
                 let ev = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
                 let ew = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));

@@ -31,7 +31,7 @@
 //! - **Primitives**: packed in leaf order, 36 bytes each, every coordinate exactly as given (so
 //!   the watertight test sees the same inputs as [`intersect_triangle`] and returns
 //!   bit-identical hits). A leaf of triangles only is stored for the four-lane leaf test: in
-//!   groups of four triangles, each group as nine rows (`v0.x`, `v0.y`, … `v2.z`) of one float
+//!   groups of four triangles, each group as nine rows (`v0.x`, `v1.x`, `v2.x`, `v0.y`, … `v2.z`) of one float
 //!   per triangle, so each row is one load with no transposition. A leaf holding a sphere keeps
 //!   one record per primitive: a triangle's three vertices, or a sphere as centre, radius and a
 //!   NaN marker. One record of padding follows the last leaf. A `u32` map back to the input
