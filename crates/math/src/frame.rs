@@ -16,6 +16,7 @@ pub struct Frame {
 impl Frame {
     /// A frame around the unit vector `n` (Duff et al. 2017, "Building an orthonormal basis,
     /// revisited", branchless and continuous except at `n.z = −1`'s sign flip).
+    #[inline]
     #[must_use]
     pub fn from_normal(n: Vec3) -> Self {
         let sign = 1.0f32.copysign(n.z);

@@ -25,6 +25,7 @@ fn turn_fraction(x: f32, y: f32) -> f32 {
 /// from a short polynomial (`sin_cos_quarter`) instead of the general-range `sin`/`cos`,
 /// several times cheaper; the points agree with the trigonometric map to within 2·10⁻⁷.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_disk_concentric(u: Vec2) -> Vec2 {
     let o = 2.0 * u - Vec2::ONE;
     if o.x == 0.0 && o.y == 0.0 {
@@ -54,12 +55,14 @@ fn sin_cos_quarter(x: f32) -> (f32, f32) {
 
 /// Density of [`square_to_uniform_disk_concentric`] per unit area: 1/π inside the disk.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_disk_concentric_pdf(p: Vec2) -> f32 {
     if p.length_squared() <= 1.0 { FRAC_1_PI } else { 0.0 }
 }
 
 /// Inverse of [`square_to_uniform_disk_concentric`] (Shirley and Chiu 1997, §3).
 #[must_use]
+#[inline]
 pub fn invert_uniform_disk_concentric(p: Vec2) -> Vec2 {
     let r = p.length();
     let mut phi = p.y.atan2(p.x);
@@ -83,6 +86,7 @@ pub fn invert_uniform_disk_concentric(p: Vec2) -> Vec2 {
 /// the concentric map it tears the square apart at φ = 0; Heitz's visible-normal sampling
 /// squashes its y coordinate, which needs the polar form.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_disk_polar(u: Vec2) -> Vec2 {
     let r = u.x.sqrt();
     let phi = TAU * u.y;
@@ -91,18 +95,21 @@ pub fn square_to_uniform_disk_polar(u: Vec2) -> Vec2 {
 
 /// Density of [`square_to_uniform_disk_polar`] per unit area: 1/π inside the disk.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_disk_polar_pdf(p: Vec2) -> f32 {
     square_to_uniform_disk_concentric_pdf(p)
 }
 
 /// Inverse of [`square_to_uniform_disk_polar`].
 #[must_use]
+#[inline]
 pub fn invert_uniform_disk_polar(p: Vec2) -> Vec2 {
     Vec2::new(p.length_squared(), turn_fraction(p.x, p.y))
 }
 
 /// Uniform directions on the unit sphere: z = 1 − 2u.x, φ = 2π u.y.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
     let z = 1.0 - 2.0 * u.x;
     let r = (1.0 - z * z).max(0.0).sqrt();
@@ -112,18 +119,21 @@ pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
 
 /// Density of [`square_to_uniform_sphere`] per unit solid angle: 1/4π.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_sphere_pdf(_w: Vec3) -> f32 {
     1.0 / (4.0 * PI)
 }
 
 /// Inverse of [`square_to_uniform_sphere`] for a unit direction.
 #[must_use]
+#[inline]
 pub fn invert_uniform_sphere(w: Vec3) -> Vec2 {
     Vec2::new(0.5 * (1.0 - w.z), turn_fraction(w.x, w.y))
 }
 
 /// Uniform directions on the hemisphere z > 0: z = u.x, φ = 2π u.y.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_hemisphere(u: Vec2) -> Vec3 {
     let z = u.x;
     let r = (1.0 - z * z).max(0.0).sqrt();
@@ -133,12 +143,14 @@ pub fn square_to_uniform_hemisphere(u: Vec2) -> Vec3 {
 
 /// Density of [`square_to_uniform_hemisphere`] per unit solid angle: 1 / 2π.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_hemisphere_pdf(w: Vec3) -> f32 {
     if w.z >= 0.0 { 0.5 * FRAC_1_PI } else { 0.0 }
 }
 
 /// Inverse of [`square_to_uniform_hemisphere`] for a unit direction with z ≥ 0.
 #[must_use]
+#[inline]
 pub fn invert_uniform_hemisphere(w: Vec3) -> Vec2 {
     Vec2::new(w.z, turn_fraction(w.x, w.y))
 }
@@ -146,6 +158,7 @@ pub fn invert_uniform_hemisphere(w: Vec3) -> Vec2 {
 /// Cosine-weighted directions on the hemisphere z > 0 (Malley's method: the concentric disk
 /// lifted onto the hemisphere).
 #[must_use]
+#[inline]
 pub fn square_to_cosine_hemisphere(u: Vec2) -> Vec3 {
     let d = square_to_uniform_disk_concentric(u);
     let z = (1.0 - d.length_squared()).max(0.0).sqrt();
@@ -154,12 +167,14 @@ pub fn square_to_cosine_hemisphere(u: Vec2) -> Vec3 {
 
 /// Density of [`square_to_cosine_hemisphere`] per unit solid angle: cos θ / π.
 #[must_use]
+#[inline]
 pub fn square_to_cosine_hemisphere_pdf(w: Vec3) -> f32 {
     if w.z > 0.0 { w.z * FRAC_1_PI } else { 0.0 }
 }
 
 /// Inverse of [`square_to_cosine_hemisphere`] for a unit direction with z ≥ 0.
 #[must_use]
+#[inline]
 pub fn invert_cosine_hemisphere(w: Vec3) -> Vec2 {
     invert_uniform_disk_concentric(Vec2::new(w.x, w.y))
 }
@@ -167,6 +182,7 @@ pub fn invert_cosine_hemisphere(w: Vec3) -> Vec2 {
 /// Uniform directions in the cone of directions within θ_max of +z, given cos θ_max:
 /// cos θ = 1 − u.x (1 − cos θ_max), φ = 2π u.y.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
     let cos_t = 1.0 - u.x * (1.0 - cos_max);
     let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
@@ -177,12 +193,14 @@ pub fn square_to_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
 /// Density of [`square_to_uniform_cone`] per unit solid angle: 1 / (2π (1 − cos θ_max)) inside
 /// the cone, 0 outside.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_cone_pdf(w: Vec3, cos_max: f32) -> f32 {
     if w.z >= cos_max { 1.0 / (TAU * (1.0 - cos_max)) } else { 0.0 }
 }
 
 /// Inverse of [`square_to_uniform_cone`] for a unit direction inside the cone.
 #[must_use]
+#[inline]
 pub fn invert_uniform_cone(w: Vec3, cos_max: f32) -> Vec2 {
     Vec2::new((1.0 - w.z) / (1.0 - cos_max), turn_fraction(w.x, w.y))
 }
@@ -190,6 +208,7 @@ pub fn invert_uniform_cone(w: Vec3, cos_max: f32) -> Vec2 {
 /// Uniform points of a triangle, as barycentrics `(b0, b1, b2)` of its vertices (the
 /// square-root parametrisation): with s = √u.x, `(1 − s, s·u.y, s·(1 − u.y))`.
 #[must_use]
+#[inline]
 pub fn square_to_uniform_triangle(u: Vec2) -> Vec3 {
     let s = u.x.sqrt();
     Vec3::new(1.0 - s, u.y * s, s * (1.0 - u.y))
@@ -198,12 +217,14 @@ pub fn square_to_uniform_triangle(u: Vec2) -> Vec3 {
 /// Density of [`square_to_uniform_triangle`] per unit area of the barycentric plane `(b1, b2)`:
 /// 2 inside the triangle `b1, b2 ≥ 0, b1 + b2 ≤ 1` (a triangle of area A has density 1/A).
 #[must_use]
+#[inline]
 pub fn square_to_uniform_triangle_pdf(b: Vec3) -> f32 {
     if b.y >= 0.0 && b.z >= 0.0 && b.y + b.z <= 1.0 { 2.0 } else { 0.0 }
 }
 
 /// Inverse of [`square_to_uniform_triangle`].
 #[must_use]
+#[inline]
 pub fn invert_uniform_triangle(b: Vec3) -> Vec2 {
     let s = 1.0 - b.x;
     Vec2::new(s * s, if s > 0.0 { b.y / s } else { 0.0 })
