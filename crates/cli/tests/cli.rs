@@ -727,3 +727,28 @@ fn the_quick_start_scene_is_seen_by_its_own_camera_not_cs184_framing() {
     let diagonal = (0.556f64.powi(2) + 0.5488f64.powi(2) + 0.5592f64.powi(2)).sqrt();
     assert!((eye_distance - 1.5 * diagonal).abs() < 1e-3, "cornell.dae keeps CS184's framing: {framed:?}");
 }
+
+/// `info` prints the tree's figures: nodes and leaves, both costs, memory per primitive that
+/// adds up, for both builders.
+#[test]
+fn info_reports_the_tree_and_its_costs() {
+    let dir = tmp_dir("info");
+    let scene = cornell();
+    for bvh in ["sah", "midpoint"] {
+        let out = pathtracer(&dir, &["info", scene.as_str(), "--bvh", bvh]);
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        let field = |name: &str| -> Vec<f64> {
+            let line = text.lines().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("no {name} line:\n{text}"));
+            line[name.len()..]
+                .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+                .filter_map(|w| w.parse().ok())
+                .collect()
+        };
+        let (nodes, sah, cost, mem) = (field("nodes"), field("SAH cost"), field("build cost"), field("memory"));
+        assert!(nodes[0] > nodes[1] && nodes[1] >= 1.0, "{text}");
+        assert!(sah[0] >= 1.0 && cost[0] > 0.0, "{text}");
+        // total = nodes + primitive data (one decimal each)
+        assert!((mem[0] - mem[1] - mem[2]).abs() <= 0.11 && mem[0] < 200.0, "{text}");
+    }
+}
