@@ -557,9 +557,10 @@ impl Integrator<'_> {
         if ls.pdf <= 0.0 || ls.li == Vec3::ZERO {
             return Vec3::ZERO;
         }
-        // The density too, before the shadow ray: the two share their frame change, which
-        // costs more than the density itself.
-        let (f, p_bsdf) = bsdf.eval_pdf(wo, ls.wi);
+        // The density too where MIS needs it, before the shadow ray: the two share their frame
+        // change, which costs more than a diffuse density itself.
+        let (f, p_bsdf) =
+            if mis_count.is_some() && !ls.is_delta { bsdf.eval_pdf(wo, ls.wi) } else { (bsdf.f(wo, ls.wi), 0.0) };
         let f = f * bsdf.abs_cos(ls.wi);
         if f == Vec3::ZERO {
             return Vec3::ZERO;
