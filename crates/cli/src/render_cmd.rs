@@ -85,7 +85,7 @@ pub struct RenderArgs {
     #[arg(short = 'r', long = "resolution", num_args = 2, value_names = ["W", "H"], default_values_t = [800, 600], allow_negative_numbers = true, value_parser = count)]
     pub resolution: Vec<u32>,
 
-    /// Output image (`.png` or `.exr`) [default: `<scene name>.png`]. `-o`/`--outfile` as in pbrt.
+    /// Output image (`.png` or `.exr`; default `<scene name>.png`). `-o`/`--outfile` as in pbrt.
     #[arg(short = 'f', long = "output", visible_short_alias = 'o', visible_alias = "outfile", value_name = "FILE")]
     pub output: Option<PathBuf>,
 

@@ -6,8 +6,8 @@
 //! triangles, solid angle for directions. Directions are in a local frame whose z axis is the
 //! pole (the normal, or a cone's axis); φ is measured from +x towards +y.
 //!
-//! Every warp is tested by χ² against its density ([`crate::testing::chi2`]) and every inverse by
-//! a round trip.
+//! Every warp is tested by χ² against its density (`testing::chi2`, behind the `testing`
+//! feature) and every inverse by a round trip.
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI, TAU};
 

@@ -55,8 +55,8 @@ impl Job {
         (done, u64::from(w) * u64::from(h) * u64::from(self.settings.spp))
     }
 
-    /// Renders in progressive passes until every pixel holds [`RenderSettings::spp`]
-    /// (`pathtracer_render::RenderSettings`) samples or adaptive sampling stopped it, or until
+    /// Renders in progressive passes until every pixel holds
+    /// [`RenderSettings::spp`](pathtracer_render::RenderSettings::spp) samples or adaptive sampling stopped it, or until
     /// `cancel` is set (then the tiles in flight finish their pass, within a fraction of a
     /// second, and the film keeps every sample taken). `progress` is called after every tile.
     /// With [`JobDesc::checkpoint`](crate::JobDesc::checkpoint), the output is written (with

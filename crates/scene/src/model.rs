@@ -220,7 +220,7 @@ pub struct Material {
     /// OBJ (`Ke`) and glTF (`emissiveFactor`) give surfaces that both reflect and emit.
     pub emission: Vec3,
     /// A base-colour texture (glTF `baseColorTexture`, OBJ `map_Kd`, native `texture`): the
-    /// renderer multiplies the diffuse reflectance of `kind` by [`Texture::sample`] at the hit's
+    /// renderer multiplies the diffuse reflectance of `kind` by [`Texture::sample`](crate::Texture::sample) at the hit's
     /// uv ([`Mesh::uvs`]); surfaces without uvs sample uv (0, 0). Shared, as textures are big.
     pub base_color_texture: Option<std::sync::Arc<crate::texture::Texture>>,
 }

@@ -152,7 +152,7 @@ pub struct Settings {
     pub max_depth: u32,
     /// Samples per area light.
     pub light_samples: u32,
-    /// Sampler name (one of [`SAMPLERS`]).
+    /// Sampler name (one of [`sampler_names`]).
     pub sampler: String,
     /// Thin-lens radius (0: pinhole).
     pub lens_radius: f32,

@@ -376,8 +376,9 @@ impl Bsdf {
         reflect == (lo.z * li.z > 0.0)
     }
 
-    /// f(wo, wi) for world-space directions, without the cosine (zero for pairs that
-    /// [`Bsdf::admits`] refuses).
+    /// f(wo, wi) for world-space directions, without the cosine (zero for pairs the leak check
+    /// refuses: for a reflection-only model, those that the geometric normal and the shading
+    /// frame disagree on, one seeing a reflection and the other a transmission).
     #[must_use]
     pub fn f(&self, wo: Vec3, wi: Vec3) -> Vec3 {
         let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));
@@ -388,7 +389,7 @@ impl Bsdf {
     }
 
     /// Density of sampling `wi` (world space) given `wo`, per solid angle: zero where
-    /// [`Bsdf::sample_f`] never returns `wi` (the pairs [`Bsdf::admits`] refuses), so that it
+    /// [`Bsdf::sample_f`] never returns `wi` (the pairs the leak check of [`Bsdf::f`] refuses), so that it
     /// agrees with what sampling does and with [`Bsdf::f`].
     #[must_use]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
@@ -411,7 +412,7 @@ impl Bsdf {
     }
 
     /// Samples an incident direction (world space) given `wo`; `uc` chooses among lobes, `u`
-    /// places the direction. Samples that [`Bsdf::admits`] refuses are `None`.
+    /// places the direction. Samples that the leak check of [`Bsdf::f`] refuses are `None`.
     #[must_use]
     pub fn sample_f(&self, wo: Vec3, uc: f32, u: Vec2) -> Option<BsdfSample> {
         let lo = self.frame.to_local(wo);

@@ -27,8 +27,8 @@ const SUB_ORDER_BITS: u32 = 7;
 /// cut into N strata.
 ///
 /// The permutations are read from tables made once per job from the seed and N: a few random
-/// orders (Fisher–Yates) of the m·n cells and of the N strata ([`ORDER_BITS`]) and more of the
-/// rows and of the columns ([`SUB_ORDER_BITS`]), each taken as a cycle. Each (pixel, dimension) picks one order of each kind and a uniformly
+/// orders (Fisher–Yates) of the m·n cells and of the N strata (`2^ORDER_BITS`) and more of the
+/// rows and of the columns (`2^SUB_ORDER_BITS`), each taken as a cycle. Each (pixel, dimension) picks one order of each kind and a uniformly
 /// random starting position in it (hashes of seed, pixel, generation and dimension): sample r
 /// of the pixel takes the cell at position k + r of the picked cells' cycle, and σ and τ are
 /// the picked row and column cycles read from their own starting positions. So every sample is
