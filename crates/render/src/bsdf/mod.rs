@@ -389,8 +389,8 @@ impl Bsdf {
     }
 
     /// Density of sampling `wi` (world space) given `wo`, per solid angle: zero where
-    /// [`Bsdf::sample_f`] never returns `wi` (the pairs the leak check of [`Bsdf::f`] refuses), so that it
-    /// agrees with what sampling does and with [`Bsdf::f`].
+    /// [`Bsdf::sample_f`] never returns `wi` (the pairs the leak check of [`Bsdf::f`] refuses),
+    /// so that it agrees with what sampling does and with [`Bsdf::f`].
     #[must_use]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let (lo, li) = (self.frame.to_local(wo), self.frame.to_local(wi));

@@ -447,14 +447,10 @@ fn eval_pdf_is_f_and_pdf_exactly() {
                 "{b:?}"
             );
             nonzero += usize::from(pdf > 0.0);
-            refused += usize::from(b.pdf(bsdf_local(&bsdf, wo), bsdf_local(&bsdf, wi)) > 0.0 && pdf == 0.0);
+            refused += usize::from(b.pdf(bsdf.frame.to_local(wo), bsdf.frame.to_local(wi)) > 0.0 && pdf == 0.0);
         }
     }
     assert!(nonzero > 3000 && refused > 50, "{nonzero} non-zero densities, {refused} refused by the leak check");
-}
-
-fn bsdf_local(b: &Bsdf, w: Vec3) -> Vec3 {
-    pathtracer_math::Frame::from_normal(b.frame.n).to_local(w)
 }
 
 /// f(wo, wi) = f(wi, wo) for reflection; for transmission under radiance transport
