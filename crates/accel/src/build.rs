@@ -11,7 +11,7 @@
 //! [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit work stack.
 use crate::bvh::{
     BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node,
-    SplitMethod, WIDTH, pack, to_soa,
+    SplitMethod, WIDTH, is_sphere, pack, to_soa,
 };
 use crate::shape::Shape;
 use rayon::prelude::*;
@@ -296,37 +296,40 @@ impl Binning {
 /// Ranges of at least this many primitives are binned into two sets of bins ([`Bins::fill`]).
 const TWO_SETS: usize = 32;
 
-/// SAH bins: `3 × bins` boxes and counts (axis-major).
+/// SAH bins: `3 × bins` boxes and counts, bin-major (`boxes[3·i + axis]` is bin `i` of
+/// `axis`; `counts[i]` holds the counts of bin `i` on the three axes, the fourth lane 0), so
+/// that the sweep reads the three axes' bin `i` together.
 #[derive(Clone)]
 struct Bins {
     boxes: Vec<Aabb>,
-    counts: Vec<u32>,
+    counts: Vec<[u32; 4]>,
 }
 
 impl Bins {
     fn new(n: usize) -> Bins {
-        Bins { boxes: vec![Aabb::EMPTY; 3 * n], counts: vec![0; 3 * n] }
+        Bins { boxes: vec![Aabb::EMPTY; 3 * n], counts: vec![[0; 4]; n] }
     }
 
-    /// Empties the first `3 × nb` bins (the ones used with `nb` bins per axis).
+    /// Empties the first `nb` bins of each axis (the ones used with `nb` bins per axis).
     fn clear(&mut self, nb: usize) {
         self.boxes[..3 * nb].fill(Aabb::EMPTY);
-        self.counts[..3 * nb].fill(0);
+        self.counts[..nb].fill([0; 4]);
     }
 
     #[inline(always)]
     fn add(&mut self, p: &PrimRef, binning: &Binning) {
         let nb = binning.n;
-        debug_assert!(self.boxes.len() >= 3 * nb && self.counts.len() >= 3 * nb);
+        debug_assert!(self.boxes.len() >= 3 * nb && self.counts.len() >= nb);
         let b = binning.bins(p).to_indices();
         for (axis, &bin) in b.iter().take(3).enumerate() {
-            let k = axis * nb + bin as usize;
-            debug_assert!((bin as usize) < nb);
-            // SAFETY: `Binning::bins` clamps every lane to `0 ..= nb − 1`, so `k < 3 · nb`,
-            // and both arrays hold at least `3 · nb` bins (`Bins::new` with at least `nb`).
+            let bin = bin as usize;
+            debug_assert!(bin < nb);
+            // SAFETY: `Binning::bins` clamps every lane to `0 ..= nb − 1`, so `bin < nb` and
+            // `3·bin + axis < 3·nb`; the arrays hold at least `nb` bins (`Bins::new` with at
+            // least `nb`).
             unsafe {
-                self.boxes.get_unchecked_mut(k).grow(p.lo, p.hi);
-                *self.counts.get_unchecked_mut(k) += 1;
+                self.boxes.get_unchecked_mut(3 * bin + axis).grow(p.lo, p.hi);
+                self.counts.get_unchecked_mut(bin)[axis] += 1;
             }
         }
     }
@@ -357,7 +360,11 @@ impl Bins {
         }
         for k in 0..3 * nb {
             self.boxes[k] = self.boxes[k].union(&alt.boxes[k]);
-            self.counts[k] += alt.counts[k];
+        }
+        for i in 0..nb {
+            for a in 0..3 {
+                self.counts[i][a] += alt.counts[i][a];
+            }
         }
     }
 
@@ -366,7 +373,9 @@ impl Bins {
             *a = a.union(b);
         }
         for (a, b) in self.counts.iter_mut().zip(&o.counts) {
-            *a += b;
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
         }
         self
     }
@@ -414,7 +423,7 @@ struct Builder {
     scratch: Bins,
     /// The second set of bins of [`Bins::fill`].
     scratch_alt: Bins,
-    right_cost: Vec<f32>,
+    right_cost: Vec<V4>,
 }
 
 /// The decision for one range.
@@ -449,7 +458,7 @@ impl Builder {
             bins: self.bins,
             scratch: Bins::new(self.bins),
             scratch_alt: Bins::new(self.bins),
-            right_cost: vec![0.0; self.bins],
+            right_cost: vec![V4([0.0; 4]); self.bins],
         }
     }
 
@@ -525,33 +534,157 @@ impl Builder {
             }
         };
         let ext = info.centroids.extent();
-        let inv_area = 1.0 / area;
-        let mut best: Option<(f32, usize, usize)> = None;
-        for (axis, &e) in ext.iter().enumerate() {
-            if e <= 0.0 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: SSE2 is part of the x86-64 baseline.
+            unsafe { sweep_sse(bins, nb, ext, area, &mut self.right_cost) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        sweep_scalar(bins, nb, ext, area, &mut self.right_cost)
+    }
+}
+
+/// The SAH sweep over filled bins: the cheapest split as `(cost, axis, last bin of the left
+/// side)`, axis by axis and bin by bin, the first of equal costs winning; axes whose centroid
+/// extent `ext` is not positive are skipped. `right_cost` is scratch of `nb` or more entries
+/// (lane `axis` of entry `i`: the right side's cost of a split after bin `i`). The
+/// definition the SSE sweep is tested against (and the sweep on other CPUs).
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn sweep_scalar(
+    bins: &Bins,
+    nb: usize,
+    ext: [f32; 3],
+    area: f32,
+    right_cost: &mut [V4],
+) -> Option<(f32, usize, usize)> {
+    let inv_area = 1.0 / area;
+    let mut best: Option<(f32, usize, usize)> = None;
+    for (axis, &e) in ext.iter().enumerate() {
+        if e <= 0.0 {
+            continue;
+        }
+        let boxes = |i: usize| &bins.boxes[3 * i + axis];
+        let counts = |i: usize| bins.counts[i][axis];
+        // right_cost[i] = SA(bins i+1..) · N(bins i+1..), for splits after bin i.
+        let (mut rb, mut rn) = (Aabb::EMPTY, 0u32);
+        for i in (1..nb).rev() {
+            rb = rb.union(boxes(i));
+            rn += counts(i);
+            right_cost[i - 1].0[axis] = if rn > 0 { rb.area() * rn as f32 } else { f32::NAN };
+        }
+        let (mut lb, mut ln) = (Aabb::EMPTY, 0u32);
+        for (i, rc) in right_cost.iter().enumerate().take(nb - 1) {
+            lb = lb.union(boxes(i));
+            ln += counts(i);
+            let right = rc.0[axis];
+            if ln == 0 || right.is_nan() {
                 continue;
             }
-            let boxes = &bins.boxes[axis * nb..(axis + 1) * nb];
-            let counts = &bins.counts[axis * nb..(axis + 1) * nb];
-            // right_cost[i] = SA(bins i+1..) · N(bins i+1..), for splits after bin i.
-            let (mut rb, mut rn) = (Aabb::EMPTY, 0u32);
-            for i in (1..nb).rev() {
-                rb = rb.union(&boxes[i]);
-                rn += counts[i];
-                self.right_cost[i - 1] = if rn > 0 { rb.area() * rn as f32 } else { f32::NAN };
+            let cost = C_TRAV + C_ISECT * (lb.area() * ln as f32 + right) * inv_area;
+            if best.is_none_or(|(c, _, _)| cost < c) {
+                best = Some((cost, axis, i));
             }
-            let (mut lb, mut ln) = (Aabb::EMPTY, 0u32);
-            for i in 0..nb - 1 {
-                lb = lb.union(&boxes[i]);
-                ln += counts[i];
-                let right = self.right_cost[i];
-                if ln == 0 || right.is_nan() {
-                    continue;
-                }
-                let cost = C_TRAV + C_ISECT * (lb.area() * ln as f32 + right) * inv_area;
-                if best.is_none_or(|(c, _, _)| cost < c) {
-                    best = Some((cost, axis, i));
-                }
+        }
+    }
+    best
+}
+
+/// [`sweep_scalar`] with the three axes in the lanes of SSE registers: the same operations
+/// in the same order on each lane (the areas of the three axes' boxes from one transposition
+/// of their extents), so the same costs to the bit and the same winner.
+///
+/// # Safety
+/// SSE2 must be available (it is on every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+unsafe fn sweep_sse(bins: &Bins, nb: usize, ext: [f32; 3], area: f32, right: &mut [V4]) -> Option<(f32, usize, usize)> {
+    use std::arch::x86_64::*;
+    /// The surface areas of the three boxes (lanes 0–2; 0 for an empty box), as
+    /// [`Aabb::area`] computes each.
+    #[inline(always)]
+    unsafe fn areas(b: &[Aabb; 3]) -> __m128 {
+        // SAFETY: SSE is baseline; `V4` is 16-byte aligned.
+        unsafe {
+            let d = |b: &Aabb| _mm_sub_ps(_mm_load_ps(b.hi.0.as_ptr()), _mm_load_ps(b.lo.0.as_ptr()));
+            let (dx, dy, dz) = (d(&b[0]), d(&b[1]), d(&b[2]));
+            // Rows of the extents: x = [dx.x, dy.x, dz.x, ·], and so on.
+            let xy_lo = _mm_unpacklo_ps(dx, dy); // dx.x dy.x dx.y dy.y
+            let xy_hi = _mm_unpackhi_ps(dx, dy); // dx.z dy.z · ·
+            let z_lo = _mm_unpacklo_ps(dz, dz); // dz.x dz.x dz.y dz.y
+            let z_hi = _mm_unpackhi_ps(dz, dz); // dz.z dz.z · ·
+            let x = _mm_movelh_ps(xy_lo, z_lo);
+            let y = _mm_movehl_ps(z_lo, xy_lo);
+            let z = _mm_movelh_ps(xy_hi, z_hi);
+            let a = _mm_add_ps(_mm_add_ps(_mm_mul_ps(x, y), _mm_mul_ps(y, z)), _mm_mul_ps(z, x));
+            let a = _mm_mul_ps(_mm_set1_ps(2.0), a);
+            // An empty box has a negative extent: area 0.
+            _mm_andnot_ps(_mm_cmplt_ps(x, _mm_setzero_ps()), a)
+        }
+    }
+    debug_assert!(right.len() >= nb && bins.counts.len() >= nb);
+    // SAFETY (whole body): SSE2 is baseline; `V4` is 16-byte aligned; loads of `[u32; 4]`
+    // are unaligned loads.
+    unsafe {
+        let count = |i: usize| _mm_loadu_si128(bins.counts[i].as_ptr().cast());
+        let nan = _mm_set1_ps(f32::NAN);
+        let zero = _mm_setzero_si128();
+        let mut rb = [Aabb::EMPTY; 3];
+        let mut rn = zero;
+        for i in (1..nb).rev() {
+            for (a, b) in rb.iter_mut().enumerate() {
+                *b = b.union(&bins.boxes[3 * i + a]);
+            }
+            rn = _mm_add_epi32(rn, count(i));
+            let cost = _mm_mul_ps(areas(&rb), _mm_cvtepi32_ps(rn));
+            // `rn > 0` (counts stay below 2^31); NaN marks an empty right side.
+            let empty = _mm_castsi128_ps(_mm_cmpeq_epi32(rn, zero));
+            let r = _mm_or_ps(_mm_andnot_ps(empty, cost), _mm_and_ps(empty, nan));
+            _mm_store_ps(right[i - 1].0.as_mut_ptr(), r);
+        }
+        let inv_area = _mm_set1_ps(1.0 / area);
+        let axis_ok = _mm_castsi128_ps(_mm_setr_epi32(
+            -i32::from(ext[0] > 0.0),
+            -i32::from(ext[1] > 0.0),
+            -i32::from(ext[2] > 0.0),
+            0,
+        ));
+        let mut best_cost = _mm_setzero_ps();
+        let mut best_bin = zero;
+        let mut has = _mm_setzero_ps();
+        let mut lb = [Aabb::EMPTY; 3];
+        let mut ln = zero;
+        for (i, r) in right.iter().enumerate().take(nb - 1) {
+            let r = _mm_load_ps(r.0.as_ptr());
+            for (a, b) in lb.iter_mut().enumerate() {
+                *b = b.union(&bins.boxes[3 * i + a]);
+            }
+            ln = _mm_add_epi32(ln, count(i));
+            let l = _mm_mul_ps(areas(&lb), _mm_cvtepi32_ps(ln));
+            let cost = _mm_add_ps(
+                _mm_set1_ps(C_TRAV),
+                _mm_mul_ps(_mm_mul_ps(_mm_set1_ps(C_ISECT), _mm_add_ps(l, r)), inv_area),
+            );
+            // A candidate: the axis is binned, the left side is not empty, the right side is
+            // not empty (not NaN); taken when it is the lane's first or cheaper than its best.
+            let valid = _mm_and_ps(
+                _mm_and_ps(axis_ok, _mm_cmpord_ps(r, r)),
+                _mm_castsi128_ps(_mm_xor_si128(_mm_cmpeq_epi32(ln, zero), _mm_set1_epi32(-1))),
+            );
+            let take = _mm_and_ps(valid, _mm_or_ps(_mm_cmplt_ps(cost, best_cost), _mm_andnot_ps(has, valid)));
+            best_cost = _mm_or_ps(_mm_and_ps(take, cost), _mm_andnot_ps(take, best_cost));
+            let take_i = _mm_castps_si128(take);
+            best_bin =
+                _mm_or_si128(_mm_and_si128(take_i, _mm_set1_epi32(i as i32)), _mm_andnot_si128(take_i, best_bin));
+            has = _mm_or_ps(has, valid);
+        }
+        let (mut c, mut b) = ([0f32; 4], [0u32; 4]);
+        _mm_storeu_ps(c.as_mut_ptr(), best_cost);
+        _mm_storeu_si128(b.as_mut_ptr().cast(), best_bin);
+        let has = _mm_movemask_ps(has);
+        let mut best: Option<(f32, usize, usize)> = None;
+        for axis in 0..3 {
+            if has & (1 << axis) != 0 && best.is_none_or(|(cost, _, _)| c[axis] < cost) {
+                best = Some((c[axis], axis, b[axis] as usize));
             }
         }
         best
@@ -890,8 +1023,8 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         return Bvh { simd: crate::bvh::SimdPath::detect(), ..Bvh::default() };
     };
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
-    let is_sphere = |r: &PrimRef| matches!(shapes[r.index() as usize], Shape::Sphere { .. });
-    let (nodes, root) = collapse(&bin, max_leaf, |start, count| refs[start..start + count].iter().any(is_sphere));
+    // Packed in leaf order first, so that the collapse finds a leaf's spheres in its own
+    // contiguous records instead of looking each primitive up among the shapes.
     let (mut prims, prim_ids): (Vec<_>, Vec<_>) = if refs.len() >= PARALLEL_THRESHOLD {
         (
             refs.par_iter().map(|r| pack(&shapes[r.index() as usize])).collect(),
@@ -900,6 +1033,7 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     } else {
         (refs.iter().map(|r| pack(&shapes[r.index() as usize])).collect(), refs.iter().map(PrimRef::index).collect())
     };
+    let (nodes, root) = collapse(&bin, max_leaf, |start, count| prims[start..start + count].iter().any(is_sphere));
     // Leaves of triangles only take the layout of the four-lane test; then the padding record.
     let mut leaf = |(start, meta): (u32, u32)| {
         if meta != META_INTERIOR && meta != META_EMPTY && meta & META_SPHERES == 0 {
@@ -1038,5 +1172,43 @@ mod tests {
         let want = Collapse::new(&bin, opts.max_leaf_size).cost[0][0] / area(&bin, 0);
         let got = Bvh::build(&shapes, &opts).stats().collapse_cost;
         assert!((got - want).abs() <= 1e-4 * want, "{got} vs {want}");
+    }
+
+    /// The SSE sweep returns the scalar sweep's split, cost to the bit, on random bins with
+    /// empty bins, empty sides, axes left out and exact ties (repeated boxes and counts).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sse_sweep_matches_the_scalar_one() {
+        let mut rng = Pcg32::new(5, 9);
+        let mut found = 0;
+        for round in 0..4000 {
+            let nb = 2 + (rng.next_u32() % 31) as usize;
+            let mut bins = Bins::new(nb);
+            // Few distinct boxes, so that equal costs (ties between bins and axes) are common.
+            let pool: Vec<Aabb> = (0..3)
+                .map(|_| {
+                    let lo = V4([rng.next_f32(), rng.next_f32(), rng.next_f32(), 0.0]);
+                    let e = V4([rng.next_f32(), rng.next_f32(), rng.next_f32(), 0.0]);
+                    Aabb { lo, hi: lo.add(e) }
+                })
+                .collect();
+            for i in 0..nb {
+                for a in 0..3 {
+                    if !rng.next_u32().is_multiple_of(4) {
+                        bins.boxes[3 * i + a] = pool[(rng.next_u32() % 3) as usize];
+                        bins.counts[i][a] = 1 + rng.next_u32() % if round % 2 == 0 { 2 } else { 1000 };
+                    }
+                }
+            }
+            let ext = [0, 1, 2].map(|_| if rng.next_u32().is_multiple_of(5) { 0.0 } else { 1.0 });
+            let area = 0.5 + 4.0 * rng.next_f32();
+            let want = sweep_scalar(&bins, nb, ext, area, &mut vec![V4([0.0; 4]); nb]);
+            // SAFETY: SSE2 is part of the x86-64 baseline.
+            let got = unsafe { sweep_sse(&bins, nb, ext, area, &mut vec![V4([0.0; 4]); nb]) };
+            let bits = |b: Option<(f32, usize, usize)>| b.map(|(c, a, i)| (c.to_bits(), a, i));
+            assert_eq!(bits(got), bits(want), "round {round}, {nb} bins, extents {ext:?}");
+            found += usize::from(want.is_some());
+        }
+        assert!(found > 3000, "only {found} rounds had a split");
     }
 }

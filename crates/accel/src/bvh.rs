@@ -263,7 +263,7 @@ pub(crate) fn pack(shape: &Shape) -> Prim {
 }
 
 #[inline(always)]
-fn is_sphere(p: &Prim) -> bool {
+pub(crate) fn is_sphere(p: &Prim) -> bool {
     p[8].is_nan()
 }
 
