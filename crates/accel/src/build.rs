@@ -811,6 +811,29 @@ enum Choice {
     Split(u8),
 }
 
+impl Choice {
+    /// One byte for the tables (`Fewer` is 0, so a zeroed table says `Fewer` everywhere).
+    #[inline]
+    fn encode(self) -> u8 {
+        match self {
+            Choice::Fewer => 0,
+            Choice::Leaf => 1,
+            Choice::Interior(k) => 1 + k,
+            Choice::Split(k) => 9 + k,
+        }
+    }
+
+    #[inline]
+    fn decode(b: u8) -> Choice {
+        match b {
+            0 => Choice::Fewer,
+            1 => Choice::Leaf,
+            2..=9 => Choice::Interior(b - 1),
+            _ => Choice::Split(b - 9),
+        }
+    }
+}
+
 /// A reachable binary node in preorder, with the position of its second child in that order
 /// (its first child is the next position).
 #[derive(Clone, Copy)]
@@ -821,7 +844,7 @@ struct Reached {
 
 /// The SAH-optimal collapse of the binary tree into 8-wide nodes (the dynamic program of
 /// Ylitie, Karras and Laine 2017, §3.1). For every binary node and every number of slots `i`
-/// in `1..=8`, `cost[p][i − 1]` is the least expected cost of the node's subtree when it may
+/// in `1..=8` it finds the least expected cost of the node's subtree when it may
 /// fill `i` slots of its 8-wide parent: one leaf of all its primitives (if they fit in one),
 /// one interior node, or its two children sharing the slots. A cost is a surface area times
 /// [`NODE_COST`] per 8-wide node, and [`LEAF_GROUP_COST`] per group of four primitives plus
@@ -832,13 +855,22 @@ struct Reached {
 struct Collapse {
     /// Reachable binary nodes in preorder (the array has gaps where parallel parts left room).
     order: Vec<Reached>,
-    cost: Vec<[f32; WIDTH]>,
-    choice: Vec<[Choice; WIDTH]>,
+    /// `choice[p][i − 1]`: how position `p` fills `i` slots ([`Choice::encode`]d).
+    choice: Vec<[u8; WIDTH]>,
     /// The primitives of each subtree (contiguous in the leaf order): first and count.
     range: Vec<(u32, u32)>,
-    /// Binary leaves of each subtree, at most [`WIDTH`]: more slots than that do not help
-    /// (the tables hold the same cost and `Choice::Fewer` for them).
-    slots: Vec<u8>,
+    /// The least cost of the whole tree (its root's, with one slot; for the tests).
+    #[cfg(test)]
+    root_cost: f32,
+}
+
+/// The dynamic program's state of one subtree: its costs with 1–8 slots, and its binary leaves
+/// up to [`WIDTH`] (more slots than that do not help: the costs stay the same and the choices
+/// `Choice::Fewer`).
+#[derive(Clone, Copy)]
+struct SubtreeCost {
+    cost: [f32; WIDTH],
+    slots: u8,
 }
 
 impl Collapse {
@@ -858,34 +890,35 @@ impl Collapse {
             }
         }
         let n = order.len();
-        let mut c = Collapse {
-            order,
-            cost: vec![[0.0; WIDTH]; n],
-            choice: vec![[Choice::Fewer; WIDTH]; n],
-            range: vec![(0, 0); n],
-            slots: vec![0; n],
-        };
-        // Children come after their parents in preorder: fill the tables backwards.
+        let mut choice = vec![[0u8; WIDTH]; n];
+        let mut range = vec![(0u32, 0u32); n];
+        // Children come after their parents in preorder: the positions are visited backwards,
+        // which finishes the second child's subtree, then the first child's, then the node.
+        // So the costs of the subtrees still to be used form a stack (as deep as the tree):
+        // the first child's on top, the second child's below it.
+        let mut done: Vec<SubtreeCost> = Vec::with_capacity(2 * MAX_DEPTH);
         for p in (0..n).rev() {
-            let node = &bin[c.order[p].bin as usize];
+            let node = &bin[order[p].bin as usize];
             let area = node.bounds().surface_area();
             if node.is_leaf() {
                 let count = u32::from(node.count);
-                c.range[p] = (node.offset, count);
-                c.cost[p] = [area * leaf_cost(count); WIDTH];
-                c.choice[p][0] = Choice::Leaf;
-                c.slots[p] = 1;
+                range[p] = (node.offset, count);
+                done.push(SubtreeCost { cost: [area * leaf_cost(count); WIDTH], slots: 1 });
+                choice[p][0] = Choice::Leaf.encode();
                 continue;
             }
-            let (l, r) = (p + 1, c.order[p].second as usize);
-            let (cl, cr) = (c.cost[l], c.cost[r]);
-            c.range[p] = (c.range[l].0, c.range[l].1 + c.range[r].1);
+            let (l, r) = (p + 1, order[p].second as usize);
+            let (Some(left), Some(right)) = (done.pop(), done.pop()) else {
+                unreachable!("both children of an interior node are done before it")
+            };
+            let (cl, cr) = (left.cost, right.cost);
+            range[p] = (range[l].0, range[l].1 + range[r].1);
             // `split[j]`: the best sharing of `j + 1` slots between the children. A subtree
             // of `m` binary leaves costs the same with more than `m` slots (each leaf has its
             // own already), so only `k ≤ m_l` and `j + 1 − k ≤ m_r` are tried (which skips
             // most of the work near the leaves); more slots than `m_l + m_r` stay unused.
-            let (ml, mr) = (usize::from(c.slots[l]), usize::from(c.slots[r]));
-            c.slots[p] = (ml + mr).min(WIDTH) as u8;
+            let (ml, mr) = (usize::from(left.slots), usize::from(right.slots));
+            let slots = (ml + mr).min(WIDTH);
             let mut split = [(f32::INFINITY, 0u8); WIDTH];
             for (j, s) in split.iter_mut().enumerate().take(ml + mr).skip(1) {
                 for k in (j + 1).saturating_sub(mr).max(1)..=j.min(ml) {
@@ -895,10 +928,10 @@ impl Collapse {
                     }
                 }
             }
-            let count = c.range[p].1;
+            let count = range[p].1;
             // As an interior node, all the slots that help (`Interior(k)` hands the second
             // child `8 − k`, of which it uses what it can).
-            let all = split[usize::from(c.slots[p]) - 1];
+            let all = split[slots - 1];
             let (mut best, mut how) = (area * NODE_COST + all.0, Choice::Interior(all.1));
             if count as usize <= max_leaf {
                 let leaf = area * leaf_cost(count);
@@ -906,24 +939,39 @@ impl Collapse {
                     (best, how) = (leaf, Choice::Leaf);
                 }
             }
-            let (cost, choice) = (&mut c.cost[p], &mut c.choice[p]);
-            (cost[0], choice[0]) = (best, how);
+            let mut cost = [best; WIDTH];
+            let choice = &mut choice[p];
+            choice[0] = how.encode();
             for i in 1..WIDTH {
-                (cost[i], choice[i]) = if split[i].0 < cost[i - 1] {
-                    (split[i].0, Choice::Split(split[i].1))
+                if split[i].0 < cost[i - 1] {
+                    (cost[i], choice[i]) = (split[i].0, Choice::Split(split[i].1).encode());
                 } else {
-                    (cost[i - 1], Choice::Fewer)
-                };
+                    cost[i] = cost[i - 1];
+                }
             }
+            done.push(SubtreeCost { cost, slots: slots as u8 });
         }
-        c
+        debug_assert_eq!(done.len(), 1);
+        Collapse {
+            order,
+            choice,
+            range,
+            #[cfg(test)]
+            root_cost: done[0].cost[0],
+        }
+    }
+
+    /// How position `p` fills `slots` slots.
+    #[inline]
+    fn choice(&self, p: usize, slots: usize) -> Choice {
+        Choice::decode(self.choice[p][slots - 1])
     }
 
     /// Appends to `out` the positions of the binary nodes that fill the `slots` slots given
     /// to the subtree at position `p`, in depth-first (leaf) order.
     fn gather(&self, p: usize, mut slots: usize, out: &mut Vec<usize>) {
         loop {
-            match self.choice[p][slots - 1] {
+            match self.choice(p, slots) {
                 Choice::Leaf | Choice::Interior(_) => return out.push(p),
                 Choice::Fewer => slots -= 1,
                 Choice::Split(k) => {
@@ -941,14 +989,14 @@ impl Collapse {
 fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node>, (u32, u32)) {
     let plan = Collapse::new(bin, max_leaf);
     let slot = |p: usize| -> (u32, u32) {
-        if plan.choice[p][0] == Choice::Leaf {
+        if plan.choice(p, 1) == Choice::Leaf {
             let (start, count) = plan.range[p];
             (start, count | if has_sphere(start as usize, count as usize) { META_SPHERES } else { 0 })
         } else {
             (0, META_INTERIOR)
         }
     };
-    if plan.choice[0][0] == Choice::Leaf {
+    if plan.choice(0, 1) == Choice::Leaf {
         return (Vec::new(), slot(0));
     }
     let mut nodes: Vec<Node> = Vec::with_capacity(plan.order.len() / 8 + 1);
@@ -960,7 +1008,7 @@ fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usiz
         if let Some((q, i)) = parent {
             nodes[q].child[i] = index as u32;
         }
-        let Choice::Interior(k) = plan.choice[p][0] else { unreachable!("only interior nodes are queued") };
+        let Choice::Interior(k) = plan.choice(p, 1) else { unreachable!("only interior nodes are queued") };
         let k = usize::from(k);
         kids.clear();
         plan.gather(p + 1, k, &mut kids);
@@ -1025,19 +1073,21 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
     // Packed in leaf order first, so that the collapse finds a leaf's spheres in its own
     // contiguous records instead of looking each primitive up among the shapes.
-    let (mut prims, prim_ids): (Vec<_>, Vec<_>) = if refs.len() >= PARALLEL_THRESHOLD {
-        (
-            refs.par_iter().map(|r| pack(&shapes[r.index() as usize])).collect(),
-            refs.par_iter().map(PrimRef::index).collect(),
-        )
+    // Room for the padding record from the start, so that pushing it copies nothing.
+    let mut prims = Vec::with_capacity(refs.len() + 1);
+    let prim_ids: Vec<u32> = if refs.len() >= PARALLEL_THRESHOLD {
+        prims.par_extend(refs.par_iter().map(|r| pack(&shapes[r.index() as usize])));
+        refs.par_iter().map(PrimRef::index).collect()
     } else {
-        (refs.iter().map(|r| pack(&shapes[r.index() as usize])).collect(), refs.iter().map(PrimRef::index).collect())
+        prims.extend(refs.iter().map(|r| pack(&shapes[r.index() as usize])));
+        refs.iter().map(PrimRef::index).collect()
     };
     let (nodes, root) = collapse(&bin, max_leaf, |start, count| prims[start..start + count].iter().any(is_sphere));
     // Leaves of triangles only take the layout of the four-lane test; then the padding record.
     let mut leaf = |(start, meta): (u32, u32)| {
         if meta != META_INTERIOR && meta != META_EMPTY && meta & META_SPHERES == 0 {
-            to_soa(&mut prims, start as usize, (meta & META_COUNT) as usize);
+            let start = start as usize;
+            to_soa(&mut prims[start..start + (meta & META_COUNT) as usize]);
         }
     };
     leaf(root);
@@ -1145,7 +1195,7 @@ mod tests {
             for max_leaf in [1, 4, 8] {
                 let plan = Collapse::new(&bin, max_leaf);
                 let want = brute_slot(&bin, 0, max_leaf);
-                let got = plan.cost[0][0];
+                let got = plan.root_cost;
                 assert!((got - want).abs() <= 1e-5 * want, "round {round}, leaves ≤ {max_leaf}: {got} vs {want}");
                 let (nodes, root) = collapse(&bin, max_leaf, |_, _| false);
                 interior_roots += usize::from(root.1 == META_INTERIOR);
@@ -1169,7 +1219,7 @@ mod tests {
             .collect();
         let opts = BuildOptions::default();
         let (_, bin, _) = build_binary(&shapes, &opts).unwrap();
-        let want = Collapse::new(&bin, opts.max_leaf_size).cost[0][0] / area(&bin, 0);
+        let want = Collapse::new(&bin, opts.max_leaf_size).root_cost / area(&bin, 0);
         let got = Bvh::build(&shapes, &opts).stats().collapse_cost;
         assert!((got - want).abs() <= 1e-4 * want, "{got} vs {want}");
     }

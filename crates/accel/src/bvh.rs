@@ -235,12 +235,13 @@ pub(crate) fn soa_verts(leaf: &[f32], count: usize, i: usize) -> [[f32; 3]; 3] {
     std::array::from_fn(|v| std::array::from_fn(|a| leaf[soa_offset(count, i, v, a)]))
 }
 
-/// Rewrites the records `start .. start + count` (a leaf of triangles) from one record per
-/// triangle into the layout of [`soa_offset`].
-pub(crate) fn to_soa(prims: &mut [Prim], start: usize, count: usize) {
+/// Rewrites the records of a leaf of triangles (at most [`MAX_LEAF_SIZE`]) from one record
+/// per triangle into the layout of [`soa_offset`].
+pub(crate) fn to_soa(leaf: &mut [Prim]) {
+    let count = leaf.len();
     let mut tris = [[0f32; 9]; MAX_LEAF_SIZE];
-    tris[..count].copy_from_slice(&prims[start..start + count]);
-    let flat = prims[start..start + count].as_flattened_mut();
+    tris[..count].copy_from_slice(leaf);
+    let flat = leaf.as_flattened_mut();
     for (i, p) in tris[..count].iter().enumerate() {
         for v in 0..3 {
             for a in 0..3 {

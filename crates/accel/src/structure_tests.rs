@@ -396,7 +396,7 @@ fn simd_leaf_test_matches_scalar() {
         // The leaf layout, followed by three floats of padding (zeros: lanes past the end
         // must be ignored even where their edge functions come out exactly zero).
         let mut soa = prims.clone();
-        to_soa(&mut soa, 0, count);
+        to_soa(&mut soa[..count]);
         let mut leaf = soa.as_flattened().to_vec();
         leaf.extend([0.0; 3]);
         assert_eq!(bits(leaf_scalar::<false>(&wt, &leaf, count, 0..count, 0.0, t_max)), bits(want));
