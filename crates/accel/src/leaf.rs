@@ -132,15 +132,19 @@ impl Woop4 {
                 let zero = _mm_setzero_ps();
                 let any_zero =
                     _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(eu, zero), _mm_cmpeq_ps(ev, zero)), _mm_cmpeq_ps(ew, zero));
+                // Edge functions of both signs: the ray passes outside the triangle.
+                let mixed = _mm_and_ps(
+                    _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(eu, zero), _mm_cmplt_ps(ev, zero)), _mm_cmplt_ps(ew, zero)),
+                    _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(eu, zero), _mm_cmpgt_ps(ev, zero)), _mm_cmpgt_ps(ew, zero)),
+                );
                 if _mm_movemask_ps(any_zero) as u32 & valid != 0 {
                     // An exact zero somewhere: the scalar test (with its f64 re-evaluation),
                     // lane by lane in order.
                     (u32::MAX, _mm_setzero_ps(), zero, zero)
+                } else if !_mm_movemask_ps(mixed) as u32 & valid == 0 {
+                    // The ray passes outside every triangle of the group: no distance to compute.
+                    (0, zero, zero, zero)
                 } else {
-                    let any_neg =
-                        _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(eu, zero), _mm_cmplt_ps(ev, zero)), _mm_cmplt_ps(ew, zero));
-                    let any_pos =
-                        _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(eu, zero), _mm_cmpgt_ps(ev, zero)), _mm_cmpgt_ps(ew, zero));
                     let det = _mm_add_ps(_mm_add_ps(eu, ev), ew);
                     let t_scaled = _mm_add_ps(
                         _mm_add_ps(_mm_mul_ps(eu, _mm_mul_ps(self.sz, az)), _mm_mul_ps(ev, _mm_mul_ps(self.sz, bz))),
@@ -149,7 +153,7 @@ impl Woop4 {
                     let inv_det = _mm_div_ps(_mm_set1_ps(1.0), det);
                     let t = _mm_mul_ps(t_scaled, inv_det);
                     let ok = _mm_andnot_ps(
-                        _mm_and_ps(any_neg, any_pos),
+                        mixed,
                         _mm_and_ps(
                             _mm_cmpneq_ps(det, zero),
                             _mm_and_ps(_mm_cmpgt_ps(t, _mm_set1_ps(t_min)), _mm_cmplt_ps(t, _mm_set1_ps(t_max))),
