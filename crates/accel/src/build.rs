@@ -834,14 +834,6 @@ impl Choice {
     }
 }
 
-/// A reachable binary node in preorder, with the position of its second child in that order
-/// (its first child is the next position).
-#[derive(Clone, Copy)]
-struct Reached {
-    bin: u32,
-    second: u32,
-}
-
 /// The SAH-optimal collapse of the binary tree into 8-wide nodes (the dynamic program of
 /// Ylitie, Karras and Laine 2017, §3.1). For every binary node and every number of slots `i`
 /// in `1..=8` it finds the least expected cost of the node's subtree when it may
@@ -852,132 +844,136 @@ struct Reached {
 /// one leaf, and 8-wide nodes fill their slots where that pays: on the dragon the greedy
 /// collapse of earlier versions (open the largest child until there are eight) made 10,691
 /// nodes of 4.3 children on average, this one 6,830 of 6.0.
-struct Collapse {
-    /// Reachable binary nodes in preorder (the array has gaps where parallel parts left room).
-    order: Vec<Reached>,
-    /// `choice[p][i − 1]`: how position `p` fills `i` slots ([`Choice::encode`]d).
+///
+/// The tables are indexed like the binary nodes (the gaps that parallel parts of the build
+/// left stay zero), and the two halves of large subtrees are planned in parallel: a
+/// subtree's nodes are one contiguous part of the array, so the halves write disjoint parts.
+struct Collapse<'a> {
+    bin: &'a [BinaryNode],
+    /// `choice[b][i − 1]`: how binary node `b` fills `i` slots ([`Choice::encode`]d).
     choice: Vec<[u8; WIDTH]>,
-    /// The primitives of each subtree (contiguous in the leaf order): first and count.
-    range: Vec<(u32, u32)>,
     /// The least cost of the whole tree (its root's, with one slot; for the tests).
     #[cfg(test)]
     root_cost: f32,
 }
 
-/// The dynamic program's state of one subtree: its costs with 1–8 slots, and its binary leaves
-/// up to [`WIDTH`] (more slots than that do not help: the costs stay the same and the choices
-/// `Choice::Fewer`).
+/// The dynamic program's state of one subtree: its costs with 1–8 slots, its primitives,
+/// and its binary leaves up to [`WIDTH`] (more slots than that do not help: the costs stay
+/// the same and the choices `Choice::Fewer`).
 #[derive(Clone, Copy)]
 struct SubtreeCost {
     cost: [f32; WIDTH],
+    count: u32,
     slots: u8,
 }
 
-impl Collapse {
-    fn new(bin: &[BinaryNode], max_leaf: usize) -> Collapse {
-        let mut order: Vec<Reached> = Vec::with_capacity(bin.len());
-        // (binary node, position of the parent whose second child it is)
-        let mut stack = vec![(0usize, None::<usize>)];
-        while let Some((b, parent)) = stack.pop() {
-            if let Some(p) = parent {
-                order[p].second = order.len() as u32;
-            }
-            let p = order.len();
-            order.push(Reached { bin: b as u32, second: 0 });
-            if !bin[b].is_leaf() {
-                stack.push((b + bin[b].offset as usize, Some(p)));
-                stack.push((b + 1, None));
+/// Binary subtrees of at least this many nodes have their halves planned in parallel.
+const PARALLEL_PLAN: usize = 4096;
+
+/// Plans the subtree whose root is `bin[0]` (the subtree's nodes are `bin`, its choices
+/// `choice`, both starting at its root).
+fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], max_leaf: usize) -> SubtreeCost {
+    let node = &bin[0];
+    let area = node.bounds().surface_area();
+    if node.is_leaf() {
+        let count = u32::from(node.count);
+        choice[0][0] = Choice::Leaf.encode();
+        return SubtreeCost { cost: [area * leaf_cost(count); WIDTH], count, slots: 1 };
+    }
+    let second = node.offset as usize;
+    let (own, rest) = choice.split_at_mut(1);
+    let (c_left, c_right) = rest.split_at_mut(second - 1);
+    let (b_left, b_right) = (&bin[1..second], &bin[second..]);
+    let (left, right) = if bin.len() >= PARALLEL_PLAN {
+        rayon::join(|| plan(b_left, c_left, max_leaf), || plan(b_right, c_right, max_leaf))
+    } else {
+        (plan(b_left, c_left, max_leaf), plan(b_right, c_right, max_leaf))
+    };
+    let (cl, cr) = (left.cost, right.cost);
+    // `split[j]`: the best sharing of `j + 1` slots between the children. A subtree of `m`
+    // binary leaves costs the same with more than `m` slots (each leaf has its own already),
+    // so only `k ≤ m_l` and `j + 1 − k ≤ m_r` are tried (which skips most of the work near
+    // the leaves); more slots than `m_l + m_r` stay unused.
+    let (ml, mr) = (usize::from(left.slots), usize::from(right.slots));
+    let slots = (ml + mr).min(WIDTH);
+    let mut split = [(f32::INFINITY, 0u8); WIDTH];
+    for (j, s) in split.iter_mut().enumerate().take(ml + mr).skip(1) {
+        for k in (j + 1).saturating_sub(mr).max(1)..=j.min(ml) {
+            let v = cl[k - 1] + cr[j - k];
+            if v < s.0 {
+                *s = (v, k as u8);
             }
         }
-        let n = order.len();
-        let mut choice = vec![[0u8; WIDTH]; n];
-        let mut range = vec![(0u32, 0u32); n];
-        // Children come after their parents in preorder: the positions are visited backwards,
-        // which finishes the second child's subtree, then the first child's, then the node.
-        // So the costs of the subtrees still to be used form a stack (as deep as the tree):
-        // the first child's on top, the second child's below it.
-        let mut done: Vec<SubtreeCost> = Vec::with_capacity(2 * MAX_DEPTH);
-        for p in (0..n).rev() {
-            let node = &bin[order[p].bin as usize];
-            let area = node.bounds().surface_area();
-            if node.is_leaf() {
-                let count = u32::from(node.count);
-                range[p] = (node.offset, count);
-                done.push(SubtreeCost { cost: [area * leaf_cost(count); WIDTH], slots: 1 });
-                choice[p][0] = Choice::Leaf.encode();
-                continue;
-            }
-            let (l, r) = (p + 1, order[p].second as usize);
-            let (Some(left), Some(right)) = (done.pop(), done.pop()) else {
-                unreachable!("both children of an interior node are done before it")
-            };
-            let (cl, cr) = (left.cost, right.cost);
-            range[p] = (range[l].0, range[l].1 + range[r].1);
-            // `split[j]`: the best sharing of `j + 1` slots between the children. A subtree
-            // of `m` binary leaves costs the same with more than `m` slots (each leaf has its
-            // own already), so only `k ≤ m_l` and `j + 1 − k ≤ m_r` are tried (which skips
-            // most of the work near the leaves); more slots than `m_l + m_r` stay unused.
-            let (ml, mr) = (usize::from(left.slots), usize::from(right.slots));
-            let slots = (ml + mr).min(WIDTH);
-            let mut split = [(f32::INFINITY, 0u8); WIDTH];
-            for (j, s) in split.iter_mut().enumerate().take(ml + mr).skip(1) {
-                for k in (j + 1).saturating_sub(mr).max(1)..=j.min(ml) {
-                    let v = cl[k - 1] + cr[j - k];
-                    if v < s.0 {
-                        *s = (v, k as u8);
-                    }
-                }
-            }
-            let count = range[p].1;
-            // As an interior node, all the slots that help (`Interior(k)` hands the second
-            // child `8 − k`, of which it uses what it can).
-            let all = split[slots - 1];
-            let (mut best, mut how) = (area * NODE_COST + all.0, Choice::Interior(all.1));
-            if count as usize <= max_leaf {
-                let leaf = area * leaf_cost(count);
-                if leaf <= best {
-                    (best, how) = (leaf, Choice::Leaf);
-                }
-            }
-            let mut cost = [best; WIDTH];
-            let choice = &mut choice[p];
-            choice[0] = how.encode();
-            for i in 1..WIDTH {
-                if split[i].0 < cost[i - 1] {
-                    (cost[i], choice[i]) = (split[i].0, Choice::Split(split[i].1).encode());
-                } else {
-                    cost[i] = cost[i - 1];
-                }
-            }
-            done.push(SubtreeCost { cost, slots: slots as u8 });
+    }
+    let count = left.count + right.count;
+    // As an interior node, all the slots that help (`Interior(k)` hands the second child
+    // `8 − k`, of which it uses what it can).
+    let all = split[slots - 1];
+    let (mut best, mut how) = (area * NODE_COST + all.0, Choice::Interior(all.1));
+    if count as usize <= max_leaf {
+        let leaf = area * leaf_cost(count);
+        if leaf <= best {
+            (best, how) = (leaf, Choice::Leaf);
         }
-        debug_assert_eq!(done.len(), 1);
+    }
+    let mut cost = [best; WIDTH];
+    let choice = &mut own[0];
+    choice[0] = how.encode();
+    for i in 1..WIDTH {
+        if split[i].0 < cost[i - 1] {
+            (cost[i], choice[i]) = (split[i].0, Choice::Split(split[i].1).encode());
+        } else {
+            cost[i] = cost[i - 1];
+        }
+    }
+    SubtreeCost { cost, count, slots: slots as u8 }
+}
+
+impl<'a> Collapse<'a> {
+    fn new(bin: &'a [BinaryNode], max_leaf: usize) -> Collapse<'a> {
+        let mut choice = vec![[0u8; WIDTH]; bin.len()];
+        let _root = plan(bin, &mut choice, max_leaf);
         Collapse {
-            order,
+            bin,
             choice,
-            range,
             #[cfg(test)]
-            root_cost: done[0].cost[0],
+            root_cost: _root.cost[0],
         }
     }
 
-    /// How position `p` fills `slots` slots.
+    /// How binary node `b` fills `slots` slots.
     #[inline]
-    fn choice(&self, p: usize, slots: usize) -> Choice {
-        Choice::decode(self.choice[p][slots - 1])
+    fn choice(&self, b: usize, slots: usize) -> Choice {
+        Choice::decode(self.choice[b][slots - 1])
     }
 
-    /// Appends to `out` the positions of the binary nodes that fill the `slots` slots given
-    /// to the subtree at position `p`, in depth-first (leaf) order.
-    fn gather(&self, p: usize, mut slots: usize, out: &mut Vec<usize>) {
+    /// The second child of the interior binary node `b`.
+    #[inline]
+    fn second(&self, b: usize) -> usize {
+        b + self.bin[b].offset as usize
+    }
+
+    /// The primitives of the subtree of `b` (contiguous in the leaf order): first and count.
+    fn range(&self, b: usize) -> (u32, u32) {
+        let n = &self.bin[b];
+        if n.is_leaf() {
+            return (n.offset, u32::from(n.count));
+        }
+        let (start, l) = self.range(b + 1);
+        (start, l + self.range(self.second(b)).1)
+    }
+
+    /// Appends to `out` the binary nodes that fill the `slots` slots given to the subtree of
+    /// `b`, in depth-first (leaf) order.
+    fn gather(&self, b: usize, mut slots: usize, out: &mut Vec<usize>) {
         loop {
-            match self.choice(p, slots) {
-                Choice::Leaf | Choice::Interior(_) => return out.push(p),
+            match self.choice(b, slots) {
+                Choice::Leaf | Choice::Interior(_) => return out.push(b),
                 Choice::Fewer => slots -= 1,
                 Choice::Split(k) => {
                     let k = usize::from(k);
-                    self.gather(p + 1, k, out);
-                    return self.gather(self.order[p].second as usize, slots - k, out);
+                    self.gather(b + 1, k, out);
+                    return self.gather(self.second(b), slots - k, out);
                 }
             }
         }
@@ -988,9 +984,9 @@ impl Collapse {
 /// depth-first; an explicit stack again.
 fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node>, (u32, u32)) {
     let plan = Collapse::new(bin, max_leaf);
-    let slot = |p: usize| -> (u32, u32) {
-        if plan.choice(p, 1) == Choice::Leaf {
-            let (start, count) = plan.range[p];
+    let slot = |b: usize| -> (u32, u32) {
+        if plan.choice(b, 1) == Choice::Leaf {
+            let (start, count) = plan.range(b);
             (start, count | if has_sphere(start as usize, count as usize) { META_SPHERES } else { 0 })
         } else {
             (0, META_INTERIOR)
@@ -999,9 +995,9 @@ fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usiz
     if plan.choice(0, 1) == Choice::Leaf {
         return (Vec::new(), slot(0));
     }
-    let mut nodes: Vec<Node> = Vec::with_capacity(plan.order.len() / 8 + 1);
+    let mut nodes: Vec<Node> = Vec::with_capacity(bin.len() / 8 + 1);
     let mut kids = Vec::with_capacity(WIDTH);
-    // (position of the binary node, parent 8-wide node and slot to patch)
+    // (binary node, parent 8-wide node and slot to patch)
     let mut work: Vec<(usize, Option<(usize, usize)>)> = vec![(0, None)];
     while let Some((p, parent)) = work.pop() {
         let index = nodes.len();
@@ -1012,10 +1008,10 @@ fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usiz
         let k = usize::from(k);
         kids.clear();
         plan.gather(p + 1, k, &mut kids);
-        plan.gather(plan.order[p].second as usize, WIDTH - k, &mut kids);
+        plan.gather(plan.second(p), WIDTH - k, &mut kids);
         let mut n = Node::EMPTY;
         for (i, &c) in kids.iter().enumerate() {
-            n.set_child_bounds(i, &bin[plan.order[c].bin as usize].bounds());
+            n.set_child_bounds(i, &bin[c].bounds());
             (n.child[i], n.meta[i]) = slot(c);
         }
         nodes.push(n);
