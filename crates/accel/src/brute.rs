@@ -26,7 +26,7 @@ impl<'a> BruteForce<'a> {
         for (i, s) in self.shapes.iter().enumerate() {
             if let Some((t, u, v)) = s.intersect(&r) {
                 r.t_max = t;
-                best = Some(Hit { t, prim: i as u32, u, v });
+                best = Some(Hit { t, prim: i as u32, u, v, order: i as u32 });
             }
         }
         best

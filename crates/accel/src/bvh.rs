@@ -63,6 +63,11 @@ pub struct Hit {
     pub u: f32,
     /// Triangle: barycentric of `v2`. Sphere: 0.
     pub v: f32,
+    /// The primitive's position in the tree's leaf order ([`Bvh::leaf_order`]; for
+    /// [`BruteForce`](crate::BruteForce), the input order: `order == prim`). Data a caller
+    /// keeps per primitive in that order lies next to that of the primitives found near it,
+    /// and is found without first reading `prim`.
+    pub order: u32,
 }
 
 /// Work counted by [`Bvh::intersect_counted`].
@@ -422,6 +427,14 @@ impl Bvh {
         if self.is_empty() { Bounds3::EMPTY } else { self.bounds }
     }
 
+    /// The input index of the primitive at each position of the leaf order (the order of
+    /// [`Hit::order`]): `leaf_order()[hit.order as usize] == hit.prim`. Invalid shapes have no
+    /// position.
+    #[must_use]
+    pub fn leaf_order(&self) -> &[u32] {
+        &self.prim_ids
+    }
+
     /// Number of valid primitives stored.
     #[must_use]
     pub fn len(&self) -> usize {
@@ -660,6 +673,6 @@ impl Bvh {
                 }
             }
         }
-        best.map(|(t, i, u, v)| Hit { t, prim: self.prim_ids[i as usize], u, v })
+        best.map(|(t, i, u, v)| Hit { t, prim: self.prim_ids[i as usize], u, v, order: i })
     }
 }

@@ -21,7 +21,7 @@ fn configs() -> Vec<BuildOptions> {
 fn same_hit(got: Option<Hit>, want: Option<Hit>) -> bool {
     match (got, want) {
         (None, None) => true,
-        (Some(g), Some(w)) if g.prim == w.prim => g == w,
+        (Some(g), Some(w)) if g.prim == w.prim => (g.t, g.u, g.v) == (w.t, w.u, w.v),
         (Some(g), Some(w)) => (g.t - w.t).abs() <= 1e-5 * w.t.abs().max(1.0),
         _ => false,
     }
@@ -45,6 +45,9 @@ fn compare(name: &str, shapes: &[Shape], rays: &[Ray]) {
         let baseline: Vec<Option<Hit>> = rays.iter().map(|r| bvh.intersect(r)).collect();
         for (ray, (&(hit, occ), &got)) in rays.iter().zip(want.iter().zip(&baseline)) {
             assert!(same_hit(got, hit), "{name} {opts:?} {ray:?}: BVH {got:?} vs brute {hit:?}");
+            if let Some(h) = got {
+                assert_eq!(bvh.leaf_order()[h.order as usize], h.prim, "{name} {opts:?} {ray:?}: leaf order");
+            }
             assert_eq!(bvh.occluded(ray), occ, "{name} {opts:?} {ray:?}: occluded");
             assert_eq!(bvh.intersect_counted(ray, &mut counters), got, "{name}: counted == plain");
         }
@@ -53,7 +56,7 @@ fn compare(name: &str, shapes: &[Shape], rays: &[Ray]) {
         if bvh.set_simd_path(SimdPath::Avx2) {
             for (ray, (&(_, occ), &base)) in rays.iter().zip(want.iter().zip(&baseline)) {
                 let got = bvh.intersect(ray);
-                let bits = |h: Option<Hit>| h.map(|h| (h.prim, h.t.to_bits(), h.u.to_bits(), h.v.to_bits()));
+                let bits = |h: Option<Hit>| h.map(|h| (h.prim, h.order, h.t.to_bits(), h.u.to_bits(), h.v.to_bits()));
                 assert_eq!(bits(got), bits(base), "{name} {opts:?} {ray:?}: AVX2 vs baseline");
                 assert_eq!(bvh.occluded(ray), occ, "{name} {opts:?} {ray:?}: AVX2 occluded");
             }

@@ -57,15 +57,38 @@ impl RayCounters {
 }
 
 /// Every primitive of a [`Scene`] in one BVH.
+///
+/// A hit record needs the triangle's vertices and normals. Looked up from the mesh (hit
+/// primitive → its mesh's index triple → positions and normals) that is a chain of three
+/// dependent loads, often cache misses. So the triangles' shading data is kept in the BVH's
+/// leaf order ([`Hit::order`](pathtracer_accel::Hit)), which the hit gives at once: one load
+/// for the triangle, then its three vertices (position and normal side by side, numbered in
+/// the order the leaves first use them). Neighbouring rays hit neighbouring leaves, so these
+/// loads mostly find what the previous rays brought into the cache. Costs 20 bytes per
+/// triangle and 24 per vertex; the values are copies, so hit records are bit for bit the same.
 pub struct SceneGeometry {
     bvh: Bvh,
-    /// First primitive index of each mesh (non-decreasing; a hit's mesh is found by binary
-    /// search, which stays in cache, rather than by a per-triangle table, one more cache
-    /// miss in the chain of loads that build a hit record).
-    mesh_start: Vec<u32>,
+    /// Per position of the leaf order: the triangle's shading data ([`ShadeTri::SPHERE`] for
+    /// spheres).
+    shade: Vec<ShadeTri>,
+    /// Position and shading normal of each vertex that some triangle uses.
+    verts: Vec<[Vec3; 2]>,
     mesh_emitters: Vec<Emitter>,
     sphere_emitters: Vec<Option<u32>>,
     n_tris: u32,
+}
+
+/// A triangle's vertices in [`SceneGeometry::verts`], its mesh and its index in that mesh.
+#[derive(Clone, Copy, Debug)]
+struct ShadeTri {
+    v: [u32; 3],
+    mesh: u32,
+    local: u32,
+}
+
+impl ShadeTri {
+    /// The entry of a sphere (never read: spheres have their own hit record).
+    const SPHERE: ShadeTri = ShadeTri { v: [0; 3], mesh: u32::MAX, local: 0 };
 }
 
 impl SceneGeometry {
@@ -90,7 +113,41 @@ impl SceneGeometry {
         }
         let n_tris = shapes.len() as u32;
         shapes.extend(scene.spheres.iter().map(|s| Shape::Sphere { center: s.center, radius: s.radius }));
-        Self { bvh: Bvh::build(&shapes, opts), mesh_start, mesh_emitters, sphere_emitters, n_tris }
+        let bvh = Bvh::build(&shapes, opts);
+        drop(shapes);
+        // Vertices numbered by first use in the leaf order (`u32::MAX`: not yet).
+        let mut vertex_base = Vec::with_capacity(scene.meshes.len());
+        let mut n_verts = 0usize;
+        for m in &scene.meshes {
+            vertex_base.push(n_verts);
+            n_verts += m.positions.len();
+        }
+        let mut renumber = vec![u32::MAX; n_verts];
+        let mut verts = Vec::new();
+        let shade = bvh
+            .leaf_order()
+            .iter()
+            .map(|&prim| {
+                if prim >= n_tris {
+                    return ShadeTri::SPHERE;
+                }
+                // The last mesh starting at or before the triangle (empty meshes share their
+                // start with the next one, and the last of them is the one that holds it).
+                let mi = mesh_start.partition_point(|&s| s <= prim) - 1;
+                let m = &scene.meshes[mi];
+                let local = prim - mesh_start[mi];
+                let v = m.indices[local as usize].map(|i| {
+                    let slot = &mut renumber[vertex_base[mi] + i as usize];
+                    if *slot == u32::MAX {
+                        *slot = verts.len() as u32;
+                        verts.push([m.positions[i as usize], m.normals[i as usize]]);
+                    }
+                    *slot
+                });
+                ShadeTri { v, mesh: mi as u32, local }
+            })
+            .collect();
+        Self { bvh, shade, verts, mesh_emitters, sphere_emitters, n_tris }
     }
 
     /// The BVH.
@@ -110,18 +167,16 @@ impl SceneGeometry {
             self.bvh.intersect(ray)
         }?;
         let p_ray = ray.at(hit.t);
-        if hit.prim < self.n_tris {
-            // The last mesh starting at or before the hit (empty meshes share their start
-            // with the next one, and the last of them is the one that holds the triangle).
-            let mi = self.mesh_start.partition_point(|&s| s <= hit.prim) - 1;
+        // Decided by the leaf-order entry, so that nothing waits for `hit.prim` to load.
+        let tri = self.shade[hit.order as usize];
+        if tri.mesh != ShadeTri::SPHERE.mesh {
+            let mi = tri.mesh as usize;
             let mesh = &scene.meshes[mi];
-            let local = (hit.prim - self.mesh_start[mi]) as usize;
-            let idx = mesh.indices[local];
-            let [p0, p1, p2] = idx.map(|i| mesh.positions[i as usize]);
+            let local = tri.local as usize;
+            let [[p0, n0], [p1, n1], [p2, n2]] = tri.v.map(|i| self.verts[i as usize]);
             let (u, v) = (hit.u, hit.v);
             let w = 1.0 - u - v;
             let n = (p1 - p0).cross(p2 - p0).normalize();
-            let [n0, n1, n2] = idx.map(|i| mesh.normals[i as usize]);
             let ns = (w * n0 + u * n1 + v * n2).try_normalize().unwrap_or(n);
             let uv = mesh.uvs.as_ref().map_or(Vec2::ZERO, |uvs| {
                 let [a, b, c] = uvs[local];
@@ -214,5 +269,95 @@ impl SurfaceInteraction {
         let o = offset_ray_origin(self.p, self.n_toward(d));
         let t_max = if dist.is_finite() { (dist - (o - self.p).length()) * (1.0 - 1e-4) } else { f32::INFINITY };
         Ray::with_interval(o, d, 0.0, t_max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pathtracer_math::Pcg32;
+    use pathtracer_scene::{Mesh, Sphere};
+
+    /// A mesh of `n` random triangles over `verts` random vertices (shared between
+    /// triangles), with corner uvs when `uvs` is set.
+    fn mesh(rng: &mut Pcg32, n: usize, verts: usize, material: u32, uvs: bool) -> Mesh {
+        let mut r = || rng.next_f32();
+        // In the box [-2, -0.2] × [-1, 1]², away from the spheres.
+        let positions: Vec<Vec3> =
+            (0..verts).map(|_| Vec3::new(-2.0 + 1.8 * r(), 2.0 * r() - 1.0, 2.0 * r() - 1.0)).collect();
+        let mut pick = || (rng.next_u32() as usize % verts) as u32;
+        let indices: Vec<[u32; 3]> = (0..n).map(|_| [pick(), pick(), pick()]).collect();
+        let mut m = Mesh { positions, indices, material, ..Default::default() };
+        m.compute_vertex_normals();
+        if uvs {
+            let mut r = || Vec2::new(rng.next_f32(), rng.next_f32());
+            m.uvs = Some((0..n).map(|_| [r(), r(), r()]).collect());
+        }
+        m
+    }
+
+    /// The hit record as it reads off the mesh data: the primitive's mesh by a scan, its index
+    /// triple, positions, normals and uvs (the lookup the leaf-order tables replace).
+    fn from_meshes(scene: &Scene, hit: &pathtracer_accel::Hit, ray: &Ray) -> (Vec3, Vec3, Vec3, Vec2, u32, u32) {
+        let mut prim = hit.prim as usize;
+        for (mi, m) in scene.meshes.iter().enumerate() {
+            if prim < m.indices.len() {
+                let idx = m.indices[prim];
+                let [p0, p1, p2] = idx.map(|i| m.positions[i as usize]);
+                let [n0, n1, n2] = idx.map(|i| m.normals[i as usize]);
+                let (u, v) = (hit.u, hit.v);
+                let w = 1.0 - u - v;
+                let n = (p1 - p0).cross(p2 - p0).normalize();
+                let ns = (w * n0 + u * n1 + v * n2).try_normalize().unwrap_or(n);
+                let uv =
+                    m.uvs.as_ref().map_or(Vec2::ZERO, |uvs| w * uvs[prim][0] + u * uvs[prim][1] + v * uvs[prim][2]);
+                return (w * p0 + u * p1 + v * p2, n, ns, uv, m.material, mi as u32);
+            }
+            prim -= m.indices.len();
+        }
+        let s = &scene.spheres[prim];
+        let n = ((ray.at(hit.t) - s.center) / s.radius).normalize();
+        // (A sphere's uv is its own formula, not the tables': left as the record has it.)
+        (s.center + s.radius * n, n, n, Vec2::NAN, s.material, u32::MAX)
+    }
+
+    /// Hit records from the leaf-order tables are bit for bit those read off the meshes, on
+    /// several meshes (one empty, one with uvs, per-triangle and whole-mesh emitters) and
+    /// spheres.
+    #[test]
+    fn hit_records_match_the_mesh_data() {
+        let mut rng = Pcg32::new(3, 7);
+        let mut scene = Scene::default();
+        scene.meshes.push(mesh(&mut rng, 300, 200, 1, false));
+        scene.meshes.push(Mesh::default());
+        scene.meshes.push(mesh(&mut rng, 200, 120, 2, true));
+        scene.meshes.push(mesh(&mut rng, 100, 300, 3, false));
+        scene.spheres.push(Sphere { center: Vec3::new(1.0, 0.0, 0.0), radius: 0.6, material: 4 });
+        scene.spheres.push(Sphere { center: Vec3::new(1.2, 1.0, 0.5), radius: 0.4, material: 5 });
+        let emitters = vec![Emitter::PerTriangle(10), Emitter::None, Emitter::Whole(7)];
+        let geometry = SceneGeometry::new(&scene, &BuildOptions::default(), emitters, vec![None, Some(9)]);
+        let mut counters = RayCounters::default();
+        let (mut tris, mut spheres) = (0, 0);
+        for _ in 0..4000 {
+            let o = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 8.0 - 4.0;
+            let target = Vec3::new(rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0);
+            let ray = Ray::new(o, (target - o).normalize());
+            let Some(si) = geometry.intersect(&scene, &ray, &mut counters) else { continue };
+            let hit = geometry.bvh().intersect(&ray).expect("the same ray hits");
+            let (p, n, ns, mut uv, material, mesh) = from_meshes(&scene, &hit, &ray);
+            if uv.is_nan() {
+                uv = si.uv;
+            }
+            assert_eq!((si.p, si.n, si.ns, si.uv, si.material, si.prim), (p, n, ns, uv, material, hit.prim));
+            let light = match mesh {
+                0 => Some(10 + hit.prim),
+                2 => Some(7),
+                u32::MAX => (hit.prim as usize == 600 + 1).then_some(9),
+                _ => None,
+            };
+            assert_eq!(si.light, light, "prim {}", hit.prim);
+            if mesh == u32::MAX { spheres += 1 } else { tris += 1 }
+        }
+        assert!(tris > 1000 && spheres > 100, "{tris} triangle and {spheres} sphere hits");
     }
 }
