@@ -6,7 +6,7 @@ use crate::leaf::Woop4;
 use crate::leaf::leaf_scalar;
 use crate::order::{Stack, push_rest, push_sorted};
 #[cfg(target_arch = "x86_64")]
-use crate::order::{push_rest_avx2, push_sorted_avx2};
+use crate::order::{push_rest_avx2, push_sorted_avx2, push_two_avx2};
 use crate::shape::Shape;
 use crate::simd::SlabRay;
 #[cfg(target_arch = "x86_64")]
@@ -600,6 +600,8 @@ impl Bvh {
                             (n.child[i], n.meta[i])
                         } else if ANY {
                             unsafe { push_rest_avx2(n, mask, &mut stack) }
+                        } else if mask.count_ones() == 2 {
+                            unsafe { push_two_avx2(n, mask, t, &mut stack) }
                         } else {
                             unsafe { push_sorted_avx2(n, mask, t, entered, &mut stack) }
                         };

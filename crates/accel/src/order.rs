@@ -208,6 +208,28 @@ pub(crate) unsafe fn push_sorted_avx2(
     }
 }
 
+/// [`push_sorted`] for exactly two children entered (the most common case of several): one
+/// comparison of their keys instead of the sorting network, the same order.
+///
+/// # Safety
+/// The CPU must support AVX2; `mask` must have exactly two bits set.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) unsafe fn push_two_avx2(n: &Node, mask: u32, t: std::arch::x86_64::__m256, stack: &mut Stack) -> (u32, u32) {
+    debug_assert_eq!(mask.count_ones(), 2);
+    let mut d = [0f32; WIDTH];
+    // SAFETY: AVX is enabled on this function; an unaligned store into a local array.
+    unsafe { std::arch::x86_64::_mm256_storeu_ps(d.as_mut_ptr(), t) };
+    let a = mask.trailing_zeros() as usize;
+    let b = (mask & (mask - 1)).trailing_zeros() as usize;
+    // Which is nearer is a coin toss to the branch predictor: selected without a branch.
+    let a_far = sort_key(d[a], a) > sort_key(d[b], b);
+    let (far, near) = (std::hint::select_unpredictable(a_far, a, b), std::hint::select_unpredictable(a_far, b, a));
+    stack.push(n.child[far], n.meta[far], d[far]);
+    (n.child[near], n.meta[near])
+}
+
 /// [`push_rest`] on the AVX2 path: the entered lanes but the first compressed with a table
 /// and stored eight at a time. Same entries in the same order as [`push_rest`] (their
 /// distances are not stored: occlusion never reads them).
@@ -317,6 +339,21 @@ mod tests {
                 b.push(j, j, j as f32);
             }
             let first_a = push_sorted(&n, mask, &t, &mut a);
+            if mask.count_ones() == 2 {
+                let mut c = Stack::new();
+                for j in 0..depth {
+                    c.push(j, j, j as f32);
+                }
+                // SAFETY: AVX2 was just detected; `mask` has two bits.
+                let first_c =
+                    unsafe { push_two_avx2(&n, mask, std::arch::x86_64::_mm256_loadu_ps(t.as_ptr()), &mut c) };
+                let mut a2 = Stack::new();
+                for j in 0..depth {
+                    a2.push(j, j, j as f32);
+                }
+                assert_eq!(push_sorted(&n, mask, &t, &mut a2), first_c, "mask {mask:08b} t {t:?}");
+                assert_eq!(drain(&mut a2), drain(&mut c), "mask {mask:08b} t {t:?}");
+            }
             // SAFETY: AVX2 and POPCNT were just detected; `mask` has two or more bits.
             let entered: [u32; WIDTH] = std::array::from_fn(|i| if mask & (1 << i) != 0 { u32::MAX } else { 0 });
             let first_b = unsafe {
