@@ -350,20 +350,20 @@ impl Bins {
         }
         let nb = binning.n;
         alt.clear(nb);
-        let pairs = range.chunks_exact(2);
-        if let [last] = pairs.remainder() {
+        let (pairs, last) = range.as_chunks::<2>();
+        if let [last] = last {
             self.add(last, binning);
         }
-        for pair in pairs {
-            self.add(&pair[0], binning);
-            alt.add(&pair[1], binning);
+        for [a, b] in pairs {
+            self.add(a, binning);
+            alt.add(b, binning);
         }
-        for k in 0..3 * nb {
-            self.boxes[k] = self.boxes[k].union(&alt.boxes[k]);
+        for (a, b) in self.boxes[..3 * nb].iter_mut().zip(&alt.boxes[..3 * nb]) {
+            *a = a.union(b);
         }
-        for i in 0..nb {
-            for a in 0..3 {
-                self.counts[i][a] += alt.counts[i][a];
+        for (a, b) in self.counts[..nb].iter_mut().zip(&alt.counts[..nb]) {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
             }
         }
     }
