@@ -132,11 +132,11 @@ impl Woop4 {
                 let zero = _mm_setzero_ps();
                 let any_zero =
                     _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(eu, zero), _mm_cmpeq_ps(ev, zero)), _mm_cmpeq_ps(ew, zero));
-                // Edge functions of both signs: the ray passes outside the triangle.
-                let mixed = _mm_and_ps(
-                    _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(eu, zero), _mm_cmplt_ps(ev, zero)), _mm_cmplt_ps(ew, zero)),
-                    _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(eu, zero), _mm_cmpgt_ps(ev, zero)), _mm_cmpgt_ps(ew, zero)),
-                );
+                // Edge functions of both signs: the ray passes outside the triangle. Read off
+                // the sign bits (`u ^ v` is negative when their signs differ), which decides it
+                // exactly in the lanes where it is used: no edge function there is ±0 (those
+                // groups take the scalar path), and a NaN one fails the distance test anyway.
+                let mixed = _mm_or_ps(_mm_xor_ps(eu, ev), _mm_xor_ps(ev, ew));
                 if _mm_movemask_ps(any_zero) as u32 & valid != 0 {
                     // An exact zero somewhere: the scalar test (with its f64 re-evaluation),
                     // lane by lane in order.
@@ -152,6 +152,8 @@ impl Woop4 {
                     );
                     let inv_det = _mm_div_ps(_mm_set1_ps(1.0), det);
                     let t = _mm_mul_ps(t_scaled, inv_det);
+                    // `mixed` as a lane mask (all ones where the sign bit is set).
+                    let mixed = _mm_castsi128_ps(_mm_srai_epi32::<31>(_mm_castps_si128(mixed)));
                     let ok = _mm_andnot_ps(
                         mixed,
                         _mm_and_ps(
