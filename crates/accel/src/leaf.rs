@@ -154,12 +154,11 @@ impl Woop4 {
                     let t = _mm_mul_ps(t_scaled, inv_det);
                     // `mixed` as a lane mask (all ones where the sign bit is set).
                     let mixed = _mm_castsi128_ps(_mm_srai_epi32::<31>(_mm_castps_si128(mixed)));
+                    // (No `det ≠ 0` test: where the signs agree and no edge function is zero,
+                    // their sum is not zero either; a NaN `det` makes `t` NaN, which fails.)
                     let ok = _mm_andnot_ps(
                         mixed,
-                        _mm_and_ps(
-                            _mm_cmpneq_ps(det, zero),
-                            _mm_and_ps(_mm_cmpgt_ps(t, _mm_set1_ps(t_min)), _mm_cmplt_ps(t, _mm_set1_ps(t_max))),
-                        ),
+                        _mm_and_ps(_mm_cmpgt_ps(t, _mm_set1_ps(t_min)), _mm_cmplt_ps(t, _mm_set1_ps(t_max))),
                     );
                     let mask = _mm_movemask_ps(ok) as u32 & valid;
                     (mask, t, _mm_mul_ps(ev, inv_det), _mm_mul_ps(ew, inv_det))
