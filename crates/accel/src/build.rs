@@ -867,7 +867,8 @@ struct SubtreeCost {
     slots: u8,
 }
 
-/// Binary subtrees of at least this many nodes have their halves planned in parallel.
+/// Binary subtrees whose part of the node array (gaps included) holds at least this many
+/// entries have their halves planned in parallel.
 const PARALLEL_PLAN: usize = 4096;
 
 /// Plans the subtree whose root is `bin[0]` (the subtree's nodes are `bin`, its choices

@@ -140,7 +140,9 @@ impl SceneGeometry {
                     let slot = &mut renumber[vertex_base[mi] + i as usize];
                     if *slot == u32::MAX {
                         *slot = verts.len() as u32;
-                        verts.push([m.positions[i as usize], m.normals[i as usize]]);
+                        // A mesh without normals gets zero ones: the hit takes the face normal.
+                        let n = m.normals.get(i as usize).copied().unwrap_or(Vec3::ZERO);
+                        verts.push([m.positions[i as usize], n]);
                     }
                     *slot
                 });
