@@ -43,22 +43,25 @@ pub struct BenchArgs {
 }
 
 fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool) -> Vec<HitRecord> {
+    // Runs of at least this many rays per task. The iterator stays indexed, so `collect` writes
+    // every thread's records straight into their places in one vector (a flattening iterator
+    // would gather them in pieces and copy them together on one thread afterwards, which on
+    // the short sets took a visible share of a two-thread pass).
     const CHUNK: usize = 1024;
-    rays.par_chunks(CHUNK)
-        .flat_map_iter(|chunk| {
-            chunk.iter().map(|r| {
-                if occlusion {
-                    // Only the flag is meaningful for an occlusion query (rays.md).
-                    if bvh.occluded(r) {
-                        HitRecord { t: 0.0, prim: 0 }
-                    } else {
-                        HitRecord { t: f32::INFINITY, prim: NO_HIT }
-                    }
+    rays.par_iter()
+        .with_min_len(CHUNK)
+        .map(|r| {
+            if occlusion {
+                // Only the flag is meaningful for an occlusion query (rays.md).
+                if bvh.occluded(r) {
+                    HitRecord { t: 0.0, prim: 0 }
                 } else {
-                    bvh.intersect(r)
-                        .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
+                    HitRecord { t: f32::INFINITY, prim: NO_HIT }
                 }
-            })
+            } else {
+                bvh.intersect(r)
+                    .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
+            }
         })
         .collect()
 }
