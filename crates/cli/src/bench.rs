@@ -42,28 +42,22 @@ pub struct BenchArgs {
     pub bvh: BvhArgs,
 }
 
-fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool) -> Vec<HitRecord> {
-    // Runs of at least this many rays per task. The iterator stays indexed, so `collect` writes
-    // every thread's records straight into their places in one vector (a flattening iterator
-    // would gather them in pieces and copy them together on one thread afterwards, which on
-    // the short sets took a visible share of a two-thread pass).
+/// Traces every ray into its record of `out` (as long as `rays`).
+fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool, out: &mut [HitRecord]) {
+    // Runs of at least this many rays per task, each written in place. `out` is allocated and
+    // first written before the timed passes and kept across them, as tinybvh_bench keeps its
+    // arrays: a fresh vector per pass (6 MB on the 786k-ray sets) cost each pass its page
+    // faults, which the two threads take on the same address space.
     const CHUNK: usize = 1024;
-    rays.par_iter()
-        .with_min_len(CHUNK)
-        .map(|r| {
-            if occlusion {
-                // Only the flag is meaningful for an occlusion query (rays.md).
-                if bvh.occluded(r) {
-                    HitRecord { t: 0.0, prim: 0 }
-                } else {
-                    HitRecord { t: f32::INFINITY, prim: NO_HIT }
-                }
-            } else {
-                bvh.intersect(r)
-                    .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
-            }
-        })
-        .collect()
+    out.par_iter_mut().zip(rays.par_iter()).with_min_len(CHUNK).for_each(|(o, r)| {
+        *o = if occlusion {
+            // Only the flag is meaningful for an occlusion query (rays.md).
+            if bvh.occluded(r) { HitRecord { t: 0.0, prim: 0 } } else { HitRecord { t: f32::INFINITY, prim: NO_HIT } }
+        } else {
+            bvh.intersect(r)
+                .map_or(HitRecord { t: f32::INFINITY, prim: NO_HIT }, |h| HitRecord { t: h.t, prim: h.prim })
+        };
+    });
 }
 
 /// Nanoseconds the calling thread has run on a CPU (Linux: `/proc/thread-self/schedstat`);
@@ -112,17 +106,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("cannot start threads")?;
     let mut times = Vec::with_capacity(args.passes);
     let mut cpu_times = Vec::with_capacity(args.passes);
-    let mut hits = Vec::new();
+    // Written once before the passes (untimed), so that no pass pays for its first touch.
+    let mut hits = vec![HitRecord { t: f32::NAN, prim: NO_HIT }; rays.len()];
     for _ in 0..args.passes {
         let t = Instant::now();
-        let (h, cpu) = pool.install(|| {
+        let cpu = pool.install(|| {
             // With one thread every chunk runs on this worker, so its CPU time is the pass's.
             let c0 = thread_cpu_ns();
-            let h = trace(&bvh, &rays, args.occlusion);
-            (h, c0.zip(thread_cpu_ns()).map(|(a, b)| b.saturating_sub(a) as f64 * 1e-9))
+            trace(&bvh, &rays, args.occlusion, &mut hits);
+            c0.zip(thread_cpu_ns()).map(|(a, b)| b.saturating_sub(a) as f64 * 1e-9)
         });
         times.push(t.elapsed().as_secs_f64());
-        hits = h;
         if let (1, Some(c)) = (args.threads, cpu) {
             cpu_times.push(c);
         }
