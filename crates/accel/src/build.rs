@@ -1027,25 +1027,49 @@ fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usiz
     (nodes, (0, META_INTERIOR))
 }
 
+/// `len` default (all-zero) binary nodes, allocated zeroed: fresh pages are mapped when first
+/// written, by the thread that builds that part of the tree, instead of one thread filling
+/// every node up front (6.4 MB for the dragon's 200k nodes, ~1,600 page faults).
+fn zeroed_nodes(len: usize) -> Vec<BinaryNode> {
+    if len == 0 {
+        return Vec::new();
+    }
+    let layout = std::alloc::Layout::array::<BinaryNode>(len).expect("node array size");
+    // SAFETY: `layout` has a non-zero size; the allocation is checked; `BinaryNode` is
+    // `repr(C)` of `f32`, `u32` and `u16` fields, for which all-zero bytes are a valid value
+    // (its `Default`, as `default_nodes_are_zero_bytes` checks), and the vector takes the
+    // allocation with the layout it was made with (`len` elements of the same type).
+    unsafe {
+        let ptr = std::alloc::alloc_zeroed(layout).cast::<BinaryNode>();
+        if ptr.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Vec::from_raw_parts(ptr, len, len)
+    }
+}
+
 /// The binary tree over the valid shapes: their references in leaf order and the nodes
 /// (`None` when no shape is valid).
 fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, Vec<BinaryNode>, Info)> {
     assert!(u32::try_from(shapes.len()).is_ok(), "at most u32::MAX primitives");
+    // One reference per shape, written in place (an indexed collect: one vector, first
+    // touched by the threads that fill it; a filtering collect would gather pieces and copy
+    // them together), the invalid shapes marked by a NaN in the unused fourth lane of `lo`
+    // and dropped afterwards (usually none: the retain then only reads).
     let make = |(i, s): (usize, &Shape)| {
-        if !s.is_valid() {
-            return None;
-        }
         let b = s.bounds();
-        (b.min.is_finite() && b.max.is_finite()).then(|| PrimRef {
-            lo: V4([b.min.x, b.min.y, b.min.z, 0.0]),
+        let valid = s.is_valid() && b.min.is_finite() && b.max.is_finite();
+        PrimRef {
+            lo: V4([b.min.x, b.min.y, b.min.z, if valid { 0.0 } else { f32::NAN }]),
             hi: V4([b.max.x, b.max.y, b.max.z, f32::from_bits(i as u32)]),
-        })
+        }
     };
     let mut refs: Vec<PrimRef> = if shapes.len() >= PARALLEL_THRESHOLD {
-        shapes.par_iter().enumerate().filter_map(make).collect()
+        shapes.par_iter().enumerate().map(make).collect()
     } else {
-        shapes.iter().enumerate().filter_map(make).collect()
+        shapes.iter().enumerate().map(make).collect()
     };
+    refs.retain(|r| !r.lo.0[3].is_nan());
     if refs.is_empty() {
         return None;
     }
@@ -1058,7 +1082,7 @@ fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, 
         right_cost: Vec::new(),
     };
     let info = par_range_info(&refs);
-    let mut bin = vec![BinaryNode::default(); 2 * refs.len() - 1];
+    let mut bin = zeroed_nodes(2 * refs.len() - 1);
     build_range(&cfg, &mut refs, 0, 0, info, &mut bin);
     Some((refs, bin, info))
 }
@@ -1112,6 +1136,15 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
 mod tests {
     use super::*;
     use pathtracer_math::{Pcg32, Vec3};
+
+    /// The zeroed node array holds default nodes (so the build may skip writing none).
+    #[test]
+    fn default_nodes_are_zero_bytes() {
+        assert!(zeroed_nodes(0).is_empty());
+        assert_eq!(zeroed_nodes(5), vec![BinaryNode::default(); 5]);
+        let d = BinaryNode::default();
+        assert!(d.min.iter().chain(&d.max).all(|x| x.to_bits() == 0) && d.offset == 0 && d.count == 0 && d._pad == 0);
+    }
 
     fn area(bin: &[BinaryNode], b: usize) -> f32 {
         bin[b].bounds().surface_area()
