@@ -1,6 +1,7 @@
 """The Python API against the CLI, and the film object."""
 
 import _thread
+import signal
 import threading
 import time
 
@@ -140,13 +141,20 @@ def test_progress_exception_cancels():
 def test_keyboard_interrupt_cancels_mid_render():
     # About 10 s of work at one thread; Ctrl-C after 0.5 s must end it within a second or so.
     r = pathtracer.Renderer(CORNELL, spp=4096, resolution=(160, 120), threads=1)
-    timer = threading.Timer(0.5, _thread.interrupt_main)
-    t0 = time.perf_counter()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        r.render()
-    elapsed = time.perf_counter() - t0
-    timer.join()
+    # Python's own Ctrl-C handler for the test: a process started with SIGINT ignored (a
+    # background job of a shell without job control) inherits that, and then
+    # `interrupt_main` does nothing and the render runs to its end (~100 s).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.5, _thread.interrupt_main)
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            r.render()
+        elapsed = time.perf_counter() - t0
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert elapsed < 3.0, f"the render took {elapsed:.1f} s to stop"
 
 
