@@ -46,8 +46,8 @@ pub struct BenchArgs {
 fn trace(bvh: &Bvh, rays: &[Ray], occlusion: bool, out: &mut [HitRecord]) {
     // Runs of at least this many rays per task, each written in place. `out` is allocated and
     // first written before the timed passes and kept across them, as tinybvh_bench keeps its
-    // arrays: a fresh vector per pass (6 MB on the 786k-ray sets) cost each pass its page
-    // faults, which the two threads take on the same address space.
+    // arrays, so that no pass allocates or maps memory (with a fresh vector per pass, 6 MB on
+    // the 786k-ray sets, glibc mostly reused the freed one: ~150 page faults a pass).
     const CHUNK: usize = 1024;
     out.par_iter_mut().zip(rays.par_iter()).with_min_len(CHUNK).for_each(|(o, r)| {
         *o = if occlusion {
