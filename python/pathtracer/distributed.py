@@ -232,10 +232,20 @@ def render_film(
             if progress is not None:
                 progress(done, len(ranges))
     except BaseException as e:
-        for ref in pending:
-            r.cancel(ref, force=True)
+        task_error = isinstance(e, r.exceptions.RayTaskError)
+        if not task_error:
+            # Stopped from the driver's side (Ctrl-C, a progress callback that raised, a
+            # worker lost past its retries): the chunks still running are killed.
+            for ref in pending:
+                r.cancel(ref, force=True)
+        # A chunk's own exception (a bad setting, a scene error) is not followed by
+        # cancellations: every chunk has the same scene and settings, so the others fail the
+        # same way within milliseconds, and cancelling a task whose reply is on its way races
+        # Ray's completion of it. Ray 2.61 then aborts the driver process ("Check failed:
+        # it != submissible_tasks_.end() Tried to complete task that was not pending", seen
+        # once in CI right after such an error).
         cause = getattr(e, "cause", None)
-        if isinstance(e, r.exceptions.RayTaskError) and isinstance(cause, Exception):
+        if task_error and isinstance(cause, Exception):
             raise cause from None  # the task's own error (a bad setting, a scene error)
         raise
     assert merged is not None

@@ -72,11 +72,42 @@ def test_options_and_denoise_reach_the_workers(cluster):
     assert max_rel_diff(img, local) <= 1e-5
 
 
-def test_task_errors_are_the_local_exceptions(cluster):
+def recorded_cancels(monkeypatch):
+    """Wraps ray.cancel so that a test sees which calls the driver made."""
+    calls = []
+    real = ray.cancel
+
+    def cancel(ref, **kw):
+        calls.append(kw)
+        return real(ref, **kw)
+
+    monkeypatch.setattr(ray, "cancel", cancel)
+    return calls
+
+
+def test_task_errors_are_the_local_exceptions(cluster, monkeypatch):
+    cancels = recorded_cancels(monkeypatch)
     with pytest.raises(ValueError, match="integrator='photon'"):
         distributed.render(CORNELL, spp=4, resolution=(8, 8), chunks=2, integrator="photon")
     with pytest.raises(FileNotFoundError):
         distributed.render(REPO / "scenes" / "missing.dae", spp=4, resolution=(8, 8), chunks=2)
+    # The other chunks fail the same way; cancelling them would race Ray's completion of them.
+    assert cancels == []
+
+
+def test_an_error_on_the_driver_side_cancels_the_running_chunks(cluster, monkeypatch):
+    cancels = recorded_cancels(monkeypatch)
+
+    def stop(done, total):
+        raise RuntimeError(f"stopped at {done} of {total}")
+
+    kw = dict(spp=64, resolution=(160, 120), max_depth=5)  # chunks of about a second each
+    with pytest.raises(RuntimeError, match="stopped at 1 of 4"):
+        distributed.render(CORNELL, chunks=4, progress=stop, **kw)
+    assert cancels == [{"force": True}] * 3
+    # The cluster is still usable, and the next render is whole.
+    small = dict(spp=4, resolution=(32, 24))
+    assert max_rel_diff(distributed.render(CORNELL, chunks=2, **small), pathtracer.render(CORNELL, **small)) <= 1e-5
 
 
 def test_killed_worker_is_retried_and_counted_once(cluster):
