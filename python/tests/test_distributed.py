@@ -101,7 +101,9 @@ def test_an_error_on_the_driver_side_cancels_the_running_chunks(cluster, monkeyp
     def stop(done, total):
         raise RuntimeError(f"stopped at {done} of {total}")
 
-    kw = dict(spp=64, resolution=(160, 120), max_depth=5)  # chunks of about a second each
+    # Chunks of about half a second, one at a time (two threads each on two CPUs), so that no
+    # chunk is finishing when the first one's arrival cancels the others.
+    kw = dict(spp=64, resolution=(160, 120), max_depth=5, threads_per_task=2)
     with pytest.raises(RuntimeError, match="stopped at 1 of 4"):
         distributed.render(CORNELL, chunks=4, progress=stop, **kw)
     assert cancels == [{"force": True}] * 3
