@@ -242,16 +242,30 @@ pub(crate) fn soa_verts(leaf: &[f32], count: usize, i: usize) -> [[f32; 3]; 3] {
 
 /// Rewrites the records of a leaf of triangles (at most [`MAX_LEAF_SIZE`]) from one record
 /// per triangle into the layout of [`soa_offset`].
+///
+/// Group by group: group `g` (of `m` triangles) is records `4g ..` of the leaf before and
+/// floats `36g .. 36g + 9m` after, so each group is transposed within its own records (a full
+/// group with constant bounds, which the compiler unrolls).
 pub(crate) fn to_soa(leaf: &mut [Prim]) {
-    let count = leaf.len();
-    let mut tris = [[0f32; 9]; MAX_LEAF_SIZE];
-    tris[..count].copy_from_slice(leaf);
-    let flat = leaf.as_flattened_mut();
-    for (i, p) in tris[..count].iter().enumerate() {
-        for v in 0..3 {
-            for a in 0..3 {
-                flat[soa_offset(count, i, v, a)] = p[3 * v + a];
+    debug_assert!(leaf.len() <= MAX_LEAF_SIZE);
+    #[inline(always)]
+    fn group<const M: usize>(recs: &mut [Prim]) {
+        let tris: [Prim; M] = std::array::from_fn(|i| recs[i]);
+        let flat = recs.as_flattened_mut();
+        for (i, p) in tris.iter().enumerate() {
+            for v in 0..3 {
+                for a in 0..3 {
+                    flat[(3 * a + v) * M + i] = p[3 * v + a];
+                }
             }
+        }
+    }
+    for recs in leaf.chunks_mut(4) {
+        match recs.len() {
+            4 => group::<4>(recs),
+            3 => group::<3>(recs),
+            2 => group::<2>(recs),
+            _ => group::<1>(recs),
         }
     }
 }

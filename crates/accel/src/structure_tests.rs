@@ -349,6 +349,30 @@ fn simd_box_test_matches_scalar() {
     }
 }
 
+/// `to_soa` puts every coordinate where `soa_offset` says, and `soa_verts` reads each
+/// triangle back, for leaves of every size up to `MAX_LEAF_SIZE`.
+#[test]
+fn soa_layout_round_trips() {
+    use crate::bvh::{MAX_LEAF_SIZE, Prim, soa_offset, soa_verts, to_soa};
+    for count in 1..=MAX_LEAF_SIZE {
+        // Distinct values: triangle i, vertex v, axis a holds 100·i + 10·v + a.
+        let recs: Vec<Prim> =
+            (0..count).map(|i| std::array::from_fn(|k| (100 * i + 10 * (k / 3) + k % 3) as f32)).collect();
+        let mut soa = recs.clone();
+        to_soa(&mut soa);
+        let flat = soa.as_flattened();
+        for (i, r) in recs.iter().enumerate() {
+            for v in 0..3 {
+                for a in 0..3 {
+                    assert_eq!(flat[soa_offset(count, i, v, a)], r[3 * v + a], "count {count}, triangle {i}, v{v}.{a}");
+                }
+            }
+            let back = soa_verts(flat, count, i);
+            assert_eq!(back.as_flattened(), &r[..], "count {count}, triangle {i}");
+        }
+    }
+}
+
 /// The four-lane leaf test and the scalar loop agree bit for bit (hit, index, `t`, `u`, `v`),
 /// for closest and any hits, on leaves of 1 to 16 triangles; lattice coordinates make edge
 /// functions exactly zero (the scalar fallback) and rays hit shared edges and vertices.
