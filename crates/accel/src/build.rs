@@ -381,6 +381,68 @@ impl Bins {
     }
 }
 
+/// Ranges of at most this many primitives that fit in a leaf are not binned: every split into
+/// two non-empty sets is tried ([`exact_split`]).
+const EXACT_SPLIT: usize = 4;
+
+/// The SAH decision for a small range (2 ..= [`EXACT_SPLIT`] primitives that fit in a leaf)
+/// by trying every split into two non-empty sets (1, 3 or 7 of them), not only those that a
+/// plane between bins makes: the least cost of the binned build's formula, the first in the
+/// order of the subsets' bit masks winning ties, and a leaf unless a split is cheaper.
+/// Cheaper than filling and sweeping bins (a third of the decisions on the dragon), and never
+/// a worse choice than the bins would make. The chosen first set is moved to the front, its
+/// primitives and those of the second keeping their order.
+fn exact_split(range: &mut [PrimRef], info: &Info) -> Decision {
+    /// The number of set bits of each 4-bit mask, as a float.
+    const SIZE: [f32; 16] = [0., 1., 1., 2., 1., 2., 2., 3., 1., 2., 2., 3., 2., 3., 3., 4.];
+    let n = range.len();
+    debug_assert!((2..=EXACT_SPLIT).contains(&n));
+    let area = info.bounds.area();
+    // Positive and finite (`is_finite` compiles to a long test of the bits here).
+    if !(area > 0.0 && area < f32::INFINITY) {
+        return Decision::Leaf;
+    }
+    let full = (1usize << n) - 1;
+    // The area of every subset's box (bit `i`: primitive `i`), each box the union of a smaller
+    // subset's and its lowest member's.
+    let mut boxes = [Aabb::EMPTY; 1 << EXACT_SPLIT];
+    let mut areas = [0f32; 1 << EXACT_SPLIT];
+    for m in 1..=full {
+        let p = &range[m.trailing_zeros() as usize];
+        let mut b = boxes[m & (m - 1)];
+        b.grow(p.lo, p.hi);
+        boxes[m] = b;
+        areas[m] = b.area();
+    }
+    // The first set holds primitive 0, so each split is seen once; the least sum of area
+    // times count over the two sides (the cost formula's only varying part).
+    let mut best = (f32::INFINITY, 0usize);
+    for m in (1..full).step_by(2) {
+        let rest = full ^ m;
+        let sides = areas[m] * SIZE[m] + areas[rest] * SIZE[rest];
+        if sides < best.0 {
+            best = (sides, m);
+        }
+    }
+    let (sides, m) = best;
+    if !(C_TRAV + C_ISECT * sides / area < C_ISECT * n as f32) {
+        return Decision::Leaf;
+    }
+    let mut ordered = [range[0]; EXACT_SPLIT];
+    let mut k = 0;
+    for want in [true, false] {
+        for (i, p) in range.iter().enumerate() {
+            if (m >> i & 1 == 1) == want {
+                ordered[k] = *p;
+                k += 1;
+            }
+        }
+    }
+    range.copy_from_slice(&ordered[..n]);
+    let mid = m.count_ones() as usize;
+    Decision::Split { mid, left: range_info(&range[..mid]), right: range_info(&range[mid..]) }
+}
+
 /// Two-sided in-place partition: moves the elements satisfying `pred` to the front and returns
 /// how many there are, with the bounds of both sides.
 fn partition(range: &mut [PrimRef], mut pred: impl FnMut(&PrimRef) -> bool) -> (usize, Info, Info) {
@@ -493,6 +555,9 @@ impl Builder {
                 // Cheaper than any split (which costs at least `C_TRAV`): a leaf, no binning.
                 if fits && C_ISECT * count as f32 <= C_TRAV {
                     return Decision::Leaf;
+                }
+                if fits && count <= EXACT_SPLIT {
+                    return exact_split(range, info);
                 }
                 let binning = Binning::new(centroids, self.bins_for(count));
                 let Some((cost, axis, bin)) = self.best_sah_split(range, info, &binning, bins) else {

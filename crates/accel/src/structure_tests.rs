@@ -463,5 +463,5 @@ fn built_trees_are_pinned() {
     let sah = Bvh::build(&shapes, &BuildOptions::default());
     let mid = Bvh::build(&shapes, &BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() });
     let got = (fingerprint(&sah), fingerprint(&mid));
-    assert_eq!(got, (0x71e6_c58e_a352_b63a, 0xfff6_91b9_7ef8_31b2), "fingerprints {got:#x?}");
+    assert_eq!(got, (0x170f_d751_8b7e_781b, 0xfff6_91b9_7ef8_31b2), "fingerprints {got:#x?}");
 }
