@@ -13,6 +13,7 @@ use crate::bvh::{
     BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node,
     SplitMethod, WIDTH, is_sphere, pack, to_soa,
 };
+use crate::pages::advise_huge_pages;
 use crate::shape::Shape;
 use rayon::prelude::*;
 
@@ -425,7 +426,8 @@ fn exact_split(range: &mut [PrimRef], info: &Info) -> Decision {
         }
     }
     let (sides, m) = best;
-    if !(C_TRAV + C_ISECT * sides / area < C_ISECT * n as f32) {
+    // (`sides` is finite, or infinite when no split was cheaper than infinity: a leaf.)
+    if C_TRAV + C_ISECT * sides / area >= C_ISECT * n as f32 {
         return Decision::Leaf;
     }
     let mut ordered = [range[0]; EXACT_SPLIT];
@@ -998,6 +1000,7 @@ fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], max_leaf: usize) -> Subt
 impl<'a> Collapse<'a> {
     fn new(bin: &'a [BinaryNode], max_leaf: usize) -> Collapse<'a> {
         let mut choice = vec![[0u8; WIDTH]; bin.len()];
+        advise_huge_pages(&mut choice);
         let _root = plan(bin, &mut choice, max_leaf);
         Collapse {
             bin,
@@ -1062,6 +1065,7 @@ fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usiz
         return (Vec::new(), slot(0));
     }
     let mut nodes: Vec<Node> = Vec::with_capacity(bin.len() / 8 + 1);
+    advise_huge_pages(&mut nodes);
     let mut kids = Vec::with_capacity(WIDTH);
     // (binary node, parent 8-wide node and slot to patch)
     let mut work: Vec<(usize, Option<(usize, usize)>)> = vec![(0, None)];
@@ -1109,7 +1113,9 @@ fn zeroed_nodes(len: usize) -> Vec<BinaryNode> {
         if ptr.is_null() {
             std::alloc::handle_alloc_error(layout);
         }
-        Vec::from_raw_parts(ptr, len, len)
+        let mut v = Vec::from_raw_parts(ptr, len, len);
+        advise_huge_pages(&mut v);
+        v
     }
 }
 
@@ -1129,11 +1135,13 @@ fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, 
             hi: V4([b.max.x, b.max.y, b.max.z, f32::from_bits(i as u32)]),
         }
     };
-    let mut refs: Vec<PrimRef> = if shapes.len() >= PARALLEL_THRESHOLD {
-        shapes.par_iter().enumerate().map(make).collect()
+    let mut refs: Vec<PrimRef> = Vec::with_capacity(shapes.len());
+    advise_huge_pages(&mut refs);
+    if shapes.len() >= PARALLEL_THRESHOLD {
+        refs.par_extend(shapes.par_iter().enumerate().map(make));
     } else {
-        shapes.iter().enumerate().map(make).collect()
-    };
+        refs.extend(shapes.iter().enumerate().map(make));
+    }
     refs.retain(|r| !r.lo.0[3].is_nan());
     if refs.is_empty() {
         return None;
@@ -1161,6 +1169,7 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     // contiguous records instead of looking each primitive up among the shapes.
     // Room for the padding record from the start, so that pushing it copies nothing.
     let mut prims = Vec::with_capacity(refs.len() + 1);
+    advise_huge_pages(&mut prims);
     let prim_ids: Vec<u32> = if refs.len() >= PARALLEL_THRESHOLD {
         prims.par_extend(refs.par_iter().map(|r| pack(&shapes[r.index() as usize])));
         refs.par_iter().map(PrimRef::index).collect()

@@ -116,6 +116,7 @@ mod bvh;
 mod leaf;
 mod levels;
 mod order;
+mod pages;
 pub mod rayset;
 mod shape;
 mod simd;
