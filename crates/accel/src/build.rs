@@ -219,8 +219,13 @@ impl Info {
 
     #[inline(always)]
     fn add(&mut self, p: &PrimRef) {
+        self.add_with_centroid(p, p.centroid2());
+    }
+
+    /// [`Info::add`] with `p`'s (doubled) centroid `c` already computed.
+    #[inline(always)]
+    fn add_with_centroid(&mut self, p: &PrimRef, c: V4) {
         self.bounds.grow(p.lo, p.hi);
-        let c = p.centroid2();
         self.centroids.grow(c, c);
     }
 
@@ -286,11 +291,18 @@ impl Binning {
         f.min(self.last)
     }
 
-    /// Whether the bin of `p` on `axis` is at most `last`: compared as floats, with no
-    /// conversion (for `f ≥ 0`, `trunc(f) ≤ last` exactly when `f < last + 1`).
+    /// The test of whether a (doubled) centroid's coordinate on `axis` has its bin at most
+    /// `last`, a split bin of the sweep (`last + 1 < bins`), exactly as [`Binning::bins`]
+    /// places it: compared as floats, with no conversion (for `f ≥ 0`, `trunc(f) ≤ last`
+    /// exactly when `f < last + 1`), on that axis alone. The clamping of `bins` cannot change
+    /// the answer: below 0 (or `NaN`, sent to 0) is at most `last`, and the clamp at
+    /// `bins − 1 ≥ last + 1` keeps larger values above it; so it is `!(f ≥ last + 1)` with
+    /// the same `f`. The constants are read out once, for the partition's loop.
     #[inline(always)]
-    fn at_most(&self, p: &PrimRef, axis: usize, last: usize) -> bool {
-        self.bins(p).0[axis] < (last + 1) as f32
+    fn at_most(&self, axis: usize, last: usize) -> impl Fn(f32) -> bool {
+        debug_assert!(last + 1 < self.n);
+        let (c_min, scale, bound) = (self.c_min.0[axis], self.scale.0[axis], (last + 1) as f32);
+        move |c| !((c - c_min) * scale >= bound)
     }
 }
 
@@ -445,18 +457,36 @@ fn exact_split(range: &mut [PrimRef], info: &Info) -> Decision {
     Decision::Split { mid, left: range_info(&range[..mid]), right: range_info(&range[mid..]) }
 }
 
-/// Two-sided in-place partition: moves the elements satisfying `pred` to the front and returns
-/// how many there are, with the bounds of both sides.
-fn partition(range: &mut [PrimRef], mut pred: impl FnMut(&PrimRef) -> bool) -> (usize, Info, Info) {
+/// Two-sided in-place partition: moves the elements whose (doubled) centroid's coordinate on
+/// `axis` satisfies `pred` to the front and returns how many there are, with the bounds of
+/// both sides. Each element's centroid is computed once, for its side's bounds; the
+/// predicate's coordinate is the same sum `lo + hi` of that axis, read as a scalar.
+fn partition(range: &mut [PrimRef], axis: usize, pred: impl Fn(f32) -> bool) -> (usize, Info, Info) {
+    debug_assert!(axis < 3);
+    let pred = |p: &PrimRef| pred(p.lo.0[axis] + p.hi.0[axis]);
     let (mut left, mut right) = (Info::EMPTY, Info::EMPTY);
     let (mut i, mut j) = (0, range.len());
     loop {
-        while i < j && pred(&range[i]) {
-            left.add(&range[i]);
+        // The first element from the left that goes right, and its centroid.
+        let mut goes_right = V4::INF;
+        while i < j {
+            let c = range[i].centroid2();
+            if !pred(&range[i]) {
+                goes_right = c;
+                break;
+            }
+            left.add_with_centroid(&range[i], c);
             i += 1;
         }
-        while i < j && !pred(&range[j - 1]) {
-            right.add(&range[j - 1]);
+        // The first element from the right that goes left.
+        let mut goes_left = V4::INF;
+        while i < j {
+            let c = range[j - 1].centroid2();
+            if pred(&range[j - 1]) {
+                goes_left = c;
+                break;
+            }
+            right.add_with_centroid(&range[j - 1], c);
             j -= 1;
         }
         if i >= j {
@@ -464,8 +494,8 @@ fn partition(range: &mut [PrimRef], mut pred: impl FnMut(&PrimRef) -> bool) -> (
         }
         // `range[i]` goes right and `range[j − 1]` left.
         range.swap(i, j - 1);
-        left.add(&range[i]);
-        right.add(&range[j - 1]);
+        left.add_with_centroid(&range[i], goes_left);
+        right.add_with_centroid(&range[j - 1], goes_right);
         i += 1;
         j -= 1;
     }
@@ -547,7 +577,7 @@ impl Builder {
                     return Decision::Leaf;
                 }
                 let plane = 0.5 * (centroids.lo.0[axis] + centroids.hi.0[axis]);
-                let part = partition(range, |p| p.centroid2().0[axis] < plane);
+                let part = partition(range, axis, |c| c < plane);
                 if part.0 == 0 || part.0 == count {
                     return Decision::split(median_split(range, axis));
                 }
@@ -568,7 +598,7 @@ impl Builder {
                 if fits && C_ISECT * count as f32 <= cost {
                     return Decision::Leaf;
                 }
-                let part = partition(range, |p| binning.at_most(p, axis, bin));
+                let part = partition(range, axis, binning.at_most(axis, bin));
                 if part.0 == 0 || part.0 == count {
                     return Decision::split(median_split(range, axis));
                 }
