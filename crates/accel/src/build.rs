@@ -297,12 +297,16 @@ impl Binning {
     /// exactly when `f < last + 1`), on that axis alone. The clamping of `bins` cannot change
     /// the answer: below 0 (or `NaN`, sent to 0) is at most `last`, and the clamp at
     /// `bins − 1 ≥ last + 1` keeps larger values above it; so it is `!(f ≥ last + 1)` with
-    /// the same `f`. The constants are read out once, for the partition's loop.
+    /// the same `f` (`f < last + 1` or `NaN`). The constants are read out once, for the
+    /// partition's loop.
     #[inline(always)]
     fn at_most(&self, axis: usize, last: usize) -> impl Fn(f32) -> bool {
         debug_assert!(last + 1 < self.n);
         let (c_min, scale, bound) = (self.c_min.0[axis], self.scale.0[axis], (last + 1) as f32);
-        move |c| !((c - c_min) * scale >= bound)
+        move |c| {
+            let f = (c - c_min) * scale;
+            f < bound || f.is_nan()
+        }
     }
 }
 
