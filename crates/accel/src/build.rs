@@ -16,6 +16,7 @@ use crate::bvh::{
 use crate::pages::advise_huge_pages;
 use crate::shape::Shape;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Inputs at least this large get their references made, bounded and binned in parallel.
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
@@ -953,6 +954,11 @@ struct Collapse<'a> {
     bin: &'a [BinaryNode],
     /// `choice[b][i − 1]`: how binary node `b` fills `i` slots ([`Choice::encode`]d).
     choice: Vec<[u8; WIDTH]>,
+    /// For binary subtrees of at least [`PARALLEL_EMIT`] entries: the 8-wide nodes the
+    /// subtree of `b` emits as an interior node (0 elsewhere).
+    emitted: Vec<u32>,
+    /// The 8-wide nodes of the whole tree (its root as an interior node; 0 if it is a leaf).
+    root_nodes: u32,
     /// The least cost of the whole tree (its root's, with one slot; for the tests).
     #[cfg(test)]
     root_cost: f32,
@@ -964,6 +970,8 @@ struct Collapse<'a> {
 #[derive(Clone, Copy)]
 struct SubtreeCost {
     cost: [f32; WIDTH],
+    /// `nodes[i − 1]`: the 8-wide nodes the subtree emits when it fills `i` slots as planned.
+    nodes: [u32; WIDTH],
     count: u32,
     slots: u8,
 }
@@ -973,23 +981,27 @@ struct SubtreeCost {
 const PARALLEL_PLAN: usize = 4096;
 
 /// Plans the subtree whose root is `bin[0]` (the subtree's nodes are `bin`, its choices
-/// `choice`, both starting at its root).
-fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], max_leaf: usize) -> SubtreeCost {
+/// `choice`, both starting at its root). For subtrees of at least [`PARALLEL_EMIT`] entries,
+/// `emitted[0]` is set to the number of 8-wide nodes the subtree emits as an interior node
+/// (`emitted` is indexed like `bin`; the other entries are not written).
+fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], emitted: &mut [u32], max_leaf: usize) -> SubtreeCost {
     let node = &bin[0];
     let area = node.bounds().surface_area();
     if node.is_leaf() {
         let count = u32::from(node.count);
         choice[0][0] = Choice::Leaf.encode();
-        return SubtreeCost { cost: [area * leaf_cost(count); WIDTH], count, slots: 1 };
+        return SubtreeCost { cost: [area * leaf_cost(count); WIDTH], nodes: [0; WIDTH], count, slots: 1 };
     }
     let second = node.offset as usize;
     let (own, rest) = choice.split_at_mut(1);
     let (c_left, c_right) = rest.split_at_mut(second - 1);
+    let (own_emitted, e_rest) = emitted.split_at_mut(1);
+    let (e_left, e_right) = e_rest.split_at_mut(second - 1);
     let (b_left, b_right) = (&bin[1..second], &bin[second..]);
     let (left, right) = if bin.len() >= PARALLEL_PLAN {
-        rayon::join(|| plan(b_left, c_left, max_leaf), || plan(b_right, c_right, max_leaf))
+        rayon::join(|| plan(b_left, c_left, e_left, max_leaf), || plan(b_right, c_right, e_right, max_leaf))
     } else {
-        (plan(b_left, c_left, max_leaf), plan(b_right, c_right, max_leaf))
+        (plan(b_left, c_left, e_left, max_leaf), plan(b_right, c_right, e_right, max_leaf))
     };
     let (cl, cr) = (left.cost, right.cost);
     // `split[j]`: the best sharing of `j + 1` slots between the children. A subtree of `m`
@@ -1019,28 +1031,44 @@ fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], max_leaf: usize) -> Subt
         }
     }
     let mut cost = [best; WIDTH];
+    let mut nodes = [match how {
+        Choice::Interior(k) => {
+            let k = usize::from(k);
+            1 + left.nodes[k - 1] + right.nodes[WIDTH - k - 1]
+        }
+        _ => 0,
+    }; WIDTH];
     let choice = &mut own[0];
     choice[0] = how.encode();
     for i in 1..WIDTH {
         if split[i].0 < cost[i - 1] {
+            let k = usize::from(split[i].1);
             (cost[i], choice[i]) = (split[i].0, Choice::Split(split[i].1).encode());
+            nodes[i] = left.nodes[k - 1] + right.nodes[i - k];
         } else {
-            cost[i] = cost[i - 1];
+            (cost[i], nodes[i]) = (cost[i - 1], nodes[i - 1]);
         }
     }
-    SubtreeCost { cost, count, slots: slots as u8 }
+    if bin.len() >= PARALLEL_EMIT {
+        own_emitted[0] = nodes[0];
+    }
+    SubtreeCost { cost, nodes, count, slots: slots as u8 }
 }
 
 impl<'a> Collapse<'a> {
     fn new(bin: &'a [BinaryNode], max_leaf: usize) -> Collapse<'a> {
         let mut choice = vec![[0u8; WIDTH]; bin.len()];
         advise_huge_pages(&mut choice);
-        let _root = plan(bin, &mut choice, max_leaf);
+        // Zeroed and written at a few entries only, so its pages are mostly never touched.
+        let mut emitted = vec![0u32; bin.len()];
+        let root = plan(bin, &mut choice, &mut emitted, max_leaf);
         Collapse {
             bin,
             choice,
+            emitted,
+            root_nodes: root.nodes[0],
             #[cfg(test)]
-            root_cost: _root.cost[0],
+            root_cost: root.cost[0],
         }
     }
 
@@ -1068,7 +1096,7 @@ impl<'a> Collapse<'a> {
 
     /// Appends to `out` the binary nodes that fill the `slots` slots given to the subtree of
     /// `b`, in depth-first (leaf) order.
-    fn gather(&self, b: usize, mut slots: usize, out: &mut Vec<usize>) {
+    fn gather(&self, b: usize, mut slots: usize, out: &mut Kids) {
         loop {
             match self.choice(b, slots) {
                 Choice::Leaf | Choice::Interior(_) => return out.push(b),
@@ -1083,9 +1111,95 @@ impl<'a> Collapse<'a> {
     }
 }
 
+/// The binary nodes that fill the slots of one 8-wide node.
+#[derive(Default)]
+struct Kids {
+    b: [usize; WIDTH],
+    n: usize,
+}
+
+impl Kids {
+    #[inline]
+    fn push(&mut self, b: usize) {
+        self.b[self.n] = b;
+        self.n += 1;
+    }
+}
+
+/// Binary subtrees whose part of the node array holds at least this many entries have their
+/// 8-wide node count kept by the plan, so that their 8-wide subtrees are emitted in parallel,
+/// each into its own part of the output.
+const PARALLEL_EMIT: usize = 4096;
+
+impl Collapse<'_> {
+    /// Writes the 8-wide subtree of binary node `p` (planned as an interior node) into the
+    /// front of `out`, depth first: `p`'s node, then the subtree of its first interior child,
+    /// and so on; the nodes are numbered from `base`. Returns how many it wrote. The interior
+    /// children whose counts the plan kept are emitted in parallel into their parts of `out`.
+    fn emit(
+        &self,
+        p: usize,
+        base: u32,
+        out: &mut [MaybeUninit<Node>],
+        slot: &(impl Fn(usize) -> (u32, u32) + Sync),
+    ) -> usize {
+        let Choice::Interior(k) = self.choice(p, 1) else { unreachable!("only interior nodes are emitted") };
+        let k = usize::from(k);
+        let mut kids = Kids::default();
+        self.gather(p + 1, k, &mut kids);
+        self.gather(self.second(p), WIDTH - k, &mut kids);
+        let mut n = Node::EMPTY;
+        for (i, &c) in kids.b[..kids.n].iter().enumerate() {
+            n.set_child_bounds(i, &self.bin[c].bounds());
+            (n.child[i], n.meta[i]) = slot(c);
+        }
+        let (head, rest) = out.split_first_mut().expect("room for the 8-wide node");
+        let mut written = 1;
+        let interior = (0..kids.n).filter(|&i| n.meta[i] == META_INTERIOR);
+        if self.emitted[p] == 0 {
+            // A small subtree: its children one after the other.
+            let mut rest = rest;
+            for i in interior {
+                n.child[i] = base + written as u32;
+                let w = self.emit(kids.b[i], base + written as u32, rest, slot);
+                rest = &mut rest[w..];
+                written += w;
+            }
+        } else {
+            rayon::scope(|s| {
+                let mut rest = rest;
+                for i in interior {
+                    let (c, at) = (kids.b[i], base + written as u32);
+                    n.child[i] = at;
+                    let known = self.emitted[c] as usize;
+                    if known == 0 {
+                        let w = self.emit(c, at, rest, slot);
+                        rest = &mut rest[w..];
+                        written += w;
+                    } else {
+                        let (mine, tail) = rest.split_at_mut(known);
+                        rest = tail;
+                        s.spawn(move |_| {
+                            let w = self.emit(c, at, mine, slot);
+                            assert_eq!(w, known, "binary node {c}: emitted {w} nodes, planned {known}");
+                        });
+                        written += known;
+                    }
+                }
+            });
+        }
+        head.write(n);
+        written
+    }
+}
+
 /// Collapses the binary tree into 8-wide nodes as [`Collapse`] plans it. Nodes are emitted
-/// depth-first; an explicit stack again.
-fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usize) -> bool) -> (Vec<Node>, (u32, u32)) {
+/// depth-first, large subtrees in parallel ([`Collapse::emit`]).
+fn collapse(
+    bin: &[BinaryNode],
+    max_leaf: usize,
+    has_sphere: impl Fn(usize, usize) -> bool + Sync,
+) -> (Vec<Node>, (u32, u32)) {
     let plan = Collapse::new(bin, max_leaf);
     let slot = |b: usize| -> (u32, u32) {
         if plan.choice(b, 1) == Choice::Leaf {
@@ -1098,34 +1212,16 @@ fn collapse(bin: &[BinaryNode], max_leaf: usize, has_sphere: impl Fn(usize, usiz
     if plan.choice(0, 1) == Choice::Leaf {
         return (Vec::new(), slot(0));
     }
-    let mut nodes: Vec<Node> = Vec::with_capacity(bin.len() / 8 + 1);
+    let total = plan.root_nodes as usize;
+    let mut nodes: Vec<Node> = Vec::with_capacity(total);
     advise_huge_pages(&mut nodes);
-    let mut kids = Vec::with_capacity(WIDTH);
-    // (binary node, parent 8-wide node and slot to patch)
-    let mut work: Vec<(usize, Option<(usize, usize)>)> = vec![(0, None)];
-    while let Some((p, parent)) = work.pop() {
-        let index = nodes.len();
-        if let Some((q, i)) = parent {
-            nodes[q].child[i] = index as u32;
-        }
-        let Choice::Interior(k) = plan.choice(p, 1) else { unreachable!("only interior nodes are queued") };
-        let k = usize::from(k);
-        kids.clear();
-        plan.gather(p + 1, k, &mut kids);
-        plan.gather(plan.second(p), WIDTH - k, &mut kids);
-        let mut n = Node::EMPTY;
-        for (i, &c) in kids.iter().enumerate() {
-            n.set_child_bounds(i, &bin[c].bounds());
-            (n.child[i], n.meta[i]) = slot(c);
-        }
-        nodes.push(n);
-        // Interior children, first child on top so it is emitted next (depth-first order).
-        for (i, &c) in kids.iter().enumerate().rev() {
-            if n.meta[i] == META_INTERIOR {
-                work.push((c, Some((index, i))));
-            }
-        }
-    }
+    let written = plan.emit(0, 0, &mut nodes.spare_capacity_mut()[..total], &slot);
+    assert_eq!(written, total, "emitted {written} 8-wide nodes, planned {total}");
+    // SAFETY: `emit` wrote every one of the first `total` entries: each call writes its node
+    // at the front of its part and its children's subtrees right after, one after the other,
+    // and returns the count written; the parts given to parallel calls are checked to be
+    // filled exactly, and the whole count is `total`.
+    unsafe { nodes.set_len(total) };
     debug_assert!(nodes.iter().all(|n| n.meta.iter().filter(|&&m| m != META_EMPTY).count() >= 2));
     (nodes, (0, META_INTERIOR))
 }

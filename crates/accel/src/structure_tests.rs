@@ -465,3 +465,18 @@ fn built_trees_are_pinned() {
     let got = (fingerprint(&sah), fingerprint(&mid));
     assert_eq!(got, (0x170f_d751_8b7e_781b, 0xfff6_91b9_7ef8_31b2), "fingerprints {got:#x?}");
 }
+
+/// The tree does not depend on how many threads build it: the parallel parts (references,
+/// binning, the two halves of large ranges, the collapse's plan and its emission) write the
+/// same nodes in the same places.
+#[test]
+fn trees_do_not_depend_on_the_thread_count() {
+    let shapes = soup(2024, 40_000);
+    let build = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| fingerprint(&Bvh::build(&shapes, &BuildOptions::default())))
+    };
+    let one = build(1);
+    assert_eq!(build(2), one);
+    assert_eq!(build(5), one);
+}
