@@ -243,14 +243,6 @@ fn range_info(range: &[PrimRef]) -> Info {
     info
 }
 
-/// [`range_info`], in parallel for large ranges.
-fn par_range_info(range: &[PrimRef]) -> Info {
-    if range.len() < PARALLEL_THRESHOLD {
-        return range_info(range);
-    }
-    range.par_chunks(PARALLEL_THRESHOLD / 2).map(range_info).reduce(|| Info::EMPTY, |a, b| a.union(&b))
-}
-
 /// A range of `refs` still to be turned into a subtree.
 struct Task {
     start: usize,
@@ -1253,26 +1245,53 @@ fn zeroed_nodes(len: usize) -> Vec<BinaryNode> {
 /// (`None` when no shape is valid).
 fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, Vec<BinaryNode>, Info)> {
     assert!(u32::try_from(shapes.len()).is_ok(), "at most u32::MAX primitives");
-    // One reference per shape, written in place (an indexed collect: one vector, first
-    // touched by the threads that fill it; a filtering collect would gather pieces and copy
-    // them together), the invalid shapes marked by a NaN in the unused fourth lane of `lo`
-    // and dropped afterwards (usually none: the retain then only reads).
-    let make = |(i, s): (usize, &Shape)| {
+    // One reference per shape, written in place by the threads that fill it, with the bounds
+    // of the valid ones gathered in the same pass. Invalid shapes are marked by a NaN in the
+    // unused fourth lane of `lo` and dropped afterwards (usually there are none, and nothing
+    // more is done).
+    let make = |i: usize, s: &Shape| {
         let b = s.bounds();
         let valid = s.is_valid() && b.min.is_finite() && b.max.is_finite();
-        PrimRef {
+        let r = PrimRef {
             lo: V4([b.min.x, b.min.y, b.min.z, if valid { 0.0 } else { f32::NAN }]),
             hi: V4([b.max.x, b.max.y, b.max.z, f32::from_bits(i as u32)]),
+        };
+        (r, valid)
+    };
+    // Fills `out` with the references of `shapes` (which start at index `first`): the bounds
+    // of the valid ones and how many are invalid.
+    let fill = |first: usize, out: &mut [MaybeUninit<PrimRef>], shapes: &[Shape]| {
+        let (mut info, mut invalid) = (Info::EMPTY, 0usize);
+        for (k, (o, s)) in out.iter_mut().zip(shapes).enumerate() {
+            let (r, valid) = make(first + k, s);
+            if valid {
+                info.add(&r);
+            } else {
+                invalid += 1;
+            }
+            o.write(r);
         }
+        (info, invalid)
     };
     let mut refs: Vec<PrimRef> = Vec::with_capacity(shapes.len());
     advise_huge_pages(&mut refs);
-    if shapes.len() >= PARALLEL_THRESHOLD {
-        refs.par_extend(shapes.par_iter().enumerate().map(make));
+    let out = &mut refs.spare_capacity_mut()[..shapes.len()];
+    let (info, invalid) = if shapes.len() >= PARALLEL_THRESHOLD {
+        const CHUNK: usize = PARALLEL_THRESHOLD / 2;
+        out.par_chunks_mut(CHUNK)
+            .zip(shapes.par_chunks(CHUNK))
+            .enumerate()
+            .map(|(c, (out, shapes))| fill(c * CHUNK, out, shapes))
+            .reduce(|| (Info::EMPTY, 0), |a, b| (a.0.union(&b.0), a.1 + b.1))
     } else {
-        refs.extend(shapes.iter().enumerate().map(make));
+        fill(0, out, shapes)
+    };
+    // SAFETY: `fill` wrote each of the first `shapes.len()` entries (the chunks of `out` and
+    // of `shapes` pair up one to one and cover both).
+    unsafe { refs.set_len(shapes.len()) };
+    if invalid > 0 {
+        refs.retain(|r| !r.lo.0[3].is_nan());
     }
-    refs.retain(|r| !r.lo.0[3].is_nan());
     if refs.is_empty() {
         return None;
     }
@@ -1284,7 +1303,6 @@ fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, 
         scratch_alt: Bins::new(0),
         right_cost: Vec::new(),
     };
-    let info = par_range_info(&refs);
     let mut bin = zeroed_nodes(2 * refs.len() - 1);
     build_range(&cfg, &mut refs, 0, 0, info, &mut bin);
     Some((refs, bin, info))
