@@ -1251,7 +1251,7 @@ fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, 
     // more is done).
     let make = |i: usize, s: &Shape| {
         let b = s.bounds();
-        let valid = s.is_valid() && b.min.is_finite() && b.max.is_finite();
+        let valid = s.is_valid() && crate::shape::all_finite(&[b.min, b.max]);
         let r = PrimRef {
             lo: V4([b.min.x, b.min.y, b.min.z, if valid { 0.0 } else { f32::NAN }]),
             hi: V4([b.max.x, b.max.y, b.max.z, f32::from_bits(i as u32)]),

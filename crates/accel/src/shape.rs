@@ -57,9 +57,7 @@ impl Shape {
     #[must_use]
     pub fn is_valid(&self) -> bool {
         match *self {
-            Shape::Triangle([a, b, c]) => {
-                a.is_finite() && b.is_finite() && c.is_finite() && !crate::triangle::is_degenerate(a, b, c)
-            }
+            Shape::Triangle([a, b, c]) => all_finite(&[a, b, c]) && !crate::triangle::is_degenerate(a, b, c),
             Shape::Sphere { center, radius } => center.is_finite() && radius.is_finite() && radius > 0.0,
         }
     }
@@ -72,5 +70,34 @@ impl Shape {
             Shape::Triangle([a, b, c]) => crate::intersect_triangle(ray, a, b, c),
             Shape::Sphere { center, radius } => crate::intersect_sphere(ray, center, radius).map(|t| (t, 0.0, 0.0)),
         }
+    }
+}
+
+/// Whether every coordinate of `points` is finite, in one pass without branches: `x · 0` is
+/// `±0` for a finite `x` and `NaN` for an infinite or `NaN` one, so the sum of those products
+/// is zero exactly when all are finite (`Vec3::is_finite` tests each coordinate in turn).
+#[inline]
+pub(crate) fn all_finite(points: &[Vec3]) -> bool {
+    let z = points.iter().fold(Vec3::ZERO, |acc, &p| acc + p * 0.0);
+    z.x + z.y + z.z == 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `all_finite` agrees with testing every coordinate, for every position of a special value.
+    #[test]
+    fn all_finite_matches_the_coordinate_test() {
+        let specials = [f32::INFINITY, f32::NEG_INFINITY, f32::NAN, f32::MAX, -0.0, 1e-45];
+        for &x in &specials {
+            for k in 0..9 {
+                let mut c = [1.5f32; 9];
+                c[k] = x;
+                let pts = [Vec3::new(c[0], c[1], c[2]), Vec3::new(c[3], c[4], c[5]), Vec3::new(c[6], c[7], c[8])];
+                assert_eq!(all_finite(&pts), pts.iter().all(|p| p.is_finite()), "{x} at {k}");
+            }
+        }
+        assert!(all_finite(&[Vec3::splat(f32::MAX), Vec3::splat(-f32::MAX)]));
     }
 }
