@@ -10,7 +10,7 @@
 //! on the two halves of a split, and the root's bins in parallel chunks); below
 //! [`PARALLEL_SPLIT`] primitives a range is built on one thread with an explicit work stack.
 use crate::bvh::{
-    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_COUNT, META_EMPTY, META_INTERIOR, META_SPHERES, Node,
+    BinaryNode, BuildOptions, Bvh, MAX_DEPTH, MAX_LEAF_SIZE, META_EMPTY, META_INTERIOR, META_SPHERES, Node, Prim,
     SplitMethod, WIDTH, is_sphere, pack, to_soa,
 };
 use crate::pages::advise_huge_pages;
@@ -1186,17 +1186,20 @@ impl Collapse<'_> {
 }
 
 /// Collapses the binary tree into 8-wide nodes as [`Collapse`] plans it. Nodes are emitted
-/// depth-first, large subtrees in parallel ([`Collapse::emit`]).
+/// depth-first, large subtrees in parallel ([`Collapse::emit`]). `make_leaf(start, count)` is
+/// called exactly once for each leaf the collapse makes (its primitives `start .. start +
+/// count` of the leaf order; the leaves' ranges are disjoint), from any thread, and says
+/// whether the leaf holds spheres.
 fn collapse(
     bin: &[BinaryNode],
     max_leaf: usize,
-    has_sphere: impl Fn(usize, usize) -> bool + Sync,
+    make_leaf: impl Fn(usize, usize) -> bool + Sync,
 ) -> (Vec<Node>, (u32, u32)) {
     let plan = Collapse::new(bin, max_leaf);
     let slot = |b: usize| -> (u32, u32) {
         if plan.choice(b, 1) == Choice::Leaf {
             let (start, count) = plan.range(b);
-            (start, count | if has_sphere(start as usize, count as usize) { META_SPHERES } else { 0 })
+            (start, count | if make_leaf(start as usize, count as usize) { META_SPHERES } else { 0 })
         } else {
             (0, META_INTERIOR)
         }
@@ -1308,37 +1311,78 @@ fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, 
     Some((refs, bin, info))
 }
 
+/// The leaf records while the collapse lays them out: a pointer shared by its parallel tasks,
+/// each of which touches only the records of the leaves it makes (see [`build`]).
+struct LeafRecords(*mut Prim, usize);
+
+// SAFETY: the pointer is only dereferenced on disjoint ranges, one per leaf (see `build`).
+unsafe impl Sync for LeafRecords {}
+
+impl LeafRecords {
+    /// The records `start .. start + count`.
+    ///
+    /// # Safety
+    /// No other reference to those records may be live while the slice is (the caller's
+    /// ranges are disjoint), and the records must still exist.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn leaf(&self, start: usize, count: usize) -> &mut [Prim] {
+        assert!(start + count <= self.1, "leaf {start}+{count} outside the {} records", self.1);
+        // SAFETY: inside the allocation (asserted); exclusive by the caller's contract.
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(start), count) }
+    }
+}
+
 pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
     let Some((refs, bin, info)) = build_binary(shapes, opts) else {
         return Bvh { simd: crate::bvh::SimdPath::detect(), ..Bvh::default() };
     };
     let max_leaf = opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE);
     // Packed in leaf order first, so that the collapse finds a leaf's spheres in its own
-    // contiguous records instead of looking each primitive up among the shapes.
-    // Room for the padding record from the start, so that pushing it copies nothing.
-    let mut prims = Vec::with_capacity(refs.len() + 1);
+    // contiguous records instead of looking each primitive up among the shapes; the ids in
+    // the same pass. Room for the padding record from the start, so that pushing it copies
+    // nothing.
+    let n = refs.len();
+    let mut prims: Vec<Prim> = Vec::with_capacity(n + 1);
     advise_huge_pages(&mut prims);
-    let prim_ids: Vec<u32> = if refs.len() >= PARALLEL_THRESHOLD {
-        prims.par_extend(refs.par_iter().map(|r| pack(&shapes[r.index() as usize])));
-        refs.par_iter().map(PrimRef::index).collect()
+    let mut prim_ids: Vec<u32> = Vec::with_capacity(n);
+    let pack_into = |refs: &[PrimRef], recs: &mut [MaybeUninit<Prim>], ids: &mut [MaybeUninit<u32>]| {
+        for ((r, rec), id) in refs.iter().zip(recs).zip(ids) {
+            rec.write(pack(&shapes[r.index() as usize]));
+            id.write(r.index());
+        }
+    };
+    let (recs, ids) = (&mut prims.spare_capacity_mut()[..n], &mut prim_ids.spare_capacity_mut()[..n]);
+    if n >= PARALLEL_THRESHOLD {
+        const CHUNK: usize = PARALLEL_THRESHOLD / 2;
+        refs.par_chunks(CHUNK)
+            .zip(recs.par_chunks_mut(CHUNK))
+            .zip(ids.par_chunks_mut(CHUNK))
+            .for_each(|((refs, recs), ids)| pack_into(refs, recs, ids));
     } else {
-        prims.extend(refs.iter().map(|r| pack(&shapes[r.index() as usize])));
-        refs.iter().map(PrimRef::index).collect()
-    };
-    let (nodes, root) = collapse(&bin, max_leaf, |start, count| prims[start..start + count].iter().any(is_sphere));
-    // Leaves of triangles only take the layout of the four-lane test; then the padding record.
-    let mut leaf = |(start, meta): (u32, u32)| {
-        if meta != META_INTERIOR && meta != META_EMPTY && meta & META_SPHERES == 0 {
-            let start = start as usize;
-            to_soa(&mut prims[start..start + (meta & META_COUNT) as usize]);
-        }
-    };
-    leaf(root);
-    for n in &nodes {
-        for i in 0..WIDTH {
-            leaf((n.child[i], n.meta[i]));
-        }
+        pack_into(&refs, recs, ids);
     }
+    // SAFETY: `pack_into` wrote the first `n` entries of both (the chunks pair up one to one
+    // and cover all three slices).
+    unsafe {
+        prims.set_len(n);
+        prim_ids.set_len(n);
+    }
+    // Each leaf's records are laid out for the four-lane test when the collapse makes the
+    // leaf, inside its parallel emission.
+    let records = LeafRecords(prims.as_mut_ptr(), n);
+    let (nodes, root) = collapse(&bin, max_leaf, |start, count| {
+        // SAFETY: `prims` outlives the collapse and is not otherwise touched during it. The
+        // collapse calls this once for each leaf it makes, and the leaves' ranges are
+        // disjoint (each primitive is in exactly one leaf, which the structure tests check),
+        // so no two calls, on whatever threads, reach the same records.
+        let leaf = unsafe { records.leaf(start, count) };
+        let spheres = leaf.iter().any(is_sphere);
+        // Leaves of triangles only take the layout of the four-lane test.
+        if !spheres {
+            to_soa(leaf);
+        }
+        spheres
+    });
     prims.push([0.0; 9]);
     let b = &info.bounds;
     Bvh {
@@ -1416,7 +1460,7 @@ mod tests {
     /// The cost of an emitted 8-wide tree in the collapse's model.
     fn tree_cost(nodes: &[Node], (child, meta): (u32, u32), area: f32) -> f32 {
         if meta != META_INTERIOR {
-            return area * leaf_cost(meta & META_COUNT);
+            return area * leaf_cost(meta & crate::bvh::META_COUNT);
         }
         let n = &nodes[child as usize];
         let kids = (0..WIDTH).filter(|&i| n.meta[i] != META_EMPTY);
