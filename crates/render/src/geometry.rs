@@ -235,17 +235,65 @@ impl SceneGeometry {
 /// method of Wächter and Binder ("A Fast and Robust Method for Avoiding Self-Intersection",
 /// Ray Tracing Gems, ch. 6): a few ulps in integer space, or a tiny fixed step near the origin.
 #[must_use]
+#[inline]
 pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: SSE2 is part of the x86-64 baseline.
+        unsafe { offset_ray_origin_sse2(p, n) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    offset_ray_origin_scalar(p, n)
+}
+
+const OFFSET_ORIGIN: f32 = 1.0 / 32.0;
+const OFFSET_FLOAT_SCALE: f32 = 1.0 / 65536.0;
+const OFFSET_INT_SCALE: f32 = 256.0;
+
+/// [`offset_ray_origin`] axis by axis: the definition, which the SSE2 version matches bit
+/// for bit (tested), and the path off x86-64.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn offset_ray_origin_scalar(p: Vec3, n: Vec3) -> Vec3 {
     let off = |p: f32, n: f32| {
-        let of_i = (INT_SCALE * n) as i32;
+        let of_i = (OFFSET_INT_SCALE * n) as i32;
         let bits = p.to_bits() as i32;
-        let moved = f32::from_bits((if p < 0.0 { bits - of_i } else { bits + of_i }) as u32);
-        if p.abs() < ORIGIN { p + FLOAT_SCALE * n } else { moved }
+        let moved = f32::from_bits((if p < 0.0 { bits.wrapping_sub(of_i) } else { bits.wrapping_add(of_i) }) as u32);
+        if p.abs() < OFFSET_ORIGIN { p + OFFSET_FLOAT_SCALE * n } else { moved }
     };
     Vec3::new(off(p.x, n.x), off(p.y, n.y), off(p.z, n.z))
+}
+
+/// [`offset_ray_origin_scalar`] on the three axes at once (the next ray's origin waits on it,
+/// and the scalar float-to-integer conversions with their saturation checks were a visible
+/// part of a bounce). The same operations lane by lane: `256·n` truncated (a `NaN` lane to 0,
+/// as `as i32` does; a unit normal never leaves the `i32` range), the integer step added to
+/// or subtracted from the bits by the sign of `p`, and `p + n/65536` near the origin.
+///
+/// # Safety
+/// SSE2 must be available (it is on every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+unsafe fn offset_ray_origin_sse2(p: Vec3, n: Vec3) -> Vec3 {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is baseline; unaligned loads and stores of local arrays.
+    unsafe {
+        let pv = _mm_setr_ps(p.x, p.y, p.z, 0.0);
+        let nv = _mm_setr_ps(n.x, n.y, n.z, 0.0);
+        let scaled = _mm_mul_ps(_mm_set1_ps(OFFSET_INT_SCALE), nv);
+        // Truncation; lanes that are NaN give 0 like the saturating cast.
+        let of_i = _mm_and_si128(_mm_cvttps_epi32(scaled), _mm_castps_si128(_mm_cmpord_ps(scaled, scaled)));
+        // Where p < 0 the step is subtracted: (x ^ m) − m is −x for m = −1 and x for m = 0.
+        let neg = _mm_castps_si128(_mm_cmplt_ps(pv, _mm_setzero_ps()));
+        let step = _mm_sub_epi32(_mm_xor_si128(of_i, neg), neg);
+        let moved = _mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(pv), step));
+        let abs = _mm_and_ps(pv, _mm_castsi128_ps(_mm_set1_epi32(0x7fff_ffff)));
+        let near = _mm_cmplt_ps(abs, _mm_set1_ps(OFFSET_ORIGIN));
+        let nudged = _mm_add_ps(pv, _mm_mul_ps(_mm_set1_ps(OFFSET_FLOAT_SCALE), nv));
+        let r = _mm_or_ps(_mm_and_ps(near, nudged), _mm_andnot_ps(near, moved));
+        let mut out = [0f32; 4];
+        _mm_storeu_ps(out.as_mut_ptr(), r);
+        Vec3::new(out[0], out[1], out[2])
+    }
 }
 
 impl SurfaceInteraction {
@@ -326,6 +374,28 @@ mod tests {
     /// Hit records from the leaf-order tables are bit for bit those read off the meshes, on
     /// several meshes (one empty, one with uvs, per-triangle and whole-mesh emitters) and
     /// spheres.
+    /// The SSE2 offset equals the scalar definition bit for bit: random points and unit
+    /// normals over many magnitudes, both signs, points near the origin, zeros and NaNs.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sse2_offset_matches_the_scalar_one() {
+        let mut rng = Pcg32::new(3, 17);
+        let bits = |v: Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+        let specials = [0.0f32, -0.0, 1.0 / 32.0, -1.0 / 32.0, 1e-30, -3.0e38, f32::NAN];
+        for round in 0..200_000 {
+            let mut coord = || {
+                let m = (rng.next_f32() * 2.0 - 1.0) * 10f32.powi((rng.next_u32() % 12) as i32 - 6);
+                if rng.next_u32() % 16 == 0 { specials[(rng.next_u32() % 7) as usize] } else { m }
+            };
+            let p = Vec3::new(coord(), coord(), coord());
+            let n = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5).normalize_or_zero();
+            let n = if round % 1000 == 0 { Vec3::new(f32::NAN, n.y, n.z) } else { n };
+            // SAFETY: SSE2 is baseline on x86-64.
+            let got = unsafe { offset_ray_origin_sse2(p, n) };
+            assert_eq!(bits(got), bits(offset_ray_origin_scalar(p, n)), "p {p:?} n {n:?}");
+        }
+    }
+
     #[test]
     fn hit_records_match_the_mesh_data() {
         let mut rng = Pcg32::new(3, 7);
