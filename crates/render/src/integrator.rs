@@ -442,7 +442,7 @@ impl Integrator<'_> {
                 DirectStrategy::Mis => unreachable!("handled above"),
             };
         }
-        sum / n as f32
+        mean_of(sum, n)
     }
 
     /// The light-sampling half of the MIS estimator: the mean of `light_samples` light samples,
@@ -461,7 +461,7 @@ impl Integrator<'_> {
         for _ in 0..n {
             sum += self.sample_light_weighted(si, bsdf, wo, sampler, counters, Some(n as f32));
         }
-        sum / n as f32
+        mean_of(sum, n)
     }
 
     /// One uniform-hemisphere sample: Le(wi)·f·cos / (1/2π) if the ray hits an emitter.
@@ -605,6 +605,13 @@ impl Integrator<'_> {
         };
         f * le * weight / bs.pdf
     }
+}
+
+/// The mean of `n` samples whose sum is `sum`: the sum itself for one sample (dividing by 1
+/// changes nothing, and a vector division is three scalar ones on the path's critical path).
+#[inline]
+fn mean_of(sum: Vec3, n: u32) -> Vec3 {
+    if n == 1 { sum } else { sum / n as f32 }
 }
 
 /// The numbers of a BSDF sample (lobe choice, direction) from the sampler's next three
