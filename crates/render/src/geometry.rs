@@ -385,7 +385,7 @@ mod tests {
         for round in 0..200_000 {
             let mut coord = || {
                 let m = (rng.next_f32() * 2.0 - 1.0) * 10f32.powi((rng.next_u32() % 12) as i32 - 6);
-                if rng.next_u32() % 16 == 0 { specials[(rng.next_u32() % 7) as usize] } else { m }
+                if rng.next_u32().is_multiple_of(16) { specials[(rng.next_u32() % 7) as usize] } else { m }
             };
             let p = Vec3::new(coord(), coord(), coord());
             let n = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5).normalize_or_zero();
