@@ -1,10 +1,12 @@
 //! Transparent huge pages for the build's large arrays.
 //!
-//! The build writes some 20 MB of fresh memory for a mesh of 100k triangles (references,
-//! binary nodes, the collapse's tables, the leaf records). Mapped 4 KiB at a time, that is
-//! about 5,000 page faults, and on a virtual machine a fault costs microseconds (~3 µs on the
-//! 2-core machine of the benchmarks, measured with a throwaway C loop): a fifth of the dragon's
-//! build. A 2 MiB huge page is one fault for 512 of those pages. Linux maps huge pages only
+//! The build writes some 15 MB of fresh memory for a mesh of 100k triangles (references,
+//! binary nodes, the collapse's table, the 8-wide nodes, the leaf records). Mapped 4 KiB at a
+//! time, that is nearly 4,000 page faults, and on a virtual machine a fault costs
+//! microseconds (~3 µs on the 2-core machine of the benchmarks, measured with a throwaway C
+//! loop): milliseconds of the dragon's ~20 ms build. A 2 MiB huge page is one fault for 512
+//! of those pages (only whole, aligned 2 MiB pages inside an array can be huge, so an array
+//! of a few MiB gets one or two). Linux maps huge pages only
 //! for memory that asks for them when its policy (`/sys/kernel/mm/transparent_hugepage/enabled`)
 //! is `madvise`, the default of many distributions, so the arrays ask with
 //! `madvise(MADV_HUGEPAGE)` before they are first written. Embree's allocator does the same
