@@ -18,10 +18,10 @@
 /// The size of a transparent huge page on x86-64 and most aarch64 kernels.
 const HUGE_PAGE: usize = 2 << 20;
 
-/// Asks the OS to back the whole 2 MiB-aligned huge pages inside the spare capacity and
-/// contents of `v` with huge pages. Call it before the memory is first written (pages already
-/// mapped stay as they are until the kernel's background collapse, if any). Arrays smaller
-/// than two huge pages are left alone: they hold at most one whole aligned page.
+/// Asks the OS to back the memory of `v`'s capacity with huge pages where it can: the kernel
+/// uses one for each whole 2 MiB-aligned page of the advised range. Call it before the memory
+/// is first written (pages already mapped stay as they are until the kernel's background
+/// collapse, if any). Arrays smaller than one huge page are left alone.
 pub(crate) fn advise_huge_pages<T>(v: &mut Vec<T>) {
     let bytes = v.capacity() * size_of::<T>();
     if bytes < HUGE_PAGE {
@@ -30,16 +30,19 @@ pub(crate) fn advise_huge_pages<T>(v: &mut Vec<T>) {
     advise(v.as_mut_ptr().cast::<u8>(), bytes);
 }
 
+/// Advises the 4 KiB pages that hold `bytes` bytes at `ptr`. Rounded outward, not inward:
+/// glibc's large allocations start a few bytes into their mapping, and with the mapping's
+/// first page advised too, the aligned huge page that starts there can be used.
 #[cfg(target_os = "linux")]
 fn advise(ptr: *mut u8, bytes: usize) {
     const PAGE: usize = 4096;
     let start = (ptr as usize) / PAGE * PAGE;
     let end = (ptr as usize + bytes).next_multiple_of(PAGE);
     if end > start {
-        // SAFETY: [start, end) lies inside one live allocation of `bytes` bytes at `ptr` (it
-        // is rounded inward to page boundaries); MADV_HUGEPAGE changes only how the kernel
-        // backs those pages, never their contents, so the allocation stays valid. A failure
-        // (an old kernel, THP disabled) is ignored: the hint is optional.
+        // SAFETY: [start, end) are mapped pages of this process, the ones holding the array
+        // (the first and last may also hold neighbouring data). MADV_HUGEPAGE changes only
+        // how the kernel backs them, never their contents, so every allocation in them stays
+        // valid. A failure (an old kernel, THP disabled) is ignored: the hint is optional.
         unsafe {
             libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
         }
