@@ -76,8 +76,9 @@
 //! accumulates those of its halves, so a level costs one binning pass and one partition pass.
 //! Ranges of fewer than [`BuildOptions::buckets`] primitives are binned with
 //! `max(count, 4)` bins (the sweep over the bins dominated the cost of the many small ranges
-//! near the leaves; the SAH cost of the trees is unchanged to 0.1 %), and ranges of at most
-//! three primitives that may be a leaf are one without binning (a split always costs more).
+//! near the leaves; the SAH cost of the trees is unchanged to 0.1 %); ranges of one or two
+//! primitives that may be a leaf are one without binning (a split always costs more), and
+//! ranges of three or four that may be a leaf try every split into two sets instead of bins.
 //! A range of at least 4096 primitives is split on the calling thread (its bins filled in
 //! parallel chunks when it holds at least 16k) and its two halves built in parallel with
 //! `rayon::join`, bounded by the tree depth; smaller ranges are built on one thread with an
@@ -87,8 +88,12 @@
 //! nodes by the dynamic program of Ylitie, Karras and Laine (2017): for every binary node and
 //! every number of slots from one to eight, the least SAH cost of its subtree (a leaf of all its
 //! primitives when they fit in one, an 8-wide node, or its children sharing the slots), so nodes
-//! fill their slots where that pays and small subtrees become one leaf; the nodes are then
-//! emitted with another explicit stack.
+//! fill their slots where that pays and small subtrees become one leaf. The nodes are then
+//! emitted depth first, large subtrees in parallel (the program also counts the nodes each
+//! subtree emits, so each gets its own part of the array), and each leaf's records are laid
+//! out for the four-lane test as the emission makes the leaf. The build's large arrays ask the
+//! OS for transparent huge pages before they are first written (fewer page faults).
+//! Nothing in the build depends on the number of threads: the tree is the same on any.
 //!
 //! # Example
 //! ```
