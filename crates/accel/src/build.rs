@@ -1146,41 +1146,51 @@ impl Collapse<'_> {
             (n.child[i], n.meta[i]) = slot(c);
         }
         let (head, rest) = out.split_first_mut().expect("room for the 8-wide node");
-        let mut written = 1;
-        let interior = (0..kids.n).filter(|&i| n.meta[i] == META_INTERIOR);
-        if self.emitted[p] == 0 {
-            // A small subtree: its children one after the other.
-            let mut rest = rest;
-            for i in interior {
-                n.child[i] = base + written as u32;
-                let w = self.emit(kids.b[i], base + written as u32, rest, slot);
-                rest = &mut rest[w..];
-                written += w;
-            }
+        let written = if self.emitted[p] == 0 {
+            // A small subtree: its children one after the other, on this thread.
+            1 + self.emit_children(&kids, &mut n, base + 1, rest, slot, None)
         } else {
-            rayon::scope(|s| {
-                let mut rest = rest;
-                for i in interior {
-                    let (c, at) = (kids.b[i], base + written as u32);
-                    n.child[i] = at;
-                    let known = self.emitted[c] as usize;
-                    if known == 0 {
-                        let w = self.emit(c, at, rest, slot);
-                        rest = &mut rest[w..];
-                        written += w;
-                    } else {
-                        let (mine, tail) = rest.split_at_mut(known);
-                        rest = tail;
-                        s.spawn(move |_| {
-                            let w = self.emit(c, at, mine, slot);
-                            assert_eq!(w, known, "binary node {c}: emitted {w} nodes, planned {known}");
-                        });
-                        written += known;
-                    }
-                }
-            });
-        }
+            1 + rayon::scope(|s| self.emit_children(&kids, &mut n, base + 1, rest, slot, Some(s)))
+        };
         head.write(n);
+        written
+    }
+
+    /// Emits the subtrees of the interior children among `kids` of node `n` into the front of
+    /// `out` (numbered from `base`), one after the other, setting their indices in `n`; returns
+    /// how many nodes that is. With a `scope`, the children whose counts the plan kept get their
+    /// parts of `out` and their own tasks; the others are emitted on this thread.
+    fn emit_children<'s>(
+        &'s self,
+        kids: &Kids,
+        n: &mut Node,
+        base: u32,
+        mut out: &'s mut [MaybeUninit<Node>],
+        slot: &'s (impl Fn(usize) -> (u32, u32) + Sync),
+        scope: Option<&rayon::Scope<'s>>,
+    ) -> usize {
+        let mut written = 0;
+        for i in (0..kids.n).filter(|&i| n.meta[i] == META_INTERIOR) {
+            let (c, at) = (kids.b[i], base + written as u32);
+            n.child[i] = at;
+            let known = self.emitted[c] as usize;
+            match scope {
+                Some(s) if known > 0 => {
+                    let (mine, tail) = out.split_at_mut(known);
+                    out = tail;
+                    s.spawn(move |_| {
+                        let w = self.emit(c, at, mine, slot);
+                        assert_eq!(w, known, "binary node {c}: emitted {w} nodes, planned {known}");
+                    });
+                    written += known;
+                }
+                _ => {
+                    let w = self.emit(c, at, out, slot);
+                    out = &mut out[w..];
+                    written += w;
+                }
+            }
+        }
         written
     }
 }
