@@ -1530,6 +1530,45 @@ mod tests {
         assert!((got - want).abs() <= 1e-4 * want, "{got} vs {want}");
     }
 
+    /// The partition's test (`Binning::at_most`) puts every reference on the side of the split
+    /// bin that the binning put it in, on every axis and split bin: random boxes, ranges with
+    /// a zero extent on some axis, and references right at the bin edges and outside the range.
+    #[test]
+    fn partition_test_agrees_with_the_bins() {
+        let mut rng = Pcg32::new(41, 2);
+        let mut checked = 0;
+        for round in 0..2_000 {
+            let nb = 2 + (rng.next_u32() % 31) as usize;
+            let lo = V4([rng.next_f32(), rng.next_f32(), rng.next_f32(), 0.0]);
+            let flat = (rng.next_u32() % 3) as usize;
+            let e = V4(std::array::from_fn(|a| if a == flat && round % 4 == 0 { 0.0 } else { rng.next_f32() * 2.0 }));
+            let centroids = Aabb { lo, hi: lo.add(e) };
+            let binning = Binning::new(&centroids, nb);
+            for _ in 0..50 {
+                // Doubled centroids `lo + hi`: boxes of zero size at chosen points, some on the
+                // bin edges (k/nb of the way) and some a little outside the range.
+                let t: [f32; 3] = std::array::from_fn(|_| match rng.next_u32() % 3 {
+                    0 => (rng.next_u32() % (nb as u32 + 1)) as f32 / nb as f32,
+                    1 => rng.next_f32() * 1.2 - 0.1,
+                    _ => rng.next_f32(),
+                });
+                let c = V4([lo.0[0] + t[0] * e.0[0], lo.0[1] + t[1] * e.0[1], lo.0[2] + t[2] * e.0[2], 0.0]);
+                let half = c.mul(V4([0.5; 4]));
+                let p = PrimRef { lo: half, hi: V4([half.0[0], half.0[1], half.0[2], f32::from_bits(7)]) };
+                let bins = binning.bins(&p).to_indices();
+                for axis in 0..3 {
+                    for last in 0..nb - 1 {
+                        let want = bins[axis] as usize <= last;
+                        let got = binning.at_most(axis, last)(p.lo.0[axis] + p.hi.0[axis]);
+                        assert_eq!(got, want, "axis {axis}, split after bin {last} of {nb}, point {t:?}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 1_000_000, "{checked}");
+    }
+
     /// The SSE sweep returns the scalar sweep's split, cost to the bit, on random bins with
     /// empty bins, empty sides, axes left out and exact ties (repeated boxes and counts).
     #[cfg(target_arch = "x86_64")]
