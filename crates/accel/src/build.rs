@@ -1556,9 +1556,9 @@ mod tests {
                 let half = c.mul(V4([0.5; 4]));
                 let p = PrimRef { lo: half, hi: V4([half.0[0], half.0[1], half.0[2], f32::from_bits(7)]) };
                 let bins = binning.bins(&p).to_indices();
-                for axis in 0..3 {
+                for (axis, &bin) in bins.iter().take(3).enumerate() {
                     for last in 0..nb - 1 {
-                        let want = bins[axis] as usize <= last;
+                        let want = bin as usize <= last;
                         let got = binning.at_most(axis, last)(p.lo.0[axis] + p.hi.0[axis]);
                         assert_eq!(got, want, "axis {axis}, split after bin {last} of {nb}, point {t:?}");
                         checked += 1;
