@@ -605,15 +605,17 @@ impl Bvh {
                 #[cfg(target_arch = "x86_64")]
                 if AVX2 {
                     // SAFETY: `AVX2` is set only on the path of `traverse_avx2`, which the
-                    // caller runs only on CPUs with AVX2; the pushes get two or more lanes.
+                    // caller runs only on CPUs with AVX2; the pushes get the lanes they ask for.
                     let (mask, t, entered) = unsafe { slab.hit8_avx2::<OCT>(n, t_min, t_max) };
                     if mask != 0 {
-                        (child, meta) = if mask & (mask - 1) == 0 {
+                        (child, meta) = if ANY {
+                            // No branch on whether one child was entered or more (a coin
+                            // toss on incoherent rays): the stores of the rest serve one too.
+                            unsafe { push_rest_avx2(n, mask, &mut stack) }
+                        } else if mask & (mask - 1) == 0 {
                             // One child hit: descend.
                             let i = mask.trailing_zeros() as usize;
                             (n.child[i], n.meta[i])
-                        } else if ANY {
-                            unsafe { push_rest_avx2(n, mask, &mut stack) }
                         } else if mask.count_ones() == 2 {
                             unsafe { push_two_avx2(n, mask, t, &mut stack) }
                         } else {

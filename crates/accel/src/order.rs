@@ -235,7 +235,7 @@ pub(crate) unsafe fn push_two_avx2(n: &Node, mask: u32, t: std::arch::x86_64::__
 /// distances are not stored: occlusion never reads them).
 ///
 /// # Safety
-/// The CPU must support AVX2 and POPCNT; `mask` must have at least two bits set.
+/// The CPU must support AVX2 and POPCNT; `mask` must have at least one bit set.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,popcnt")]
 #[inline]
@@ -364,16 +364,21 @@ mod tests {
             assert_eq!(first_a, first_b, "mask {mask:08b} t {t:?}");
             assert_eq!(drain(&mut a), drain(&mut b), "mask {mask:08b} t {t:?}");
 
-            let (mut a, mut b) = (Stack::new(), Stack::new());
-            for j in 0..depth {
-                a.push(j, j, 0.0);
-                b.push(j, j, 0.0);
+            // Occlusion's AVX2 push also takes a single child (the traversal does not tell one
+            // child from several there): a mask with one of its bits.
+            let single = 1 << (round % 8);
+            for mask in [mask, single] {
+                let (mut a, mut b) = (Stack::new(), Stack::new());
+                for j in 0..depth {
+                    a.push(j, j, 0.0);
+                    b.push(j, j, 0.0);
+                }
+                let first_a = push_rest(&n, mask, &mut a);
+                // SAFETY: as above.
+                let first_b = unsafe { push_rest_avx2(&n, mask, &mut b) };
+                assert_eq!(first_a, first_b, "mask {mask:08b}");
+                assert_eq!(drain(&mut a), drain(&mut b), "mask {mask:08b}");
             }
-            let first_a = push_rest(&n, mask, &mut a);
-            // SAFETY: as above.
-            let first_b = unsafe { push_rest_avx2(&n, mask, &mut b) };
-            assert_eq!(first_a, first_b);
-            assert_eq!(drain(&mut a), drain(&mut b), "mask {mask:08b}");
         }
     }
 }
