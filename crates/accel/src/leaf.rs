@@ -93,99 +93,18 @@ impl Woop4 {
         t_min: f32,
         mut t_max: f32,
     ) -> Option<LeafHit> {
-        use std::arch::x86_64::*;
         debug_assert!(leaf.len() >= 9 * count + 3);
+        if count <= 4 {
+            // One group (every leaf of the default leaf size): no loop.
+            return self.group::<ANY>(wt, leaf, count, 0, count, t_min, t_max);
+        }
         let mut best: Option<LeafHit> = None;
         let mut start = 0;
         while start < count {
             let lanes = (count - start).min(4);
-            let valid = (1u32 << lanes) - 1;
-            // SAFETY: the group's rows start at `soa_offset(count, start, v, k)` and hold
-            // `lanes` floats; each load reads four, at most three past the group's last float,
-            // which `leaf` holds (see above). SSE/SSE2 are baseline on x86-64.
-            let (mask, t, u, v) = unsafe {
-                // The group's first float, and the first of each axis's three rows (one row
-                // of `lanes` floats per vertex).
-                let group = leaf.as_ptr().add(9 * start);
-                let axis = |k3: usize| group.add(k3 * lanes);
-                let (px, py, pz) = (axis(self.kx3), axis(self.ky3), axis(self.kz3));
-                debug_assert!([(px, self.kx3), (py, self.ky3), (pz, self.kz3)].iter().all(|&(p, k3)| {
-                    (0..3).all(|v| p.add(v * lanes) == leaf.as_ptr().add(soa_offset(count, start, v, k3 / 3)))
-                }));
-                let row = |p: *const f32, v: usize| {
-                    debug_assert!(p.add(v * lanes).offset_from(leaf.as_ptr()) as usize + 4 <= leaf.len());
-                    _mm_loadu_ps(p.add(v * lanes))
-                };
-                let (ox, oy, oz) = (self.ox, self.oy, self.oz);
-                let az = _mm_sub_ps(row(pz, 0), oz);
-                let bz = _mm_sub_ps(row(pz, 1), oz);
-                let cz = _mm_sub_ps(row(pz, 2), oz);
-                let ax = _mm_sub_ps(_mm_sub_ps(row(px, 0), ox), _mm_mul_ps(self.sx, az));
-                let ay = _mm_sub_ps(_mm_sub_ps(row(py, 0), oy), _mm_mul_ps(self.sy, az));
-                let bx = _mm_sub_ps(_mm_sub_ps(row(px, 1), ox), _mm_mul_ps(self.sx, bz));
-                let by = _mm_sub_ps(_mm_sub_ps(row(py, 1), oy), _mm_mul_ps(self.sy, bz));
-                let cx = _mm_sub_ps(_mm_sub_ps(row(px, 2), ox), _mm_mul_ps(self.sx, cz));
-                let cy = _mm_sub_ps(_mm_sub_ps(row(py, 2), oy), _mm_mul_ps(self.sy, cz));
-                let eu = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
-                let ev = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
-                let ew = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
-                let zero = _mm_setzero_ps();
-                let any_zero =
-                    _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(eu, zero), _mm_cmpeq_ps(ev, zero)), _mm_cmpeq_ps(ew, zero));
-                // Edge functions of both signs: the ray passes outside the triangle. Read off
-                // the sign bits (`u ^ v` is negative when their signs differ), which decides it
-                // exactly in the lanes where it is used: no edge function there is ±0 (those
-                // groups take the scalar path), and a NaN one fails the distance test anyway.
-                let mixed = _mm_or_ps(_mm_xor_ps(eu, ev), _mm_xor_ps(ev, ew));
-                if _mm_movemask_ps(any_zero) as u32 & valid != 0 {
-                    // An exact zero somewhere: the scalar test (with its f64 re-evaluation),
-                    // lane by lane in order.
-                    (u32::MAX, _mm_setzero_ps(), zero, zero)
-                } else if !_mm_movemask_ps(mixed) as u32 & valid == 0 {
-                    // The ray passes outside every triangle of the group: no distance to compute.
-                    (0, zero, zero, zero)
-                } else {
-                    let det = _mm_add_ps(_mm_add_ps(eu, ev), ew);
-                    let t_scaled = _mm_add_ps(
-                        _mm_add_ps(_mm_mul_ps(eu, _mm_mul_ps(self.sz, az)), _mm_mul_ps(ev, _mm_mul_ps(self.sz, bz))),
-                        _mm_mul_ps(ew, _mm_mul_ps(self.sz, cz)),
-                    );
-                    let inv_det = _mm_div_ps(_mm_set1_ps(1.0), det);
-                    let t = _mm_mul_ps(t_scaled, inv_det);
-                    // `mixed` as a lane mask (all ones where the sign bit is set).
-                    let mixed = _mm_castsi128_ps(_mm_srai_epi32::<31>(_mm_castps_si128(mixed)));
-                    // (No `det ≠ 0` test: where the signs agree and no edge function is zero,
-                    // their sum is not zero either; a NaN `det` makes `t` NaN, which fails.)
-                    let ok = _mm_andnot_ps(
-                        mixed,
-                        _mm_and_ps(_mm_cmpgt_ps(t, _mm_set1_ps(t_min)), _mm_cmplt_ps(t, _mm_set1_ps(t_max))),
-                    );
-                    let mask = _mm_movemask_ps(ok) as u32 & valid;
-                    (mask, t, _mm_mul_ps(ev, inv_det), _mm_mul_ps(ew, inv_det))
-                }
-            };
-            if mask == u32::MAX {
-                if let Some((t, i, u, v)) = leaf_scalar::<ANY>(wt, leaf, count, start..start + lanes, t_min, t_max) {
-                    t_max = t;
-                    best = Some((t, i, u, v));
-                    if ANY {
-                        return best;
-                    }
-                }
-            } else if mask != 0 {
-                let (t, u, v) = (to_array(t), to_array(u), to_array(v));
-                let mut m = mask;
-                let mut pick = m.trailing_zeros() as usize;
-                m &= m - 1;
-                while m != 0 {
-                    let l = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    if t[l] < t[pick] {
-                        pick = l;
-                    }
-                }
-                t_max = t[pick];
-                best = Some((t[pick], start + pick, u[pick], v[pick]));
+            if let Some(hit) = self.group::<ANY>(wt, leaf, count, start, lanes, t_min, t_max) {
+                t_max = hit.0;
+                best = Some(hit);
                 if ANY {
                     return best;
                 }
@@ -193,6 +112,107 @@ impl Woop4 {
             start += 4;
         }
         best
+    }
+
+    /// The closest hit among the `lanes` triangles `start ..` (a group: `start` a multiple of
+    /// four) of a leaf of `count` laid out as [`Woop4::leaf`] says, with `t` in `(t_min,
+    /// t_max)`, or with `ANY` some hit.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn group<const ANY: bool>(
+        &self,
+        wt: &WatertightRay,
+        leaf: &[f32],
+        count: usize,
+        start: usize,
+        lanes: usize,
+        t_min: f32,
+        t_max: f32,
+    ) -> Option<LeafHit> {
+        use std::arch::x86_64::*;
+        debug_assert!(start % 4 == 0 && (1..=4).contains(&lanes) && start + lanes <= count);
+        let valid = (1u32 << lanes) - 1;
+        // SAFETY: the group's rows start at `soa_offset(count, start, v, k)` and hold
+        // `lanes` floats; each load reads four, at most three past the group's last float,
+        // which `leaf` holds (see `leaf`). SSE/SSE2 are baseline on x86-64.
+        let (mask, t, u, v) = unsafe {
+            // The group's first float, and the first of each axis's three rows (one row
+            // of `lanes` floats per vertex).
+            let group = leaf.as_ptr().add(9 * start);
+            let axis = |k3: usize| group.add(k3 * lanes);
+            let (px, py, pz) = (axis(self.kx3), axis(self.ky3), axis(self.kz3));
+            debug_assert!([(px, self.kx3), (py, self.ky3), (pz, self.kz3)].iter().all(|&(p, k3)| {
+                (0..3).all(|v| p.add(v * lanes) == leaf.as_ptr().add(soa_offset(count, start, v, k3 / 3)))
+            }));
+            let row = |p: *const f32, v: usize| {
+                debug_assert!(p.add(v * lanes).offset_from(leaf.as_ptr()) as usize + 4 <= leaf.len());
+                _mm_loadu_ps(p.add(v * lanes))
+            };
+            let (ox, oy, oz) = (self.ox, self.oy, self.oz);
+            let az = _mm_sub_ps(row(pz, 0), oz);
+            let bz = _mm_sub_ps(row(pz, 1), oz);
+            let cz = _mm_sub_ps(row(pz, 2), oz);
+            let ax = _mm_sub_ps(_mm_sub_ps(row(px, 0), ox), _mm_mul_ps(self.sx, az));
+            let ay = _mm_sub_ps(_mm_sub_ps(row(py, 0), oy), _mm_mul_ps(self.sy, az));
+            let bx = _mm_sub_ps(_mm_sub_ps(row(px, 1), ox), _mm_mul_ps(self.sx, bz));
+            let by = _mm_sub_ps(_mm_sub_ps(row(py, 1), oy), _mm_mul_ps(self.sy, bz));
+            let cx = _mm_sub_ps(_mm_sub_ps(row(px, 2), ox), _mm_mul_ps(self.sx, cz));
+            let cy = _mm_sub_ps(_mm_sub_ps(row(py, 2), oy), _mm_mul_ps(self.sy, cz));
+            let eu = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
+            let ev = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
+            let ew = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
+            let zero = _mm_setzero_ps();
+            let any_zero = _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(eu, zero), _mm_cmpeq_ps(ev, zero)), _mm_cmpeq_ps(ew, zero));
+            // Edge functions of both signs: the ray passes outside the triangle. Read off
+            // the sign bits (`u ^ v` is negative when their signs differ), which decides it
+            // exactly in the lanes where it is used: no edge function there is ±0 (those
+            // groups take the scalar path), and a NaN one fails the distance test anyway.
+            let mixed = _mm_or_ps(_mm_xor_ps(eu, ev), _mm_xor_ps(ev, ew));
+            if _mm_movemask_ps(any_zero) as u32 & valid != 0 {
+                // An exact zero somewhere: the scalar test (with its f64 re-evaluation),
+                // lane by lane in order.
+                (u32::MAX, _mm_setzero_ps(), zero, zero)
+            } else if !_mm_movemask_ps(mixed) as u32 & valid == 0 {
+                // The ray passes outside every triangle of the group: no distance to compute.
+                (0, zero, zero, zero)
+            } else {
+                let det = _mm_add_ps(_mm_add_ps(eu, ev), ew);
+                let t_scaled = _mm_add_ps(
+                    _mm_add_ps(_mm_mul_ps(eu, _mm_mul_ps(self.sz, az)), _mm_mul_ps(ev, _mm_mul_ps(self.sz, bz))),
+                    _mm_mul_ps(ew, _mm_mul_ps(self.sz, cz)),
+                );
+                let inv_det = _mm_div_ps(_mm_set1_ps(1.0), det);
+                let t = _mm_mul_ps(t_scaled, inv_det);
+                // `mixed` as a lane mask (all ones where the sign bit is set).
+                let mixed = _mm_castsi128_ps(_mm_srai_epi32::<31>(_mm_castps_si128(mixed)));
+                // (No `det ≠ 0` test: where the signs agree and no edge function is zero,
+                // their sum is not zero either; a NaN `det` makes `t` NaN, which fails.)
+                let ok = _mm_andnot_ps(
+                    mixed,
+                    _mm_and_ps(_mm_cmpgt_ps(t, _mm_set1_ps(t_min)), _mm_cmplt_ps(t, _mm_set1_ps(t_max))),
+                );
+                let mask = _mm_movemask_ps(ok) as u32 & valid;
+                (mask, t, _mm_mul_ps(ev, inv_det), _mm_mul_ps(ew, inv_det))
+            }
+        };
+        if mask == u32::MAX {
+            return leaf_scalar::<ANY>(wt, leaf, count, start..start + lanes, t_min, t_max);
+        }
+        if mask == 0 {
+            return None;
+        }
+        let (t, u, v) = (to_array(t), to_array(u), to_array(v));
+        let mut m = mask;
+        let mut pick = m.trailing_zeros() as usize;
+        m &= m - 1;
+        while m != 0 {
+            let l = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if t[l] < t[pick] {
+                pick = l;
+            }
+        }
+        Some((t[pick], start + pick, u[pick], v[pick]))
     }
 }
 
