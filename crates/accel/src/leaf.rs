@@ -130,7 +130,7 @@ impl Woop4 {
         t_max: f32,
     ) -> Option<LeafHit> {
         use std::arch::x86_64::*;
-        debug_assert!(start % 4 == 0 && (1..=4).contains(&lanes) && start + lanes <= count);
+        debug_assert!(start.is_multiple_of(4) && (1..=4).contains(&lanes) && start + lanes <= count);
         let valid = (1u32 << lanes) - 1;
         // SAFETY: the group's rows start at `soa_offset(count, start, v, k)` and hold
         // `lanes` floats; each load reads four, at most three past the group's last float,
