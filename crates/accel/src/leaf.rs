@@ -172,8 +172,12 @@ impl Woop4 {
                 // An exact zero somewhere: the scalar test (with its f64 re-evaluation),
                 // lane by lane in order.
                 (u32::MAX, _mm_setzero_ps(), zero, zero)
-            } else if !_mm_movemask_ps(mixed) as u32 & valid == 0 {
+            } else if ANY && !_mm_movemask_ps(mixed) as u32 & valid == 0 {
                 // The ray passes outside every triangle of the group: no distance to compute.
+                // Occlusion only: for closest hits the distances are computed in every case,
+                // as this branch is a coin toss on incoherent rays (the dragon's diffuse set:
+                // −10 % mispredictions under callgrind, +7–20 % timed; the building's primary
+                // set −9 %, CBbunny's −1–7 %); for occlusion it measured the better choice.
                 (0, zero, zero, zero)
             } else {
                 let det = _mm_add_ps(_mm_add_ps(eu, ev), ew);
