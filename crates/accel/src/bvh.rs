@@ -573,7 +573,8 @@ impl Bvh {
         self.traverse_impl::<ANY, COUNT, true, OCT>(ray, counters)
     }
 
-    /// The traversal loop. `ANY`: stop at the first hit (occlusion). `COUNT`: fill `counters`
+    /// The traversal loop. `ANY`: stop at the first hit (occlusion; the hit's `prim` is then
+    /// not looked up, `u32::MAX`). `COUNT`: fill `counters`
     /// (compiled out otherwise). `AVX2`: the 8-lane box test for rays of octant `OCT` (only
     /// called from [`Bvh::traverse_avx2_octant`]; `OCT` is unused otherwise).
     #[inline(always)]
@@ -691,6 +692,8 @@ impl Bvh {
                 }
             }
         }
-        best.map(|(t, i, u, v)| Hit { t, prim: self.prim_ids[i as usize], u, v, order: i })
+        // Occlusion (`ANY`) only asks whether there is a hit: the index map, a random access
+        // into an array of one entry per primitive, is not read for it.
+        best.map(|(t, i, u, v)| Hit { t, prim: if ANY { u32::MAX } else { self.prim_ids[i as usize] }, u, v, order: i })
     }
 }
