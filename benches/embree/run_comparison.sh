@@ -27,6 +27,14 @@ OURS_PASSES=${OURS_PASSES:-5}
 EMBREE_PASSES=${EMBREE_PASSES:-3}
 OURS_THREADS=${OURS_THREADS:-2}
 TINYBVH_PASSES=${TINYBVH_PASSES:-$EMBREE_PASSES}
+# Our builder (`--bvh`): sah (default) or sbvh; with sbvh tinybvh builds with BuildHQ, its
+# own spatial-split builder (Embree's cannot be chosen through embreex).
+OURS_BVH=${OURS_BVH:-sah}
+case $OURS_BVH in
+    sah) TINY_BUILD=() ;;
+    sbvh) TINY_BUILD=(--hq) ;;
+    *) echo "run_comparison.sh: OURS_BVH must be sah or sbvh, not $OURS_BVH" >&2; exit 2 ;;
+esac
 
 log() { printf '== %s\n' "$*" >&2; }
 
@@ -117,22 +125,22 @@ for mesh in $MESHES; do
         occ=()
         [[ $set == shadow ]] && occ=(--occlusion)
         common=(--mesh "$tris" --rays "$sets/$set.rays" --reference "$sets/$set.hits" "${occ[@]}" --json)
-        bench ours "$name" "$set" "$name-$set-ours-1t" "$BIN" bench "${common[@]}" -t 1 --passes "$OURS_PASSES"
-        bench ours "$name" "$set" "$name-$set-ours-${OURS_THREADS}t" "$BIN" bench "${common[@]}" -t "$OURS_THREADS" --passes "$OURS_PASSES"
+        bench ours "$name" "$set" "$name-$set-ours-1t" "$BIN" bench "${common[@]}" --bvh "$OURS_BVH" -t 1 --passes "$OURS_PASSES"
+        bench ours "$name" "$set" "$name-$set-ours-${OURS_THREADS}t" "$BIN" bench "${common[@]}" --bvh "$OURS_BVH" -t "$OURS_THREADS" --passes "$OURS_PASSES"
         bench embree "$name" "$set" "$name-$set-embree-1t" "$EMBREE_PY" "$HERE/embree_bench.py" "${common[@]}" -t 1 --passes "$EMBREE_PASSES"
         if [[ -n "$TINY" ]]; then
             bench tinybvh "$name" "$set" "$name-$set-tinybvh-1t" "$TINY" "$tris" "$sets/$set.rays" \
-                --reference "$sets/$set.hits" "${occ[@]}" --passes "$TINYBVH_PASSES"
+                --reference "$sets/$set.hits" "${occ[@]}" "${TINY_BUILD[@]}" --passes "$TINYBVH_PASSES"
         fi
     done
 done
 
 # --- the table ------------------------------------------------------------------------
 "$PYTHON" - "$RESULTS" "$WORK/comparison.md" "$OURS_THREADS" "$OURS_PASSES" "$EMBREE_PASSES" \
-    "$(cd "$REPO" && git rev-parse --short HEAD 2>/dev/null || echo '?')" "$LOAD_START" <<'EOF'
+    "$(cd "$REPO" && git rev-parse --short HEAD 2>/dev/null || echo '?')" "$LOAD_START" "$OURS_BVH" <<'EOF'
 import json, os, platform, sys, time
 
-results, out, t2, ours_passes, embree_passes, commit, load_start = sys.argv[1:]
+results, out, t2, ours_passes, embree_passes, commit, load_start, ours_bvh = sys.argv[1:]
 rows = [json.loads(l) for l in open(results) if l.strip()]
 def get(engine, mesh, s, threads):
     for r in rows:
@@ -154,7 +162,12 @@ lines = [
     f"single rays (rtcIntersect1 / rtcOccluded1), {time.strftime('%Y-%m-%d %H:%M')}, commit {commit}",
     f"CPU: {cpu}, {os.cpu_count()} logical CPUs, load average {load_start} at the start, "
     f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} at the end; "
-    f"median of {ours_passes} passes (ours) and {embree_passes} (Embree). Both builds use every CPU.",
+    f"median of {ours_passes} passes (ours) and {embree_passes} (Embree). Both builds use every CPU. "
+    + ("Builders: ours `--bvh sah`, tinybvh `Build`, Embree its default."
+       if ours_bvh == "sah" else
+       "Builders: ours `--bvh sbvh` (spatial splits), tinybvh `BuildHQ` (spatial splits), Embree its default (no spatial "
+       "splits: embreex cannot ask for RTC_BUILD_QUALITY_HIGH), so the ours/Embree ratios compare a higher-quality tree "
+       "with Embree's default one and flatter us; ours/tinybvh is the like-for-like ratio."),
     "",
     f"| mesh | set | ours Mrays/s (1 t) | Embree Mrays/s (1 t) | ratio ours/Embree |"
     + (" tinybvh Mrays/s (1 t) | ratio ours/tinybvh |" if tiny else "")
@@ -192,7 +205,8 @@ lines += [
     + "Agreement is with the reference .hits that `pathtracer rays` wrote (made by our own BVH), "
     "so Embree's figure is the independent check: primitive agreement for closest-hit sets, the occlusion flag for shadow sets.",
 ] + ([
-    "tinybvh: BVH8_CPU (AVX2), `Build` (its default binned SAH, threaded by tinybvh above 50k triangles) timed as a whole, "
+    "tinybvh: BVH8_CPU (AVX2), " + ("`Build` (its default binned SAH, threaded by tinybvh above 50k triangles)" if ours_bvh == "sah"
+    else "`BuildHQ` (its SBVH)") + " timed as a whole, "
     "single rays (`Intersect` / `IsOccluded`), one thread, through benches/embree/tinybvh_bench.cpp compiled with -O3 -march=native.",
 ] if tiny else []) + [
     "Embree build ms is rtcCommitScene alone; copying the triangles in through embreex's Python loop is not counted "

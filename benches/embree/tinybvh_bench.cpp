@@ -6,11 +6,13 @@
 // time ($TINYBVH_DIR, a git mirror, or a clone of github.com/jbikker/tinybvh).
 //
 //   c++ -O3 -march=native -std=c++17 -pthread -I TINYBVH_DIR tinybvh_bench.cpp -o tinybvh_bench
-//   tinybvh_bench MESH.tris SET.rays [--reference SET.hits] [--occlusion] [--passes N]
+//   tinybvh_bench MESH.tris SET.rays [--reference SET.hits] [--occlusion] [--passes N] [--hq]
 //
 // One tracing thread, single rays (BVH8_CPU::Intersect / IsOccluded). The build is
 // BVH8_CPU::Build (tinybvh's default binned SAH, threaded by tinybvh itself above 50k
-// triangles, then the conversion to its 8-wide layout); its time is the whole call.
+// triangles, then the conversion to its 8-wide layout), or with --hq BVH8_CPU::BuildHQ
+// (its SBVH: binned SAH with spatial splits, the peer of `pathtracer bench --bvh sbvh`);
+// its time is the whole call.
 #define TINYBVH_IMPLEMENTATION
 #include "tiny_bvh.h"
 
@@ -47,16 +49,18 @@ static std::vector<char> read_file(const char* path, const char* magic, size_t r
 }
 
 int main(int argc, char** argv) {
-    if (argc < 3) { std::fprintf(stderr, "usage: %s MESH.tris SET.rays [--reference HITS] [--occlusion] [--passes N]\n", argv[0]); return 2; }
+    if (argc < 3) { std::fprintf(stderr, "usage: %s MESH.tris SET.rays [--reference HITS] [--occlusion] [--passes N] [--hq]\n", argv[0]); return 2; }
     const char* mesh = argv[1];
     const char* rays_path = argv[2];
     const char* ref = nullptr;
     bool occlusion = false;
+    bool hq = false;
     int passes = 3;
     for (int i = 3; i < argc; i++) {
         std::string a = argv[i];
         if (a == "--reference" && i + 1 < argc) ref = argv[++i];
         else if (a == "--occlusion") occlusion = true;
+        else if (a == "--hq") hq = true;
         else if (a == "--passes" && i + 1 < argc) passes = std::max(1, std::atoi(argv[++i]));
         else { std::fprintf(stderr, "unknown argument %s\n", a.c_str()); return 2; }
     }
@@ -70,7 +74,8 @@ int main(int argc, char** argv) {
 
     tinybvh::BVH8_CPU bvh;
     auto b0 = std::chrono::steady_clock::now();
-    bvh.Build(verts.data(), (uint32_t)nt);
+    if (hq) bvh.BuildHQ(verts.data(), (uint32_t)nt);
+    else bvh.Build(verts.data(), (uint32_t)nt);
     double build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - b0).count();
 
     std::vector<tinybvh::Ray> rays(nr);

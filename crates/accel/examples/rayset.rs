@@ -2,7 +2,7 @@
 //! file on one thread, printing the build time, throughput, work per ray and the agreement with
 //! a `.hits` reference.
 //!
-//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N] [--builds N] [--build-only] [--midpoint]`
+//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N] [--builds N] [--build-only] [--midpoint | --sbvh]`
 //!
 //! Times are the process CPU time where available (Linux: `CLOCK_PROCESS_CPUTIME_ID`; with `RAYON_NUM_THREADS=1` that is one thread), so that
 //! the figures on a loaded, shared machine are not diluted by time slicing; else wall time.
@@ -40,6 +40,8 @@ fn main() {
     let occlusion = args.iter().any(|a| a == "--occlusion");
     let opts = if args.iter().any(|a| a == "--midpoint") {
         BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() }
+    } else if args.iter().any(|a| a == "--sbvh") {
+        BuildOptions { split: SplitMethod::Sbvh, ..BuildOptions::default() }
     } else {
         BuildOptions::default()
     };

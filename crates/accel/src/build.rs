@@ -18,6 +18,10 @@ use crate::shape::Shape;
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
+mod spatial;
+#[cfg(test)]
+pub(crate) use spatial::SPLIT_BUDGET;
+
 /// Inputs at least this large get their references made, bounded and binned in parallel.
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
 
@@ -580,7 +584,7 @@ impl Builder {
                 }
                 Decision::split(part)
             }
-            SplitMethod::Sah => {
+            SplitMethod::Sah | SplitMethod::Sbvh => {
                 // Cheaper than any split (which costs at least `C_TRAV`): a leaf, no binning.
                 if fits && C_ISECT * count as f32 <= C_TRAV {
                     return Decision::Leaf;
@@ -797,7 +801,7 @@ fn node(bounds: &Aabb, offset: u32, count: u16) -> BinaryNode {
 
 /// The SAH bins of a large range, filled in parallel chunks.
 fn par_bins(cfg: &Builder, range: &[PrimRef], info: &Info) -> Option<Bins> {
-    if cfg.split != SplitMethod::Sah || range.len() < PARALLEL_THRESHOLD || range.len() <= cfg.max_leaf {
+    if cfg.split == SplitMethod::Midpoint || range.len() < PARALLEL_THRESHOLD || range.len() <= cfg.max_leaf {
         return None;
     }
     let nb = cfg.bins_for(range.len());
@@ -1316,6 +1320,10 @@ fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, 
         scratch_alt: Bins::new(0),
         right_cost: Vec::new(),
     };
+    if cfg.split == SplitMethod::Sbvh {
+        let (refs, bin) = spatial::build(&cfg, shapes, refs, info);
+        return Some((refs, bin, info));
+    }
     let mut bin = zeroed_nodes(2 * refs.len() - 1);
     build_range(&cfg, &mut refs, 0, 0, info, &mut bin);
     Some((refs, bin, info))

@@ -25,6 +25,13 @@ pub enum SplitMethod {
     /// three axes, the cheapest of the `3·(buckets − 1)` candidate planes wins.
     #[default]
     Sah,
+    /// The binned SAH with spatial splits as well (SBVH; Stich, Friedrich and Dietrich 2009):
+    /// a plane may cut triangles, each side keeping a reference bounded by its part of the
+    /// triangle, where that is cheaper than the best object split. Fewer overlapping boxes on
+    /// meshes of long, thin or large triangles, at the price of a slower build and some
+    /// primitives stored in more than one leaf (at most 25 % more references; see
+    /// `build/spatial.rs`).
+    Sbvh,
 }
 
 /// Options for [`Bvh::build`].
@@ -84,7 +91,8 @@ pub struct TraversalCounters {
 /// Structural statistics of a [`Bvh`], from [`Bvh::stats`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BvhStats {
-    /// Valid primitives stored (invalid input shapes are left out).
+    /// Primitive references in the leaves: each valid primitive once (invalid input shapes
+    /// are left out), and with [`SplitMethod::Sbvh`] some of them more than once.
     pub prims: usize,
     /// All nodes (interior and leaves).
     pub nodes: usize,
@@ -443,13 +451,15 @@ impl Bvh {
 
     /// The input index of the primitive at each position of the leaf order (the order of
     /// [`Hit::order`]): `leaf_order()[hit.order as usize] == hit.prim`. Invalid shapes have no
-    /// position.
+    /// position; with [`SplitMethod::Sbvh`] a primitive may have several (one per leaf that
+    /// holds a part of it).
     #[must_use]
     pub fn leaf_order(&self) -> &[u32] {
         &self.prim_ids
     }
 
-    /// Number of valid primitives stored.
+    /// Number of primitive references stored: the valid primitives, some of them more than
+    /// once with [`SplitMethod::Sbvh`].
     #[must_use]
     pub fn len(&self) -> usize {
         self.prim_ids.len()

@@ -32,18 +32,33 @@ fn contains(outer: &Bounds3, inner: &Bounds3) -> bool {
     outer.min.cmple(inner.min).all() && inner.max.cmple(outer.max).all()
 }
 
-/// Checks every invariant and returns the maximum depth.
-fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
+/// Checks every invariant and returns the maximum depth. With `split ==
+/// SplitMethod::Sbvh` a primitive may be in several leaves (at most once in each), the
+/// references stay within the split budget, and a leaf's box need only hold the part of its
+/// primitives that no other leaf holds: every point of a primitive lies in the box of some
+/// leaf that holds it ([`check_coverage`]).
+fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize, split: SplitMethod) -> usize {
     assert_eq!(std::mem::size_of::<Node>(), 256);
     assert_eq!(std::mem::align_of::<Node>(), 64);
-    // Every valid primitive exactly once, invalid ones never.
+    let spatial = split == SplitMethod::Sbvh;
+    // Every valid primitive exactly once (with spatial splits: at least once), invalid ones
+    // never.
     let mut seen = vec![0u32; shapes.len()];
     for &id in &bvh.prim_ids {
         seen[id as usize] += 1;
     }
     for (i, s) in shapes.iter().enumerate() {
-        assert_eq!(seen[i], u32::from(s.is_valid()), "primitive {i} ({s:?})");
+        if spatial && s.is_valid() {
+            assert!(seen[i] >= 1, "primitive {i} ({s:?}) in no leaf");
+        } else {
+            assert_eq!(seen[i], u32::from(s.is_valid()), "primitive {i} ({s:?})");
+        }
     }
+    let valid = shapes.iter().filter(|s| s.is_valid()).count();
+    let budget = valid + (valid as f64 * f64::from(crate::build::SPLIT_BUDGET)) as usize;
+    assert!(bvh.len() <= if spatial { budget } else { valid }, "{} references of {valid} primitives", bvh.len());
+    // Per primitive, the boxes of the leaves that hold it.
+    let mut leaf_boxes: Vec<Vec<Bounds3>> = vec![Vec::new(); shapes.len()];
     if bvh.is_empty() {
         assert!(bvh.nodes.is_empty() && bvh.prims.is_empty());
         return 0;
@@ -97,12 +112,20 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
             let spheres = prims.iter().any(|p| matches!(p, Shape::Sphere { .. }));
             assert_eq!(meta & META_SPHERES != 0, spheres, "sphere flag");
             assert_eq!(meta & !(META_COUNT | META_SPHERES), 0);
-            for p in &prims {
-                assert!(contains(&b, &p.bounds()), "leaf bounds hold its primitives");
+            let ids = &bvh.prim_ids[child as usize..next_prim as usize];
+            for (k, (p, &id)) in prims.iter().zip(ids).enumerate() {
+                assert!(!ids[..k].contains(&id), "primitive {id} twice in one leaf");
+                if !spatial {
+                    assert!(contains(&b, &p.bounds()), "leaf bounds hold its primitives");
+                }
+                leaf_boxes[id as usize].push(b);
             }
         }
     }
     assert_eq!(next_prim as usize, bvh.len());
+    if spatial {
+        check_coverage(shapes, &leaf_boxes);
+    }
     assert!(reached.iter().all(|&r| r), "no orphan nodes");
     assert!(max_depth <= MAX_DEPTH, "depth {max_depth}");
     // Stats agree.
@@ -120,12 +143,50 @@ fn check(shapes: &[Shape], bvh: &Bvh, max_leaf: usize) -> usize {
     max_depth
 }
 
+/// Every point of each valid primitive lies in the box of a leaf that holds it: the vertices,
+/// the edges' midpoints, the centroid and random points of a triangle; the poles and random
+/// points of a sphere's surface (each with a tolerance of a few ulps for the rounding of the
+/// point itself).
+fn check_coverage(shapes: &[Shape], leaf_boxes: &[Vec<Bounds3>]) {
+    let mut rng = Pcg32::new(41, 7);
+    for (i, s) in shapes.iter().enumerate().filter(|(_, s)| s.is_valid()) {
+        let mut points = Vec::new();
+        match *s {
+            Shape::Triangle([a, b, c]) => {
+                points.extend([a, b, c, 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a), (a + b + c) / 3.0]);
+                for _ in 0..24 {
+                    let (u, v) = (rng.next_f32(), rng.next_f32());
+                    let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+                    points.push(a + u * (b - a) + v * (c - a));
+                }
+            }
+            Shape::Sphere { center, radius } => {
+                for d in [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z] {
+                    points.push(center + radius * d);
+                }
+                for _ in 0..24 {
+                    let d = (rand_vec(&mut rng) - 0.5).normalize_or(Vec3::X);
+                    points.push(center + radius * d);
+                }
+            }
+        }
+        for p in points {
+            let tol = Vec3::splat(4.0 * f32::EPSILON) * p.abs().max(Vec3::ONE);
+            let inside = leaf_boxes[i].iter().any(|b| (b.min - tol).cmple(p).all() && p.cmple(b.max + tol).all());
+            assert!(inside, "point {p} of primitive {i} ({s:?}) outside its leaves' boxes {:?}", leaf_boxes[i]);
+        }
+    }
+}
+
 fn all_options() -> Vec<BuildOptions> {
     let mut v = Vec::new();
     for max_leaf_size in [1, 2, 4, 8] {
         v.push(BuildOptions { split: SplitMethod::Midpoint, buckets: 16, max_leaf_size });
         for buckets in [2, 8, 16, 32] {
             v.push(BuildOptions { split: SplitMethod::Sah, buckets, max_leaf_size });
+        }
+        for buckets in [2, 16] {
+            v.push(BuildOptions { split: SplitMethod::Sbvh, buckets, max_leaf_size });
         }
     }
     v
@@ -137,7 +198,7 @@ fn invariants_hold_for_random_soups() {
         let shapes = soup(seed, n);
         for opts in all_options() {
             let bvh = Bvh::build(&shapes, &opts);
-            check(&shapes, &bvh, opts.max_leaf_size);
+            check(&shapes, &bvh, opts.max_leaf_size, opts.split);
         }
     }
 }
@@ -146,9 +207,9 @@ fn invariants_hold_for_random_soups() {
 fn leaf_size_is_clamped() {
     let shapes = soup(9, 500);
     for (asked, limit) in [(0, 1), (1, 1), (100, crate::MAX_LEAF_SIZE)] {
-        for split in [SplitMethod::Sah, SplitMethod::Midpoint] {
+        for split in [SplitMethod::Sah, SplitMethod::Midpoint, SplitMethod::Sbvh] {
             let bvh = Bvh::build(&shapes, &BuildOptions { split, buckets: 0, max_leaf_size: asked });
-            check(&shapes, &bvh, limit);
+            check(&shapes, &bvh, limit, split);
         }
     }
 }
@@ -159,7 +220,7 @@ fn coincident_centroids_still_respect_the_leaf_limit() {
     let shapes = vec![t; 200];
     for opts in all_options() {
         let bvh = Bvh::build(&shapes, &opts);
-        check(&shapes, &bvh, opts.max_leaf_size);
+        check(&shapes, &bvh, opts.max_leaf_size, opts.split);
     }
 }
 
@@ -175,7 +236,7 @@ fn exponentially_spaced_primitives_keep_the_depth_bounded() {
         .collect();
     for opts in all_options() {
         let bvh = Bvh::build(&shapes, &opts);
-        let depth = check(&shapes, &bvh, opts.max_leaf_size);
+        let depth = check(&shapes, &bvh, opts.max_leaf_size, opts.split);
         assert!(depth <= MAX_DEPTH);
         // And the traversal agrees with brute force (which finds every triangle until the
         // edge functions, products of ~size² values, underflow `f32`).
@@ -479,4 +540,84 @@ fn trees_do_not_depend_on_the_thread_count() {
     let one = build(1);
     assert_eq!(build(2), one);
     assert_eq!(build(5), one);
+}
+
+/// Long, thin triangles across the unit cube in random directions (like the beams, wires
+/// and floor strips of an architectural model), and small ones among them.
+fn slivers(seed: u64, n: usize) -> Vec<Shape> {
+    let mut rng = Pcg32::new(seed, 11);
+    (0..n)
+        .map(|i| {
+            let p = rand_vec(&mut rng);
+            if i % 8 != 0 {
+                return Shape::Triangle([p, p + 0.02 * rand_vec(&mut rng), p + 0.02 * rand_vec(&mut rng)]);
+            }
+            let q = p + 0.5 * (rand_vec(&mut rng) - 0.5);
+            let w = 0.003 * (rand_vec(&mut rng) - 0.5);
+            Shape::Triangle([p, q, q + w])
+        })
+        .collect()
+}
+
+/// Nodes plus primitives visited per ray, for rays through the unit cube.
+fn work_per_ray(bvh: &Bvh, n: usize) -> f64 {
+    let mut rng = Pcg32::new(19, 2);
+    let mut counters = crate::TraversalCounters::default();
+    for _ in 0..n {
+        let o = rand_vec(&mut rng);
+        let d = rand_vec(&mut rng) - 0.5;
+        let _ = bvh.intersect_counted(&pathtracer_math::Ray::new(o, d), &mut counters);
+    }
+    (counters.nodes + counters.prims) as f64 / n as f64
+}
+
+/// Spatial splits pay where object splits cannot separate long triangles: on slivers the
+/// SBVH cuts references (more references than primitives, within the budget, which
+/// `check` enforces), its tree has a lower SAH cost and rays do less work, and it agrees
+/// with brute force. On compact small triangles it changes little.
+#[test]
+fn spatial_splits_pay_on_long_thin_triangles() {
+    let shapes = slivers(5, 3000);
+    let sbvh_opts = BuildOptions { split: SplitMethod::Sbvh, ..BuildOptions::default() };
+    let sah = Bvh::build(&shapes, &BuildOptions::default());
+    let sbvh = Bvh::build(&shapes, &sbvh_opts);
+    check(&shapes, &sbvh, 4, SplitMethod::Sbvh);
+    let (a, b) = (sah.stats(), sbvh.stats());
+    let (wa, wb) = (work_per_ray(&sah, 20_000), work_per_ray(&sbvh, 20_000));
+    eprintln!("SAH: cost {} work {wa}; SBVH: cost {} work {wb}, {} references", a.sah_cost, b.sah_cost, b.prims);
+    assert!(b.prims > a.prims + a.prims / 20, "spatial splits cut references: {} of {}", b.prims, a.prims);
+    assert!(b.sah_cost < 0.9 * a.sah_cost, "SAH cost {} vs {}", b.sah_cost, a.sah_cost);
+    assert!(wb < 0.85 * wa, "work per ray {wb} vs {wa}");
+    let brute = crate::BruteForce::new(&shapes);
+    let mut rng = Pcg32::new(3, 3);
+    for _ in 0..5000 {
+        let ray = pathtracer_math::Ray::new(rand_vec(&mut rng), rand_vec(&mut rng) - 0.5);
+        let (got, want) = (sbvh.intersect(&ray), brute.intersect(&ray));
+        assert_eq!(got.map(|h| h.prim), want.map(|h| h.prim), "{ray:?}");
+        assert_eq!(got.map(|h| h.t), want.map(|h| h.t), "{ray:?}");
+        assert_eq!(sbvh.occluded(&ray), brute.occluded(&ray), "{ray:?}");
+    }
+    // Small compact triangles: few references are cut.
+    let compact = soup(8, 3000);
+    let c = Bvh::build(&compact, &sbvh_opts);
+    check(&compact, &c, 4, SplitMethod::Sbvh);
+    let valid = compact.iter().filter(|s| s.is_valid()).count();
+    assert!(c.len() < valid + valid / 5, "{} references of {valid}", c.len());
+}
+
+/// The SBVH does not depend on the thread count either (the reference budget is shared out
+/// by sizes, not by which thread gets there first), and its tree is pinned like the others.
+#[test]
+fn spatial_split_trees_are_pinned_and_do_not_depend_on_the_thread_count() {
+    let mut shapes = slivers(6, 12_000);
+    shapes.extend(soup(7, 12_000));
+    let opts = BuildOptions { split: SplitMethod::Sbvh, ..BuildOptions::default() };
+    let build = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| fingerprint(&Bvh::build(&shapes, &opts)))
+    };
+    let one = build(1);
+    assert_eq!(build(2), one);
+    assert_eq!(build(3), one);
+    assert_eq!(one, 0xcec4_b173_ee5b_505b, "fingerprint {one:#x}");
 }

@@ -13,6 +13,9 @@ fn configs() -> Vec<BuildOptions> {
         for buckets in [4, 12, 16, 32] {
             v.push(BuildOptions { split: SplitMethod::Sah, buckets, max_leaf_size });
         }
+        for buckets in [4, 16] {
+            v.push(BuildOptions { split: SplitMethod::Sbvh, buckets, max_leaf_size });
+        }
     }
     v
 }
@@ -144,6 +147,32 @@ fn large_scenes_built_in_parallel() {
     compare("large blob", &blob, &rays_for(13, 1500, &blob));
 }
 
+/// Long thin triangles, large ones across the whole scene and spheres among small triangles:
+/// the scene where the SBVH cuts references (spheres as boxes), so that hits in every part
+/// of a cut primitive must be found in the leaf that holds that part.
+#[test]
+fn long_and_large_primitives_cut_by_spatial_splits() {
+    let mut rng = Pcg32::new(400, 1);
+    let mut shapes = triangle_soup(&mut rng, 3000, 0.03);
+    let r = |rng: &mut Pcg32| 10.0 * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+    for _ in 0..400 {
+        let (p, q) = (r(&mut rng), r(&mut rng));
+        shapes.push(Shape::Triangle([p, q, q + 0.004 * (r(&mut rng) - Vec3::splat(5.0))]));
+    }
+    for _ in 0..20 {
+        shapes.push(Shape::Triangle([
+            r(&mut rng) * 2.0 - Vec3::splat(5.0),
+            r(&mut rng) * 2.0 - Vec3::splat(5.0),
+            r(&mut rng) * 2.0 - Vec3::splat(5.0),
+        ]));
+    }
+    shapes.extend(sphere_set(&mut rng, 30, 0.3));
+    let sbvh = Bvh::build(&shapes, &BuildOptions { split: SplitMethod::Sbvh, ..BuildOptions::default() });
+    let valid = shapes.iter().filter(|s| s.is_valid()).count();
+    assert!(sbvh.len() > valid + valid / 20, "spatial splits cut references: {} of {valid}", sbvh.len());
+    compare("long and large", &shapes, &rays_for(14, 4000, &shapes));
+}
+
 #[test]
 fn meshes_with_shared_vertices_and_axis_aligned_geometry() {
     // A flat grid lies in one plane: nodes have zero thickness in z and rays along the grid
@@ -181,12 +210,13 @@ proptest! {
         tris in prop::collection::vec(prop::array::uniform3(prop::array::uniform3(-4i8..4)), 0..40),
         spheres in prop::collection::vec((prop::array::uniform3(-4i8..4), 1u8..4), 0..8),
         rays in prop::collection::vec((prop::array::uniform3(-5i8..5), prop::array::uniform3(-2i8..3)), 1..30),
-        leaf in 1usize..9, buckets in 2usize..20, sah in any::<bool>(),
+        leaf in 1usize..9, buckets in 2usize..20, split in 0u8..3,
     ) {
         let v = |p: [i8; 3]| Vec3::new(f32::from(p[0]), f32::from(p[1]), f32::from(p[2])) * 0.5;
         let mut shapes: Vec<Shape> = tris.iter().map(|t| Shape::Triangle(t.map(v))).collect();
         shapes.extend(spheres.iter().map(|&(c, r)| Shape::Sphere { center: v(c), radius: f32::from(r) * 0.2 }));
-        let opts = BuildOptions { split: if sah { SplitMethod::Sah } else { SplitMethod::Midpoint }, buckets, max_leaf_size: leaf };
+        let split = [SplitMethod::Midpoint, SplitMethod::Sah, SplitMethod::Sbvh][usize::from(split)];
+        let opts = BuildOptions { split, buckets, max_leaf_size: leaf };
         let bvh = Bvh::build(&shapes, &opts);
         let brute = BruteForce::new(&shapes);
         for (o, d) in rays {

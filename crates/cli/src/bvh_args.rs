@@ -9,6 +9,9 @@ pub enum BvhKind {
     Midpoint,
     /// Binned surface area heuristic.
     Sah,
+    /// Binned SAH with spatial splits (SBVH): may cut triangles; faster to trace on meshes of
+    /// long or large triangles, slower to build, up to 25 % more primitive references.
+    Sbvh,
 }
 
 /// `--bvh`, `--bvh-buckets`, `--bvh-leaf-size`.
@@ -32,6 +35,7 @@ impl BvhArgs {
             split: match self.bvh {
                 BvhKind::Midpoint => SplitMethod::Midpoint,
                 BvhKind::Sah => SplitMethod::Sah,
+                BvhKind::Sbvh => SplitMethod::Sbvh,
             },
             buckets: self.buckets as usize,
             max_leaf_size: self.leaf_size as usize,

@@ -50,6 +50,15 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     outln!(out, "bvh         {:?}, {} buckets, leaf size ≤ {}", args.bvh.bvh, args.bvh.buckets, args.bvh.leaf_size);
     outln!(out, "build       {:.2} ms", build.as_secs_f64() * 1e3);
     outln!(out, "nodes       {} ({} leaves)", s.nodes, s.leaves);
+    if s.prims != prims {
+        // Spatial splits store some primitives in several leaves (invalid ones in none).
+        outln!(
+            out,
+            "references  {} in the leaves ({:.3} per primitive)",
+            s.prims,
+            s.prims as f64 / prims.max(1) as f64
+        );
+    }
     outln!(out, "depth       {}", s.max_depth);
     let hist: Vec<String> =
         s.leaf_size_histogram.iter().enumerate().filter(|(_, n)| **n > 0).map(|(k, n)| format!("{k}:{n}")).collect();

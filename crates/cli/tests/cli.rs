@@ -729,12 +729,12 @@ fn the_quick_start_scene_is_seen_by_its_own_camera_not_cs184_framing() {
 }
 
 /// `info` prints the tree's figures: nodes and leaves, both costs, memory per primitive that
-/// adds up, for both builders.
+/// adds up, for every builder.
 #[test]
 fn info_reports_the_tree_and_its_costs() {
     let dir = tmp_dir("info");
     let scene = cornell();
-    for bvh in ["sah", "midpoint"] {
+    for bvh in ["sah", "midpoint", "sbvh"] {
         let out = pathtracer(&dir, &["info", scene.as_str(), "--bvh", bvh]);
         assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
         let text = String::from_utf8_lossy(&out.stdout);
