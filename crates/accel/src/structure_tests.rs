@@ -619,5 +619,5 @@ fn spatial_split_trees_are_pinned_and_do_not_depend_on_the_thread_count() {
     let one = build(1);
     assert_eq!(build(2), one);
     assert_eq!(build(3), one);
-    assert_eq!(one, 0xcec4_b173_ee5b_505b, "fingerprint {one:#x}");
+    assert_eq!(one, 0xb2ef_4521_6ffa_651e, "fingerprint {one:#x}");
 }

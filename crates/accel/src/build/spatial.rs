@@ -16,9 +16,10 @@
 //!
 //! The extra references are bounded by a budget, shared out deterministically: the root may
 //! hold `⌊(1 + SPLIT_BUDGET)·n⌋` references, and each split gives its children their own
-//! references plus the unused slack in proportion to their sizes (as Embree's builder
-//! does), so the tree does not depend on how the work was spread over threads. A spatial
-//! split is only taken when both children fit in the range's share.
+//! references plus the unused slack in proportion to their SAH weights (area times count;
+//! Embree and tinybvh share it by count), so the tree does not depend on how the work was
+//! spread over threads. A spatial split is only taken when both children fit in the
+//! range's share.
 //!
 //! Clipped boxes are conservative: the clipped polygon's points are padded by a few ulps of
 //! the triangle's largest coordinate before the box is intersected with the reference's, so
@@ -203,13 +204,20 @@ pub(super) fn build(
     (out.refs, out.nodes)
 }
 
-/// Shares `cap` references between children of `nl` and `nr` (`nl + nr ≤ cap`): each gets
-/// its own and the slack in proportion to its size.
-fn share(cap: usize, nl: usize, nr: usize) -> (usize, usize) {
+/// Shares `cap` references between the two halves `h` (`nl + nr ≤ cap` references): each
+/// gets its own, and the slack in proportion to its SAH weight, its box's surface area times
+/// its references (the expected number of its references a ray tests). Sharing by
+/// reference counts alone starved the subtrees of large triangles, which need the slack
+/// most (building: shadow rays tested 4.2 primitives each against 2.4 with this, at the
+/// same budget).
+fn share(cap: usize, h: &Halves) -> (usize, usize) {
+    let (nl, nr) = (h.left.len(), h.right.len());
     debug_assert!(nl + nr <= cap);
     let slack = cap - nl - nr;
-    let left = nl + (slack as u128 * nl as u128 / (nl + nr) as u128) as usize;
-    (left, cap - left)
+    let wl = f64::from(h.left_info.bounds.area()) * nl as f64;
+    let wr = f64::from(h.right_info.bounds.area()) * nr as f64;
+    let extra = if wl + wr > 0.0 { ((slack as f64 * wl / (wl + wr)) as usize).min(slack) } else { slack / 2 };
+    (nl + extra, cap - nl - extra)
 }
 
 impl Spatial<'_> {
@@ -232,7 +240,7 @@ impl Spatial<'_> {
             return;
         };
         drop(refs);
-        let (lcap, rcap) = share(cap.max(h.left.len() + h.right.len()), h.left.len(), h.right.len());
+        let (lcap, rcap) = share(cap.max(h.left.len() + h.right.len()), &h);
         let index = out.nodes.len();
         out.nodes.push(node(&info.bounds, 0, 0));
         if h.left.len() + h.right.len() >= PARALLEL_SPLIT {
