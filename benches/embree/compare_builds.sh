@@ -16,7 +16,10 @@
 # `bench --json`, ROUNDS alternations, default 8; RAYON_NUM_THREADS=1 for one thread) and
 # counts the instructions of the whole one-ray process (load + build) under callgrind.
 # Sets default to all nine (for `build`: the three meshes); the ray sets come from $SETS (default
-# /tmp/pathtracer-bench/sets, as run_comparison.sh leaves them). A manual benchmark.
+# /tmp/pathtracer-bench/sets, as run_comparison.sh leaves them). $A_ARGS and $B_ARGS are extra
+# `bench` arguments for each side (split on spaces), so that one binary can be compared with
+# itself under two settings, e.g. `A_ARGS="--bvh sah" B_ARGS="--bvh sbvh" … callgrind BIN BIN`.
+# A manual benchmark.
 set -euo pipefail
 
 if [[ -n "${CI:-}" ]]; then
@@ -33,6 +36,10 @@ PYTHON=${PYTHON:-python3}
 ALL="CBbunny:primary CBbunny:diffuse CBbunny:shadow stanford_dragon_100k:primary stanford_dragon_100k:diffuse stanford_dragon_100k:shadow building:primary building:diffuse building:shadow"
 [[ $MODE == build ]] && ALL="CBbunny:primary stanford_dragon_100k:primary building:primary"
 LIST=${*:-$ALL}
+read -r -a A_EXTRA <<<"${A_ARGS:-}"
+read -r -a B_EXTRA <<<"${B_ARGS:-}"
+# The extra arguments of side A or B (by binary position 0 or 1).
+extra() { if [[ $1 == A ]]; then echo "${A_EXTRA[@]}"; else echo "${B_EXTRA[@]}"; fi; }
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 
@@ -49,7 +56,8 @@ for ms in $LIST; do
             for w in A B; do
                 bin=$A
                 [[ $w == B ]] && bin=$B
-                v=$(taskset -c 0 "$bin" bench --mesh "$tris" --rays "$rays" "${occ[@]}" -t 1 --passes 3 --json 2>/dev/null |
+                read -r -a ex <<<"$(extra "$w")"
+                v=$(taskset -c 0 "$bin" bench --mesh "$tris" --rays "$rays" "${occ[@]}" "${ex[@]}" -t 1 --passes 3 --json 2>/dev/null |
                     tail -n 1 | "$PYTHON" -c 'import json, sys; o = json.load(sys.stdin); print(o.get("cpu_mrays_per_s", o["mrays_per_s"]))')
                 if [[ $w == A ]]; then ra+=("$v"); else rb+=("$v"); fi
             done
@@ -69,11 +77,14 @@ n = struct.unpack("<Q", d[8:16])[0]; c = min(n, int(sys.argv[3])); a = (n - c) /
 open(sys.argv[2], "wb").write(d[:8] + struct.pack("<Q", c) + d[16 + 32 * a:16 + 32 * (a + c)])
 EOF
         out=()
-        for bin in "$A" "$B"; do
+        for w in A B; do
+            bin=$A
+            [[ $w == B ]] && bin=$B
+            read -r -a ex <<<"$(extra "$w")"
             f=$TMP/cg.out
             valgrind --tool=callgrind --branch-sim=yes --cache-sim=yes --callgrind-out-file="$f" \
                 --toggle-collect='*Bvh::intersect*' --toggle-collect='*Bvh::occluded*' \
-                "$bin" bench --mesh "$tris" --rays "$slice" "${occ[@]}" -t 1 --passes 1 >/dev/null 2>&1
+                "$bin" bench --mesh "$tris" --rays "$slice" "${occ[@]}" "${ex[@]}" -t 1 --passes 1 >/dev/null 2>&1
             out+=("$(callgrind_annotate "$f" 2>/dev/null | awk '/PROGRAM TOTALS/ && !done { print; done = 1 }')")
         done
         "$PYTHON" - "$ms" "${out[0]}" "${out[1]}" <<'EOF'
@@ -95,14 +106,18 @@ EOF
             for w in A B; do
                 bin=$A
                 [[ $w == B ]] && bin=$B
-                v=$("$bin" bench --mesh "$tris" --rays "$one" -t 1 --passes 1 --json 2>/dev/null |
+                read -r -a ex <<<"$(extra "$w")"
+                v=$("$bin" bench --mesh "$tris" --rays "$one" "${ex[@]}" -t 1 --passes 1 --json 2>/dev/null |
                     tail -n 1 | "$PYTHON" -c 'import json, sys; print(json.load(sys.stdin)["build_ms"])')
                 if [[ $w == A ]]; then ra+=("$v"); else rb+=("$v"); fi
             done
         done
         ir=()
-        for bin in "$A" "$B"; do
-            valgrind --tool=callgrind --callgrind-out-file="$TMP/cg.out" "$bin" bench --mesh "$tris" --rays "$one" -t 1 --passes 1 >/dev/null 2>&1
+        for w in A B; do
+            bin=$A
+            [[ $w == B ]] && bin=$B
+            read -r -a ex <<<"$(extra "$w")"
+            valgrind --tool=callgrind --callgrind-out-file="$TMP/cg.out" "$bin" bench --mesh "$tris" --rays "$one" "${ex[@]}" -t 1 --passes 1 >/dev/null 2>&1
             ir+=("$(callgrind_annotate "$TMP/cg.out" 2>/dev/null | awk '/PROGRAM TOTALS/ && !done { gsub(",", "", $1); print $1; done = 1 }')")
         done
         "$PYTHON" - "$m" "${ra[*]}" "${rb[*]}" "${ir[0]}" "${ir[1]}" <<'EOF'
