@@ -39,6 +39,9 @@ pub const OPTION_NAMES: &[&str] = &[
     "bloom",
     "vignette",
     "tonemap",
+    "bvh",
+    "bvh_buckets",
+    "bvh_leaf_size",
 ];
 
 /// The settings the Python functions name as parameters (the rest come as `**options`).
@@ -67,6 +70,28 @@ fn named<T: Copy>(option: &str, value: &str, all: &[(&str, T)]) -> PyResult<T> {
         let names: Vec<&str> = all.iter().map(|(n, _)| *n).collect();
         value_error(option, format!("'{value}'"), &format!("unknown (one of: {})", names.join(", ")))
     })
+}
+
+/// `bvh=`, `bvh_buckets=`, `bvh_leaf_size=`: the CLI's `--bvh`, `--bvh-buckets` (2–256) and
+/// `--bvh-leaf-size` (1–8), with the same defaults.
+fn bvh_options(options: Option<&Bound<'_, PyDict>>) -> PyResult<pathtracer_accel::BuildOptions> {
+    let mut o = pathtracer_accel::BuildOptions::default();
+    if let Some(b) = get::<String>(options, "bvh")? {
+        o.split = named("bvh", &b, pathtracer_accel::SplitMethod::ALL)?;
+    }
+    if let Some(n) = get::<i64>(options, "bvh_buckets")? {
+        if !(2..=256).contains(&n) {
+            return Err(value_error("bvh_buckets", n, "must be in 2..=256"));
+        }
+        o.buckets = n as usize;
+    }
+    if let Some(n) = get::<i64>(options, "bvh_leaf_size")? {
+        if !(1..=8).contains(&n) {
+            return Err(value_error("bvh_leaf_size", n, "must be in 1..=8"));
+        }
+        o.max_leaf_size = n as usize;
+    }
+    Ok(o)
 }
 
 fn get<'py, T: FromPyObjectOwned<'py>>(options: Option<&Bound<'py, PyDict>>, name: &str) -> PyResult<Option<T>> {
@@ -207,6 +232,7 @@ pub fn job_desc(
     let microfacet: Option<String> = get(options, "microfacet")?;
     let env_sampling: Option<String> = get(options, "env_sampling")?;
     let sampler: Option<String> = get(options, "sampler")?;
+    let bvh = bvh_options(options)?;
     let sample_count: Option<i64> = get(options, "sample_count")?;
     let cell: Option<(i64, i64, i64, i64)> = get(options, "cell")?;
     let adaptive: Option<(f64, f64)> = get(options, "adaptive")?;
@@ -284,6 +310,7 @@ pub fn job_desc(
         bounce_layers: get(options, "bounce_layers")?.unwrap_or(false),
         aovs: aovs_option(options)?,
         threads,
+        bvh,
         output: output_desc(options)?,
         ..JobDesc::default()
     })

@@ -45,6 +45,7 @@ def test_render_shape_and_type():
         (["--exposure", "1", "--tonemap", "aces", "--post-exr"], {"exposure": 1.0, "tonemap": "aces"}),
         (["--sampler", "zsobol", "--sample-count", "8"], {"sampler": "zsobol", "sample_count": 8}),
         (["--clamp", "0.5"], {"clamp": 0.5}),
+        (["--bvh", "sbvh", "--bvh-leaf-size", "2", "--bvh-buckets", "8"], {"bvh": "sbvh", "bvh_leaf_size": 2, "bvh_buckets": 8}),
     ],
 )
 def test_equals_cli_exr(tmp_path, cli_args, kwargs):

@@ -34,6 +34,12 @@ pub enum SplitMethod {
     Sbvh,
 }
 
+impl SplitMethod {
+    /// Every method with its name (the command line's `--bvh` values).
+    pub const ALL: &'static [(&'static str, SplitMethod)] =
+        &[("midpoint", SplitMethod::Midpoint), ("sah", SplitMethod::Sah), ("sbvh", SplitMethod::Sbvh)];
+}
+
 /// Options for [`Bvh::build`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BuildOptions {
