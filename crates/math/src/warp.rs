@@ -230,6 +230,54 @@ pub fn invert_uniform_triangle(b: Vec3) -> Vec2 {
     Vec2::new(s * s, if s > 0.0 { b.y / s } else { 0.0 })
 }
 
+/// The point of `[0, 1]` where the CDF of the linear density ∝ `(1 − x)·a + x·b` (`a, b ≥ 0`,
+/// not both zero) reaches `u`: the root of `a·x + (b − a)·x²/2 = u·(a + b)/2` in the form
+/// that does not cancel, `u·(a + b) / (a + √((1 − u)·a² + u·b²))`.
+#[must_use]
+#[inline]
+pub fn sample_linear(u: f32, a: f32, b: f32) -> f32 {
+    let den = a + ((1.0 - u) * a * a + u * b * b).sqrt();
+    if den > 0.0 { (u * (a + b) / den).min(1.0) } else { u }
+}
+
+/// Bilinear interpolation on the unit square of the corner values `w = [w00, w10, w01, w11]`
+/// (`w10` at `(1, 0)`, `w01` at `(0, 1)`).
+#[must_use]
+#[inline]
+pub fn bilerp(p: Vec2, w: [f32; 4]) -> f32 {
+    (1.0 - p.y) * ((1.0 - p.x) * w[0] + p.x * w[1]) + p.y * ((1.0 - p.x) * w[2] + p.x * w[3])
+}
+
+/// Points of the unit square with density proportional to the bilinear interpolant of the
+/// corner weights `w` ([`bilerp`]; all `≥ 0`, not all zero): `x` from its marginal, then `y`
+/// from its conditional, both linear (pbrt-v4's bilinear warp, Hart et al. 2020).
+#[must_use]
+#[inline]
+pub fn square_to_bilinear(u: Vec2, w: [f32; 4]) -> Vec2 {
+    let x = sample_linear(u.x, w[0] + w[2], w[1] + w[3]);
+    let y = sample_linear(u.y, (1.0 - x) * w[0] + x * w[1], (1.0 - x) * w[2] + x * w[3]);
+    Vec2::new(x, y)
+}
+
+/// Density of [`square_to_bilinear`] per unit area of the square: `4·bilerp(p, w) / Σ w`.
+#[must_use]
+#[inline]
+pub fn square_to_bilinear_pdf(p: Vec2, w: [f32; 4]) -> f32 {
+    4.0 * bilerp(p, w) / (w[0] + w[1] + w[2] + w[3])
+}
+
+/// Inverse of [`square_to_bilinear`]: the CDF of the marginal at `p.x`, then of the conditional
+/// at `p.y`.
+#[must_use]
+#[inline]
+pub fn invert_bilinear(p: Vec2, w: [f32; 4]) -> Vec2 {
+    // CDF of the linear density ∝ (1 − x)·a + x·b at x.
+    let cdf = |x: f32, a: f32, b: f32| if a + b > 0.0 { x * (a * (2.0 - x) + b * x) / (a + b) } else { x };
+    let ux = cdf(p.x, w[0] + w[2], w[1] + w[3]);
+    let uy = cdf(p.y, (1.0 - p.x) * w[0] + p.x * w[1], (1.0 - p.x) * w[2] + p.x * w[3]);
+    Vec2::new(ux, uy)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -237,7 +285,7 @@ mod tests {
     use crate::testing::chi2::{Chi2, Outcome, Rect, sidak_level};
 
     /// The accepting χ² tests below (one per warp), for the family-wise level 0.01.
-    const CHI2_TESTS: usize = 7;
+    const CHI2_TESTS: usize = 8;
 
     fn level() -> f64 {
         sidak_level(0.01, CHI2_TESTS)
@@ -366,6 +414,54 @@ mod tests {
         accept("uniform triangle", &out, c.samples);
     }
 
+    /// Corner weights of the bilinear tests: skewed, one corner zero (as where a light's corner
+    /// lies on a receiver's horizon), and nearly flat.
+    const BILINEAR_WEIGHTS: [[f32; 4]; 3] = [[0.2, 3.0, 0.7, 9.0], [0.0, 1.0, 2.5, 0.4], [1.0, 1.0001, 0.9999, 1.0]];
+
+    /// The bilinear warp for each of [`BILINEAR_WEIGHTS`] (one χ² test: the three sets of
+    /// samples side by side in x, so the family-wise level counts it once), and its density
+    /// integrating to one.
+    #[test]
+    fn chi_square_bilinear() {
+        let mut r = Pcg32::new(9, 1);
+        let c = Chi2 { domain: Rect { min: Vec2::ZERO, max: Vec2::new(3.0, 1.0) }, ..Chi2::unit_square(20) };
+        let mut k = 0usize;
+        let out = c.run(
+            || {
+                k += 1;
+                let i = k % 3;
+                Some(square_to_bilinear(u2(&mut r), BILINEAR_WEIGHTS[i]) + Vec2::new(i as f32, 0.0))
+            },
+            // Each third of the samples lands in its own unit square: density / 3 there.
+            |p| {
+                let i = (p.x.floor() as usize).min(2);
+                f64::from(square_to_bilinear_pdf(p - Vec2::new(i as f32, 0.0), BILINEAR_WEIGHTS[i])) / 3.0
+            },
+        );
+        accept("bilinear", &out, c.samples);
+    }
+
+    /// The linear inverse CDF at its ends and where one weight is zero, and points of the
+    /// bilinear warp inside the square.
+    #[test]
+    fn linear_and_bilinear_warps_stay_in_the_square() {
+        assert_eq!(sample_linear(0.0, 1.0, 3.0), 0.0);
+        assert_eq!(sample_linear(1.0, 1.0, 3.0), 1.0);
+        assert_eq!(sample_linear(0.0, 0.0, 3.0), 0.0);
+        assert_eq!(sample_linear(0.25, 2.0, 2.0), 0.25);
+        // Density ∝ x: CDF x², so u = 1/4 is x = 1/2.
+        assert!((sample_linear(0.25, 0.0, 1.0) - 0.5).abs() < 1e-6);
+        let mut r = Pcg32::new(10, 1);
+        for _ in 0..20_000 {
+            let u = u2(&mut r);
+            for w in BILINEAR_WEIGHTS {
+                let p = square_to_bilinear(u, w);
+                assert!((0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y), "{u} → {p}");
+                assert!(square_to_bilinear_pdf(p, w) >= 0.0);
+            }
+        }
+    }
+
     /// The warp tests can fail: each warp paired with a wrong density (or a wrong warp with the
     /// right density) is rejected at the level the accepting tests use.
     #[test]
@@ -412,6 +508,13 @@ mod tests {
             |p| f64::from(square_to_uniform_triangle_pdf(Vec3::new(1.0 - p.x - p.y, p.x, p.y))),
         );
         reject("linear barycentrics, uniform pdf", &out, t.samples);
+        // The bilinear warp with its weights' columns swapped in the density.
+        let w = BILINEAR_WEIGHTS[0];
+        let out = t.run(
+            || Some(square_to_bilinear(u2(&mut r), w)),
+            |p| f64::from(square_to_bilinear_pdf(p, [w[1], w[0], w[3], w[2]])),
+        );
+        reject("bilinear, mirrored pdf", &out, t.samples);
     }
 
     /// `|a − b|` on the circle of circumference 1 (φ wraps around).
@@ -439,6 +542,9 @@ mod tests {
         round_trip("cosine hemisphere", 4, false, |u| invert_cosine_hemisphere(square_to_cosine_hemisphere(u)));
         round_trip("cone", 5, true, |u| invert_uniform_cone(square_to_uniform_cone(u, 0.3), 0.3));
         round_trip("triangle", 6, false, |u| invert_uniform_triangle(square_to_uniform_triangle(u)));
+        for (i, w) in BILINEAR_WEIGHTS.into_iter().enumerate() {
+            round_trip("bilinear", 11 + i as u64, false, |u| invert_bilinear(square_to_bilinear(u, w), w));
+        }
         // And the round trip can fail: the disk's inverse is not the identity.
         let u = Vec2::new(0.9, 0.2);
         assert!((invert_uniform_disk_concentric(u) - u).length() > 0.1);

@@ -347,8 +347,9 @@ impl Integrator<'_> {
         let mut ray = *ray;
         let mut beta = Vec3::ONE;
         let mut eta_scale = 1.0f32;
-        // The previous vertex: position, BSDF pdf of the sampled direction, whether it was a delta.
-        let mut prev: Option<(Vec3, f32, bool)> = None;
+        // The previous vertex: position, shading normal, BSDF pdf of the sampled direction,
+        // whether it was a delta.
+        let mut prev: Option<(Vec3, Vec3, f32, bool)> = None;
         // Whether the path has scattered at a non-specular vertex (for the clamp).
         let mut scattered = false;
         let mut depth = 0u32;
@@ -357,12 +358,12 @@ impl Integrator<'_> {
             // Emission found along the ray: counted in full at the camera and after specular
             // bounces, MIS-weighted after others (and not at all without MIS: NEE counted it).
             let weight_of = |p_light: f32| match prev {
-                None | Some((_, _, true)) => 1.0,
-                Some((_, pdf, false)) if mis => power_heuristic(1.0, pdf, n_light as f32, p_light),
+                None | Some((_, _, _, true)) => 1.0,
+                Some((_, _, pdf, false)) if mis => power_heuristic(1.0, pdf, n_light as f32, p_light),
                 Some(_) if !nee => 1.0,
                 Some(_) => 0.0,
             };
-            let from = prev.map(|(p, _, _)| p);
+            let from = prev.map(|(p, n, _, _)| (p, n));
             let (le, p_light) = self.emission_along(from, ray.d, hit.as_ref());
             if le != Vec3::ZERO {
                 out.add_path(depth, beta * le * weight_of(p_light), scattered);
@@ -375,6 +376,13 @@ impl Integrator<'_> {
             let bsdf = self.bsdf(&si);
             // This vertex's dimensions (fixed whatever is drawn, see crate::sampler).
             let dims = Dims::bounce(depth, n_light);
+            // The continuation's BSDF sample is drawn before next-event estimation (it does not
+            // depend on it; each draws its own dimensions): the two chains of dependent
+            // arithmetic then overlap, instead of the light sample's waiting alone before its
+            // shadow ray can start.
+            sampler.set_dimension(Dims::bsdf(dims, n_light));
+            let (uc, u) = bsdf_numbers(&bsdf, sampler);
+            let sampled = bsdf.sample_f(wo, uc, u);
             if nee && !bsdf.is_delta() {
                 sampler.set_dimension(dims);
                 let direct = if mis {
@@ -384,9 +392,7 @@ impl Integrator<'_> {
                 };
                 out.add_path(depth + 1, beta * direct, true);
             }
-            sampler.set_dimension(Dims::bsdf(dims, n_light));
-            let (uc, u) = bsdf_numbers(&bsdf, sampler);
-            let Some(bs) = bsdf.sample_f(wo, uc, u) else { return };
+            let Some(bs) = sampled else { return };
             let weight = bs.f * bsdf.abs_cos(bs.wi) / bs.pdf;
             if !(weight.max_element() > 0.0) || !weight.is_finite() {
                 return;
@@ -395,7 +401,7 @@ impl Integrator<'_> {
             if bs.eta != 1.0 {
                 eta_scale *= bs.eta * bs.eta;
             }
-            prev = Some((si.p, bs.pdf, bs.is_delta));
+            prev = Some((si.p, si.ns, bs.pdf, bs.is_delta));
             scattered |= !bs.is_delta;
             ray = si.spawn_ray(bs.wi);
             depth += 1;
@@ -490,21 +496,21 @@ impl Integrator<'_> {
     /// (light choice included).
     fn incident_emission(&self, si: &SurfaceInteraction, wi: Vec3, counters: &mut RayCounters) -> (Vec3, f32) {
         let hit = self.scene.geometry.intersect(&self.scene.scene, &si.spawn_ray(wi), counters);
-        self.emission_along(Some(si.p), wi, hit.as_ref())
+        self.emission_along(Some((si.p, si.ns)), wi, hit.as_ref())
     }
 
     /// What a ray leaving `from` in direction `wi` receives from the emitter it hits (`hit`) or,
     /// if it escapes (`None`), from the lights at infinity: the radiance, and the density (per
     /// solid angle at `from`, light choice included) with which light sampling at `from` picks
     /// that direction — 0 when there is no `from` (a camera ray) or the light cannot be sampled.
-    fn emission_along(&self, from: Option<Vec3>, wi: Vec3, hit: Option<&SurfaceInteraction>) -> (Vec3, f32) {
+    fn emission_along(&self, from: Option<(Vec3, Vec3)>, wi: Vec3, hit: Option<&SurfaceInteraction>) -> (Vec3, f32) {
         let dist: &LightDistribution = &self.scene.light_distribution;
         match hit {
             Some(hit) => match hit.light {
                 Some(li) => {
                     let light = &self.scene.lights[li as usize];
                     let le = light.le(-wi);
-                    let pdf = from.map_or(0.0, |p| dist.pmf(li as usize) * light.pdf_li(p, wi, hit.p, hit.n));
+                    let pdf = from.map_or(0.0, |(p, np)| dist.pmf(li as usize) * light.pdf_li(p, np, wi, hit.p, hit.n));
                     (le, pdf)
                 }
                 None => (Vec3::ZERO, 0.0),
@@ -515,8 +521,8 @@ impl Integrator<'_> {
                 for &i in &self.scene.infinite_lights {
                     let light = &self.scene.lights[i];
                     le += light.le_escaped(wi);
-                    if let Some(p) = from {
-                        pdf += dist.pmf(i) * light.pdf_li(p, wi, Vec3::ZERO, Vec3::ZERO);
+                    if let Some((p, np)) = from {
+                        pdf += dist.pmf(i) * light.pdf_li(p, np, wi, Vec3::ZERO, Vec3::ZERO);
                     }
                 }
                 (le, pdf)
@@ -551,7 +557,7 @@ impl Integrator<'_> {
             return Vec3::ZERO;
         };
         let light = &self.scene.lights[li];
-        let Some(ls) = light.sample_li(si.p, u) else {
+        let Some(ls) = light.sample_li(si.p, si.ns, u) else {
             return Vec3::ZERO;
         };
         if ls.pdf <= 0.0 || ls.li == Vec3::ZERO {

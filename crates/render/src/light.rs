@@ -7,6 +7,10 @@
 //!   camera and BSDF rays hit them, and [`Light::le`] gives what they emit toward a direction.
 //! - The CGL `area` light is a **one-sided** rectangle that reflects nothing; emissive
 //!   triangles and spheres (materials with emission) emit on both sides, like CS184's.
+//! - Sampling: a parallelogram light by a bilinear density over it whose corner weights follow
+//!   the receiver's cosine and the inverse square ([`Light::sample_li`] takes the receiver's
+//!   normal for it); a triangle uniformly by area; a sphere uniformly in the cone it subtends
+//!   (by area from inside).
 //! - Point and spot lights fall off with the inverse square of the distance (physically; the
 //!   files' constant/linear/quadratic attenuation coefficients are ignored, and CS184 applies
 //!   no fall-off at all). A spot light's intensity is I·cos^e(θ) inside its cone
@@ -15,7 +19,7 @@
 //!   light is a uniform environment of that radiance.
 use crate::distribution::Bilinear2D;
 use pathtracer_accel::intersect_sphere;
-use pathtracer_math::{Frame, Ray, Vec2, Vec3, luminance, warp};
+use pathtracer_math::{Frame, Ray, Vec2, Vec3, Vec4, luminance, warp};
 use pathtracer_scene::envmap::EnvironmentMap;
 use std::f32::consts::{PI, TAU};
 use std::sync::Arc;
@@ -188,6 +192,11 @@ pub enum Light {
         radiance: Vec3,
         /// `|e1 × e2|`, kept so that sampling and densities do not recompute it.
         area: f32,
+        /// The dual basis of `(e1, e2)` in the light's plane: a point `q` of the plane is
+        /// `corner + ((q − corner)·f1)·e1 + ((q − corner)·f2)·e2`.
+        f1: Vec3,
+        /// See `f1`.
+        f2: Vec3,
     },
     /// A two-sided emitting triangle. Made with [`Light::triangle`], which derives `n` and
     /// `area`.
@@ -254,7 +263,15 @@ impl Light {
     /// A one-sided parallelogram light (see [`Light::Rect`]).
     #[must_use]
     pub fn rect(corner: Vec3, e1: Vec3, e2: Vec3, n: Vec3, radiance: Vec3) -> Light {
-        Light::Rect { corner, e1, e2, n, radiance, area: e1.cross(e2).length() }
+        // The rows of the pseudo-inverse of [e1 e2]: Gram matrix inverted.
+        let (g11, g12, g22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+        let det = g11 * g22 - g12 * g12;
+        let (f1, f2) = if det > 0.0 {
+            ((g22 * e1 - g12 * e2) / det, (g11 * e2 - g12 * e1) / det)
+        } else {
+            (Vec3::ZERO, Vec3::ZERO)
+        };
+        Light::Rect { corner, e1, e2, n, radiance, area: e1.cross(e2).length(), f1, f2 }
     }
 
     /// A two-sided triangle light (see [`Light::Triangle`]).
@@ -322,17 +339,31 @@ impl Light {
         }
     }
 
-    /// Samples the light as seen from `p`.
+    /// Samples the light as seen from `p`, a point whose surface normal is `np` (the zero
+    /// vector where there is no surface, e.g. a point in a medium or a test): parallelogram
+    /// lights take it into account (see [`rect_weights`]); every density of this light seen
+    /// from `p` ([`Light::pdf_li`]) must be asked with the same `np`.
     #[must_use]
-    pub fn sample_li(&self, p: Vec3, u: Vec2) -> Option<LightSample> {
+    pub fn sample_li(&self, p: Vec3, np: Vec3, u: Vec2) -> Option<LightSample> {
         match *self {
-            Self::Rect { corner, e1, e2, n, radiance, area } => {
-                let q = corner + u.x * e1 + u.y * e2;
-                // One-sided: nothing reaches points behind the panel.
-                if n.dot(p - q) <= 0.0 {
+            Self::Rect { corner, e1, e2, n, radiance, area, .. } => {
+                // One-sided: nothing reaches points behind the panel (nor, by rounding, the
+                // sampled point, which is tested again below).
+                if n.dot(p - corner) <= 0.0 {
                     return None;
                 }
-                area_sample(p, q, n, area, radiance)
+                let (st, pdf_st) = match rect_weights(p, np, corner, e1, e2) {
+                    Some(w) => {
+                        let st = warp::square_to_bilinear(u, w);
+                        (st, warp::square_to_bilinear_pdf(st, w))
+                    }
+                    None => (u, 1.0),
+                };
+                let q = corner + st.x * e1 + st.y * e2;
+                if n.dot(p - q) <= 0.0 || !(pdf_st > 0.0) {
+                    return None;
+                }
+                area_sample(p, q, n, area / pdf_st, radiance)
             }
             Self::Triangle { p: v, radiance, n, area } => {
                 // Uniform by area; the third barycentric as 1 − b0 − b1 (the plane's rounding).
@@ -395,22 +426,29 @@ impl Light {
         }
     }
 
-    /// Density (per solid angle at `p`) with which [`Light::sample_li`] picks direction `wi`,
-    /// given that the ray from `p` along `wi` reaches the light at `q` with geometric normal
-    /// `nq` (ignored for lights at infinity).
+    /// Density (per solid angle at `p`, whose surface normal is `np` as for
+    /// [`Light::sample_li`]) with which [`Light::sample_li`] picks direction `wi`, given that
+    /// the ray from `p` along `wi` reaches the light at `q` with geometric normal `nq`
+    /// (ignored for lights at infinity).
     #[must_use]
-    pub fn pdf_li(&self, p: Vec3, wi: Vec3, q: Vec3, nq: Vec3) -> f32 {
+    pub fn pdf_li(&self, p: Vec3, np: Vec3, wi: Vec3, q: Vec3, nq: Vec3) -> f32 {
         let area_pdf = |area: f32| {
             let d2 = (q - p).length_squared();
             let cos = nq.dot(wi).abs();
             if cos == 0.0 || area == 0.0 { 0.0 } else { d2 / (cos * area) }
         };
         match *self {
-            Self::Rect { n, area, .. } => {
-                if n.dot(-wi) > 0.0 {
-                    area_pdf(area)
-                } else {
-                    0.0
+            Self::Rect { corner, e1, e2, n, area, f1, f2, .. } => {
+                if !(n.dot(-wi) > 0.0) {
+                    return 0.0;
+                }
+                match rect_weights(p, np, corner, e1, e2) {
+                    Some(w) => {
+                        let d = q - corner;
+                        let st = Vec2::new(d.dot(f1), d.dot(f2)).clamp(Vec2::ZERO, Vec2::ONE);
+                        area_pdf(area) * warp::square_to_bilinear_pdf(st, w)
+                    }
+                    None => area_pdf(area),
                 }
             }
             Self::Triangle { area, .. } => area_pdf(area),
@@ -428,6 +466,30 @@ impl Light {
             Self::Point { .. } | Self::Spot { .. } | Self::Directional { .. } => 0.0,
         }
     }
+}
+
+/// The corner weights `[w00, w10, w01, w11]` of the bilinear density with which a
+/// parallelogram light `corner + s·e1 + t·e2` is sampled from `p` (normal `np`): at each corner
+/// `c`, `|np·(c − p)| / |c − p|⁴`, the geometric term `cos θ_p · cos θ_c / r²` of that corner
+/// up to the factor `cos θ_c · r = n·(p − c)`, which is the same at every corner of a planar
+/// light. Sampling the light in proportion to their bilinear interpolant follows how the
+/// cosine at `p` and the inverse square fall off across the light, which area sampling ignores
+/// (Hart et al. 2020, "Practical product sampling by fitting and composing warps", in the
+/// area domain). `None` (uniform sampling by area) where `np` is zero or the weights are not
+/// usable (not finite, or all zero: `p` in the light's plane or on its corner).
+#[inline]
+fn rect_weights(p: Vec3, np: Vec3, corner: Vec3, e1: Vec3, e2: Vec3) -> Option<[f32; 4]> {
+    if np == Vec3::ZERO {
+        return None;
+    }
+    // The four corners at once, one lane each (one vector division instead of four).
+    let d = corner - p;
+    let lanes = |d: f32, e1: f32, e2: f32| Vec4::splat(d) + Vec4::new(0.0, e1, e2, e1 + e2);
+    let (x, y, z) = (lanes(d.x, e1.x, e2.x), lanes(d.y, e1.y, e2.y), lanes(d.z, e1.z, e2.z));
+    let r2 = x * x + y * y + z * z;
+    let w = (x * np.x + y * np.y + z * np.z).abs() / (r2 * r2);
+    let sum = w.element_sum();
+    (sum > 0.0 && sum.is_finite()).then_some(w.to_array())
 }
 
 /// An area sample at `q` (normal `n`, light area `area`) seen from `p`, converted to solid angle.

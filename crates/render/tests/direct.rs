@@ -102,6 +102,71 @@ fn irradiance_under_a_rectangle_matches_the_form_factor() {
     assert_within("hemisphere", estimate(&scene, &si, DirectStrategy::Hemisphere, 200_000, 3), exact);
 }
 
+/// Form factor from the point at the origin (normal +y) to the rectangle `[x0, x1] × [z0, z1]`
+/// at height `h` parallel to it: corner rectangles added and taken away.
+fn rect_form_factor(x0: f64, x1: f64, z0: f64, z1: f64, h: f64) -> f64 {
+    let g = |x: f64, z: f64| x.signum() * z.signum() * corner_form_factor(x.abs(), z.abs(), h);
+    g(x1, z1) - g(x0, z1) - g(x1, z0) + g(x0, z0)
+}
+
+/// A one-sided rectangle light facing down at height `h` over `[x0, x1] × [z0, z1]` above the
+/// floor.
+fn scene_under_rect(x0: f32, x1: f32, z0: f32, z1: f32, h: f32, l: f32) -> RenderScene {
+    let mut scene = floor_scene(5.0);
+    scene.lights.push(SceneLight::Area {
+        position: Vec3::new(0.5 * (x0 + x1), h, 0.5 * (z0 + z1)),
+        normal: Vec3::NEG_Y,
+        dim_x: Vec3::new(x1 - x0, 0.0, 0.0),
+        dim_y: Vec3::new(0.0, 0.0, z1 - z0),
+        radiance: Vec3::splat(l),
+    });
+    RenderScene::new(scene, &Default::default())
+}
+
+#[test]
+fn irradiance_close_to_a_rectangle_off_centre_matches_the_form_factor() {
+    // Close below one edge of the light, where the inverse square and the cosine vary most
+    // across it (what the bilinear light sampling follows).
+    let ((x0, x1, z0, z1), h, l) = ((0.1f32, 0.7f32, -0.2f32, 0.6f32), 0.25f32, 10.0f32);
+    let scene = scene_under_rect(x0, x1, z0, z1, h, l);
+    let si = hit_below(&scene, Vec3::new(0.0, 0.1, 0.0));
+    let f = rect_form_factor(f64::from(x0), f64::from(x1), f64::from(z0), f64::from(z1), f64::from(h));
+    let exact = f64::from(RHO * l) * f;
+    assert_within("lights", estimate(&scene, &si, DirectStrategy::Lights, 4000, 4), exact);
+    assert_within("mis", estimate(&scene, &si, DirectStrategy::Mis, 4000, 5), exact);
+    assert_within("bsdf", estimate(&scene, &si, DirectStrategy::Bsdf, 100_000, 6), exact);
+}
+
+#[test]
+fn the_receiver_normal_lowers_the_variance_of_rectangle_light_samples() {
+    // The one-sample estimate Li·cos θ / pdf of the irradiance under the light of the test
+    // above: the same mean with the normal (bilinear sampling) and without it (uniform by
+    // area), the variance several times lower with it.
+    let ((x0, x1, z0, z1), h) = ((0.1f32, 0.7f32, -0.2f32, 0.6f32), 0.25f32);
+    let scene = scene_under_rect(x0, x1, z0, z1, h, 1.0);
+    let light = &scene.lights[0];
+    let exact = PI as f64 * rect_form_factor(f64::from(x0), f64::from(x1), f64::from(z0), f64::from(z1), f64::from(h));
+    let mut moments = Vec::new();
+    for np in [Vec3::Y, Vec3::ZERO] {
+        let mut rng = pathtracer_math::Pcg32::new(12, 1);
+        let n = 200_000;
+        let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+        for _ in 0..n {
+            let ls = light.sample_li(Vec3::ZERO, np, Vec2::new(rng.next_f32(), rng.next_f32())).expect("in front");
+            let x = f64::from(ls.li.y * ls.wi.y / ls.pdf);
+            sum += x;
+            sum2 += x * x;
+        }
+        let nf = f64::from(n);
+        let mean = sum / nf;
+        let var = sum2 / nf - mean * mean;
+        assert_within(&format!("irradiance, normal {np}"), (mean, (var / nf).sqrt()), exact);
+        moments.push(var);
+    }
+    let ratio = moments[0] / moments[1];
+    assert!(ratio < 0.3, "variance with the normal / without: {ratio}");
+}
+
 #[test]
 fn emissive_triangles_and_spheres_are_lights() {
     // The same rectangle as two emissive triangles (two-sided), and an emissive sphere.
@@ -263,17 +328,23 @@ fn light_choice_and_light_pdfs_are_consistent() {
         let ratio = dist.pmf(k) / dist.pmf(0);
         assert!((ratio - l.power() / s.lights[0].power()).abs() < 1e-3 * ratio.max(1.0));
     }
-    // sample_li's pdf equals pdf_li at what was sampled, from many points.
+    // sample_li's pdf equals pdf_li at what was sampled, from many points with random
+    // surface normals (and none: the zero vector).
     let mut rng = pathtracer_math::Pcg32::new(4, 4);
     let mut checked = 0;
-    for _ in 0..3000 {
+    for i in 0..3000 {
         let p = Vec3::new(rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 0.9, rng.next_f32() * 4.0 - 2.0);
+        let np = if i % 5 == 0 {
+            Vec3::ZERO
+        } else {
+            warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()))
+        };
         for l in &s.lights {
-            let Some(ls) = l.sample_li(p, Vec2::new(rng.next_f32(), rng.next_f32())) else {
+            let Some(ls) = l.sample_li(p, np, Vec2::new(rng.next_f32(), rng.next_f32())) else {
                 continue;
             };
             if ls.is_delta {
-                assert_eq!(l.pdf_li(p, ls.wi, Vec3::ZERO, Vec3::ZERO), 0.0);
+                assert_eq!(l.pdf_li(p, np, ls.wi, Vec3::ZERO, Vec3::ZERO), 0.0);
                 continue;
             }
             let q = p + ls.dist * ls.wi;
@@ -284,7 +355,7 @@ fn light_choice_and_light_pdfs_are_consistent() {
                 Light::Sphere { center, .. } => (q - center).normalize(),
                 _ => Vec3::ZERO,
             };
-            let pdf = l.pdf_li(p, ls.wi, q, nq);
+            let pdf = l.pdf_li(p, np, ls.wi, q, nq);
             assert!((pdf - ls.pdf).abs() <= 2e-3 * ls.pdf, "{l:?}: sampled pdf {} vs pdf_li {pdf}", ls.pdf);
             checked += 1;
         }
@@ -314,29 +385,37 @@ fn light_pdfs_integrate_to_one_over_the_directions_that_reach_the_light() {
     });
     let s = RenderScene::new(scene, &Default::default());
     let p = Vec3::ZERO;
-    let mut rng = pathtracer_math::Pcg32::new(8, 1);
-    let n = 400_000;
-    let mut sums = vec![0.0f64; s.lights.len()];
-    let mut sums2 = vec![0.0f64; s.lights.len()];
-    let mut counters = RayCounters::default();
-    for _ in 0..n {
-        let w = warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-        if let Some(hit) = s.geometry.intersect(&s.scene, &Ray::new(p, w), &mut counters)
-            && let Some(l) = hit.light
-        {
-            let x = f64::from(s.lights[l as usize].pdf_li(p, w, hit.p, hit.n) * 4.0 * PI);
-            sums[l as usize] += x;
-            sums2[l as usize] += x * x;
+    // Without a surface normal, and with normals that weight the area light's corners
+    // differently (one grazing: the light straddles the horizon).
+    for np in [Vec3::ZERO, Vec3::NEG_X, Vec3::new(-0.2, 1.0, 0.3).normalize(), Vec3::new(0.1, 0.0, 1.0).normalize()] {
+        let mut rng = pathtracer_math::Pcg32::new(8, 1);
+        let n = 400_000;
+        let mut sums = vec![0.0f64; s.lights.len()];
+        let mut sums2 = vec![0.0f64; s.lights.len()];
+        let mut counters = RayCounters::default();
+        for _ in 0..n {
+            let w = warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            if let Some(hit) = s.geometry.intersect(&s.scene, &Ray::new(p, w), &mut counters)
+                && let Some(l) = hit.light
+            {
+                let x = f64::from(s.lights[l as usize].pdf_li(p, np, w, hit.p, hit.n) * 4.0 * PI);
+                sums[l as usize] += x;
+                sums2[l as usize] += x * x;
+            }
         }
-    }
-    // Lights: two emissive triangles (one quad), the sphere, the area light; each one's pdf
-    // integrates to one over the directions that reach it.
-    assert_eq!(s.lights.len(), 4);
-    for k in 0..sums.len() {
-        let nf = f64::from(n);
-        let v = sums[k] / nf;
-        let se = ((sums2[k] / nf - v * v).max(0.0) / nf).sqrt();
-        assert!((v - 1.0).abs() < 4.5 * se && se < 0.03, "light {k} ({:?}): ∫ pdf = {v} ± {se}", s.lights[k]);
+        // Lights: two emissive triangles (one quad), the sphere, the area light; each one's
+        // pdf integrates to one over the directions that reach it.
+        assert_eq!(s.lights.len(), 4);
+        for k in 0..sums.len() {
+            let nf = f64::from(n);
+            let v = sums[k] / nf;
+            let se = ((sums2[k] / nf - v * v).max(0.0) / nf).sqrt();
+            assert!(
+                (v - 1.0).abs() < 4.5 * se && se < 0.03,
+                "light {k} ({:?}), normal {np}: ∫ pdf = {v} ± {se}",
+                s.lights[k]
+            );
+        }
     }
 }
 

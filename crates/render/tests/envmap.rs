@@ -151,9 +151,9 @@ fn environment_pdfs_are_consistent_and_integrate_to_one() {
     for _ in 0..n {
         let w = warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
         let wi = Vec3::new(w.x, w.z, w.y);
-        integral += f64::from(light.pdf_li(Vec3::ZERO, wi, Vec3::ZERO, Vec3::ZERO) * 4.0 * PI);
-        let s = light.sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
-        let p = light.pdf_li(Vec3::ZERO, s.wi, Vec3::ZERO, Vec3::ZERO);
+        integral += f64::from(light.pdf_li(Vec3::ZERO, Vec3::ZERO, wi, Vec3::ZERO, Vec3::ZERO) * 4.0 * PI);
+        let s = light.sample_li(Vec3::ZERO, Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).unwrap();
+        let p = light.pdf_li(Vec3::ZERO, Vec3::ZERO, s.wi, Vec3::ZERO, Vec3::ZERO);
         assert!((p - s.pdf).abs() <= 2e-3 * s.pdf, "sampled pdf {} vs pdf_li {p}", s.pdf);
     }
     let v = integral / f64::from(n);

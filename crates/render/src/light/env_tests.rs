@@ -25,7 +25,7 @@ fn env_light(map: EnvironmentMap) -> Light {
 }
 
 fn pdf_li(light: &Light, wi: Vec3) -> f32 {
-    light.pdf_li(Vec3::ZERO, wi, Vec3::ZERO, Vec3::ZERO)
+    light.pdf_li(Vec3::ZERO, Vec3::ZERO, wi, Vec3::ZERO, Vec3::ZERO)
 }
 
 /// ∫ luminance(lookup) dω over the sphere: midpoint rule on `q × q` points per texel.
@@ -61,7 +61,7 @@ fn chi_square_sample_li_against_pdf_li_under_a_small_bright_spot() {
     let mut rng = Pcg32::new(3, 17);
     let chi = chi2();
     let out = chi.run(
-        || light.sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).map(|s| s.wi),
+        || light.sample_li(Vec3::ZERO, Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).map(|s| s.wi),
         |w| f64::from(pdf_li(&light, w)),
     );
     assert!((out.integral - 1.0).abs() < 1e-3, "∫ pdf_li = {}", out.integral);
@@ -78,7 +78,7 @@ fn chi_square_sample_li_against_the_looked_up_radiance_under_a_small_bright_spot
     let mut rng = Pcg32::new(5, 23);
     let chi = chi2();
     let out = chi.run(
-        || light.sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).map(|s| s.wi),
+        || light.sample_li(Vec3::ZERO, Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32())).map(|s| s.wi),
         |w| f64::from(luminance(map.lookup(w))) / z,
     );
     assert!((out.integral - 1.0).abs() < 1e-3, "∫ L / Z = {}", out.integral);
@@ -150,7 +150,7 @@ fn irradiance_from_a_small_bright_spot_has_low_relative_variance() {
     let (mut s1, mut s2) = (0.0f64, 0.0f64);
     for _ in 0..n {
         let e = light
-            .sample_li(Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32()))
+            .sample_li(Vec3::ZERO, Vec3::ZERO, Vec2::new(rng.next_f32(), rng.next_f32()))
             .map_or(0.0, |s| f64::from(luminance(s.li) * s.wi.y.max(0.0) / s.pdf));
         s1 += e;
         s2 += e * e;
