@@ -341,8 +341,9 @@ impl Light {
 
     /// Samples the light as seen from `p`, a point whose surface normal is `np` (the zero
     /// vector where there is no surface, e.g. a point in a medium or a test): parallelogram
-    /// lights take it into account (a bilinear density whose corner weights are the geometric term at each corner, see the module docs); every density of this light seen
-    /// from `p` ([`Light::pdf_li`]) must be asked with the same `np`.
+    /// lights take it into account (a bilinear density whose corner weights are the geometric
+    /// term at each corner, see the module docs); every density of this light seen from `p`
+    /// ([`Light::pdf_li`]) must be asked with the same `np`.
     #[must_use]
     pub fn sample_li(&self, p: Vec3, np: Vec3, u: Vec2) -> Option<LightSample> {
         match *self {
