@@ -364,13 +364,13 @@ impl Light {
                 if n.dot(p - q) <= 0.0 || !(pdf_st > 0.0) {
                     return None;
                 }
-                area_sample(p, q, n, area / pdf_st, radiance)
+                area_sample(p, q, n, area, pdf_st, radiance)
             }
             Self::Triangle { p: v, radiance, n, area } => {
                 // Uniform by area; the third barycentric as 1 − b0 − b1 (the plane's rounding).
                 let b = warp::square_to_uniform_triangle(u);
                 let q = b.x * v[0] + b.y * v[1] + (1.0 - b.x - b.y) * v[2];
-                area_sample(p, q, n, area, radiance)
+                area_sample(p, q, n, area, 1.0, radiance)
             }
             Self::Sphere { center, radius, radiance } => {
                 let to_c = center - p;
@@ -378,7 +378,7 @@ impl Light {
                 if d2 <= radius * radius {
                     // Inside: uniform by area over the whole sphere.
                     let n = warp::square_to_uniform_sphere(u);
-                    return area_sample(p, center + radius * n, n, 4.0 * PI * radius * radius, radiance);
+                    return area_sample(p, center + radius * n, n, 4.0 * PI * radius * radius, 1.0, radiance);
                 }
                 let d = d2.sqrt();
                 let sin2_max = (radius * radius / d2).min(1.0);
@@ -493,8 +493,9 @@ fn rect_weights(p: Vec3, np: Vec3, corner: Vec3, e1: Vec3, e2: Vec3) -> Option<[
     (sum > 0.0 && sum.is_finite()).then_some(w.to_array())
 }
 
-/// An area sample at `q` (normal `n`, light area `area`) seen from `p`, converted to solid angle.
-fn area_sample(p: Vec3, q: Vec3, n: Vec3, area: f32, li: Vec3) -> Option<LightSample> {
+/// A sample at `q` (normal `n`) of a light of area `area`, drawn with `density` times the
+/// uniform density by area (1: uniform), seen from `p`: the density converted to solid angle.
+fn area_sample(p: Vec3, q: Vec3, n: Vec3, area: f32, density: f32, li: Vec3) -> Option<LightSample> {
     let d = q - p;
     let d2 = d.length_squared();
     if d2 == 0.0 || area == 0.0 {
@@ -506,7 +507,8 @@ fn area_sample(p: Vec3, q: Vec3, n: Vec3, area: f32, li: Vec3) -> Option<LightSa
     if cos == 0.0 {
         return None;
     }
-    Some(LightSample { li, wi, pdf: d2 / (cos * area), dist, is_delta: false })
+    // One division: `density` is 1 for uniform samples, and `d2 · 1` is exact.
+    Some(LightSample { li, wi, pdf: d2 * density / (cos * area), dist, is_delta: false })
 }
 
 /// Chooses lights in proportion to their power (uniformly if none has any).
