@@ -376,17 +376,31 @@ impl Integrator<'_> {
             let bsdf = self.bsdf(&si);
             // This vertex's dimensions (fixed whatever is drawn, see crate::sampler).
             let dims = Dims::bounce(depth, n_light);
-            // The continuation's BSDF sample is drawn before next-event estimation (it does not
-            // depend on it; each draws its own dimensions): the two chains of dependent
-            // arithmetic then overlap, instead of the light sample's waiting alone before its
-            // shadow ray can start.
+            let nee_here = nee && !bsdf.is_delta();
+            // With MIS, the first light sample is prepared, then the continuation's BSDF sample
+            // drawn, then the light sample's shadow ray traced (neither sample depends on the
+            // other; each draws its own dimensions): the two chains of dependent arithmetic
+            // overlap, and the light sample's is not thrown away with the work after a
+            // mispredicted branch of the BSDF sampling.
+            let first_light = if nee_here && mis {
+                sampler.set_dimension(dims);
+                self.prepare_light_sample(&si, &bsdf, wo, sampler, Some(n_light as f32))
+            } else {
+                None
+            };
             sampler.set_dimension(Dims::bsdf(dims, n_light));
             let (uc, u) = bsdf_numbers(&bsdf, sampler);
             let sampled = bsdf.sample_f(wo, uc, u);
-            if nee && !bsdf.is_delta() {
-                sampler.set_dimension(dims);
+            if nee_here {
                 let direct = if mis {
-                    self.light_samples_mis(&si, &bsdf, wo, sampler, counters)
+                    // The light samples of `light_samples_mis`, the first one prepared above.
+                    let mut sum = Vec3::ZERO;
+                    sum += first_light.map_or(Vec3::ZERO, |s| s.trace(self, counters));
+                    sampler.set_dimension(dims + 3);
+                    for _ in 1..n_light {
+                        sum += self.sample_light_weighted(&si, &bsdf, wo, sampler, counters, Some(n_light as f32));
+                    }
+                    mean_of(sum, n_light)
                 } else {
                     self.estimate_direct(&si, &bsdf, wo, sampler, counters)
                 };
@@ -542,6 +556,20 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         mis_count: Option<f32>,
     ) -> Vec3 {
+        self.prepare_light_sample(si, bsdf, wo, sampler, mis_count).map_or(Vec3::ZERO, |s| s.trace(self, counters))
+    }
+
+    /// [`Integrator::sample_light_weighted`] up to its shadow ray: the sample's contribution if
+    /// the ray is unoccluded, and the ray (`None`: it contributes nothing). Split off so that
+    /// the path tracer can draw its continuation between the two (see `li_path`).
+    fn prepare_light_sample(
+        &self,
+        si: &SurfaceInteraction,
+        bsdf: &Bsdf,
+        wo: Vec3,
+        sampler: &mut Sampler,
+        mis_count: Option<f32>,
+    ) -> Option<ShadowTest> {
         // With one light the choice needs no number.
         let u_light = if self.scene.light_distribution.len() > 1 {
             sampler.get_1d()
@@ -551,17 +579,13 @@ impl Integrator<'_> {
         };
         let u = sampler.get_2d();
         if bsdf.is_delta() {
-            return Vec3::ZERO;
+            return None;
         }
-        let Some((li, p_choose)) = self.scene.light_distribution.sample(u_light) else {
-            return Vec3::ZERO;
-        };
+        let (li, p_choose) = self.scene.light_distribution.sample(u_light)?;
         let light = &self.scene.lights[li];
-        let Some(ls) = light.sample_li(si.p, si.ns, u) else {
-            return Vec3::ZERO;
-        };
+        let ls = light.sample_li(si.p, si.ns, u)?;
         if ls.pdf <= 0.0 || ls.li == Vec3::ZERO {
-            return Vec3::ZERO;
+            return None;
         }
         // The density too where MIS needs it, before the shadow ray: the two share their frame
         // change, which costs more than a diffuse density itself.
@@ -569,17 +593,14 @@ impl Integrator<'_> {
             if mis_count.is_some() && !ls.is_delta { bsdf.eval_pdf(wo, ls.wi) } else { (bsdf.f(wo, ls.wi), 0.0) };
         let f = f * bsdf.abs_cos(ls.wi);
         if f == Vec3::ZERO {
-            return Vec3::ZERO;
-        }
-        if self.scene.geometry.occluded(&si.spawn_shadow_ray(ls.wi, ls.dist), counters) {
-            return Vec3::ZERO;
+            return None;
         }
         let p_light = p_choose * ls.pdf;
         let weight = match mis_count {
             Some(n) if !ls.is_delta => power_heuristic(n, p_light, 1.0, p_bsdf),
             _ => 1.0,
         };
-        f * ls.li * weight / p_light
+        Some(ShadowTest { ray: si.spawn_shadow_ray(ls.wi, ls.dist), contribution: f * ls.li * weight / p_light })
     }
 
     /// One BSDF sample that reaches an emitter; with `mis_light_count = Some(n)`, weighted by
@@ -610,6 +631,21 @@ impl Integrator<'_> {
             _ => 1.0,
         };
         f * le * weight / bs.pdf
+    }
+}
+
+/// A light sample waiting for its shadow ray.
+struct ShadowTest {
+    ray: Ray,
+    /// What the sample adds if `ray` is unoccluded.
+    contribution: Vec3,
+}
+
+impl ShadowTest {
+    /// The sample's contribution: traces the shadow ray.
+    #[inline]
+    fn trace(&self, it: &Integrator, counters: &mut RayCounters) -> Vec3 {
+        if it.scene.geometry.occluded(&self.ray, counters) { Vec3::ZERO } else { self.contribution }
     }
 }
 
