@@ -9,8 +9,8 @@
 //!   triangles and spheres (materials with emission) emit on both sides, like CS184's.
 //! - Sampling: a parallelogram light by a bilinear density over it whose corner weights follow
 //!   the receiver's cosine and the inverse square ([`Light::sample_li`] takes the receiver's
-//!   normal for it); a triangle uniformly by area; a sphere uniformly in the cone it subtends
-//!   (by area from inside).
+//!   normal for it); a triangle by the same bilinear warp of the square before the uniform
+//!   map onto it; a sphere uniformly in the cone it subtends (by area from inside).
 //! - Point and spot lights fall off with the inverse square of the distance (physically; the
 //!   files' constant/linear/quadratic attenuation coefficients are ignored, and CS184 applies
 //!   no fall-off at all). A spot light's intensity is I·cos^e(θ) inside its cone
@@ -367,10 +367,22 @@ impl Light {
                 area_sample(p, q, n, area, pdf_st, radiance)
             }
             Self::Triangle { p: v, radiance, n, area } => {
-                // Uniform by area; the third barycentric as 1 − b0 − b1 (the plane's rounding).
+                // The square warped by the corner weights first (see `triangle_weights`), then
+                // mapped uniformly onto the triangle; the third barycentric as 1 − b0 − b1 (the
+                // plane's rounding).
+                let (u, density) = match triangle_weights(p, np, v) {
+                    Some(w) => {
+                        let u = warp::square_to_bilinear(u, w);
+                        (u, warp::square_to_bilinear_pdf(u, w))
+                    }
+                    None => (u, 1.0),
+                };
+                if !(density > 0.0) {
+                    return None;
+                }
                 let b = warp::square_to_uniform_triangle(u);
                 let q = b.x * v[0] + b.y * v[1] + (1.0 - b.x - b.y) * v[2];
-                area_sample(p, q, n, area, 1.0, radiance)
+                area_sample(p, q, n, area, density, radiance)
             }
             Self::Sphere { center, radius, radiance } => {
                 let to_c = center - p;
@@ -452,7 +464,19 @@ impl Light {
                     None => area_pdf(area),
                 }
             }
-            Self::Triangle { area, .. } => area_pdf(area),
+            Self::Triangle { p: v, n, area, .. } => match triangle_weights(p, np, v) {
+                Some(w) => {
+                    // The barycentrics of q (signed areas over the whole), then the point of
+                    // the square that the uniform map sends there.
+                    let (e1, e2, d) = (v[1] - v[0], v[2] - v[0], q - v[0]);
+                    let inv = 1.0 / (2.0 * area);
+                    let (b1, b2) = (n.dot(d.cross(e2)) * inv, n.dot(e1.cross(d)) * inv);
+                    let b = Vec3::new(1.0 - b1 - b2, b1, b2).clamp(Vec3::ZERO, Vec3::ONE);
+                    let u = warp::invert_uniform_triangle(b).clamp(Vec2::ZERO, Vec2::ONE);
+                    area_pdf(area) * warp::square_to_bilinear_pdf(u, w)
+                }
+                None => area_pdf(area),
+            },
             Self::Sphere { center, radius, .. } => {
                 let d2 = (center - p).length_squared();
                 if d2 <= radius * radius {
@@ -480,13 +504,31 @@ impl Light {
 /// usable (not finite, or all zero: `p` in the light's plane or on its corner).
 #[inline]
 fn rect_weights(p: Vec3, np: Vec3, corner: Vec3, e1: Vec3, e2: Vec3) -> Option<[f32; 4]> {
+    corner_weights(p, np, corner, [Vec3::ZERO, e1, e2, e1 + e2])
+}
+
+/// The weights of the bilinear warp with which a triangle light `v` is sampled from `p`
+/// (normal `np`), for the square that [`warp::square_to_uniform_triangle`] maps onto it: its
+/// corners (0, 0) and (0, 1) go to `v[0]`, (1, 0) to `v[2]` and (1, 1) to `v[1]`, so they get
+/// those vertices' geometric terms as [`rect_weights`] computes them for a rectangle's corners
+/// (the triangle's cosine times distance, too, is the same at its three vertices). `None` as
+/// there.
+#[inline]
+fn triangle_weights(p: Vec3, np: Vec3, v: [Vec3; 3]) -> Option<[f32; 4]> {
+    corner_weights(p, np, v[0], [Vec3::ZERO, v[2] - v[0], Vec3::ZERO, v[1] - v[0]])
+}
+
+/// `|np·(c − p)| / |c − p|⁴` at the four points `c = base + offset[i]`, all at once (one lane
+/// each: one vector division instead of four); `None` where `np` is zero or the weights are
+/// not finite or all zero.
+#[inline]
+fn corner_weights(p: Vec3, np: Vec3, base: Vec3, offset: [Vec3; 4]) -> Option<[f32; 4]> {
     if np == Vec3::ZERO {
         return None;
     }
-    // The four corners at once, one lane each (one vector division instead of four).
-    let d = corner - p;
-    let lanes = |d: f32, e1: f32, e2: f32| Vec4::splat(d) + Vec4::new(0.0, e1, e2, e1 + e2);
-    let (x, y, z) = (lanes(d.x, e1.x, e2.x), lanes(d.y, e1.y, e2.y), lanes(d.z, e1.z, e2.z));
+    let d = base - p;
+    let lanes = |d: f32, k: fn(&Vec3) -> f32| Vec4::splat(d) + Vec4::from_array(offset.each_ref().map(k));
+    let (x, y, z) = (lanes(d.x, |v| v.x), lanes(d.y, |v| v.y), lanes(d.z, |v| v.z));
     let r2 = x * x + y * y + z * z;
     let w = (x * np.x + y * np.y + z * np.z).abs() / (r2 * r2);
     let sum = w.element_sum();

@@ -123,6 +123,14 @@ fn scene_under_rect(x0: f32, x1: f32, z0: f32, z1: f32, h: f32, l: f32) -> Rende
     RenderScene::new(scene, &Default::default())
 }
 
+/// The same rectangle as [`scene_under_rect`] made of two emissive triangles (a mesh).
+fn scene_under_emissive_quad(x0: f32, x1: f32, z0: f32, z1: f32, h: f32, l: f32) -> RenderScene {
+    let mut scene = floor_scene(5.0);
+    scene.materials.push(Material::new("e", MaterialKind::Emission { radiance: Vec3::splat(l) }));
+    scene.meshes.push(quad(Vec3::new(x0, h, z0), Vec3::new(x1, h, z0), Vec3::new(x1, h, z1), Vec3::new(x0, h, z1), 1));
+    RenderScene::new(scene, &Default::default())
+}
+
 #[test]
 fn irradiance_close_to_a_rectangle_off_centre_matches_the_form_factor() {
     // Close below one edge of the light, where the inverse square and the cosine vary most
@@ -135,36 +143,52 @@ fn irradiance_close_to_a_rectangle_off_centre_matches_the_form_factor() {
     assert_within("lights", estimate(&scene, &si, DirectStrategy::Lights, 4000, 4), exact);
     assert_within("mis", estimate(&scene, &si, DirectStrategy::Mis, 4000, 5), exact);
     assert_within("bsdf", estimate(&scene, &si, DirectStrategy::Bsdf, 100_000, 6), exact);
+    // The same rectangle as two emissive triangles.
+    let scene = scene_under_emissive_quad(x0, x1, z0, z1, h, l);
+    assert_eq!(scene.lights.len(), 2);
+    let si = hit_below(&scene, Vec3::new(0.0, 0.1, 0.0));
+    assert_within("triangles, lights", estimate(&scene, &si, DirectStrategy::Lights, 4000, 7), exact);
+    assert_within("triangles, mis", estimate(&scene, &si, DirectStrategy::Mis, 4000, 8), exact);
 }
 
 #[test]
-fn the_receiver_normal_lowers_the_variance_of_rectangle_light_samples() {
+fn the_receiver_normal_lowers_the_variance_of_rectangle_and_triangle_light_samples() {
     // The one-sample estimate Li·cos θ / pdf of the irradiance under the light of the test
     // above: the same mean with the normal (bilinear sampling) and without it (uniform by
     // area), the variance several times lower with it.
+    // The same for the rectangle made of two triangle lights, whose estimate is the sum of
+    // one sample of each.
     let ((x0, x1, z0, z1), h) = ((0.1f32, 0.7f32, -0.2f32, 0.6f32), 0.25f32);
-    let scene = scene_under_rect(x0, x1, z0, z1, h, 1.0);
-    let light = &scene.lights[0];
     let exact = PI as f64 * rect_form_factor(f64::from(x0), f64::from(x1), f64::from(z0), f64::from(z1), f64::from(h));
-    let mut moments = Vec::new();
-    for np in [Vec3::Y, Vec3::ZERO] {
-        let mut rng = pathtracer_math::Pcg32::new(12, 1);
-        let n = 200_000;
-        let (mut sum, mut sum2) = (0.0f64, 0.0f64);
-        for _ in 0..n {
-            let ls = light.sample_li(Vec3::ZERO, np, Vec2::new(rng.next_f32(), rng.next_f32())).expect("in front");
-            let x = f64::from(ls.li.y * ls.wi.y / ls.pdf);
-            sum += x;
-            sum2 += x * x;
+    for (name, scene, bound) in [
+        ("rectangle", scene_under_rect(x0, x1, z0, z1, h, 1.0), 0.3),
+        ("two triangles", scene_under_emissive_quad(x0, x1, z0, z1, h, 1.0), 0.5),
+    ] {
+        let mut moments = Vec::new();
+        for np in [Vec3::Y, Vec3::ZERO] {
+            let mut rng = pathtracer_math::Pcg32::new(12, 1);
+            let n = 200_000;
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let mut x = 0.0f64;
+                for light in &scene.lights {
+                    let u = Vec2::new(rng.next_f32(), rng.next_f32());
+                    let ls = light.sample_li(Vec3::ZERO, np, u).expect("in front");
+                    x += f64::from(ls.li.y * ls.wi.y / ls.pdf);
+                }
+                sum += x;
+                sum2 += x * x;
+            }
+            let nf = f64::from(n);
+            let mean = sum / nf;
+            let var = sum2 / nf - mean * mean;
+            assert_within(&format!("{name}: irradiance, normal {np}"), (mean, (var / nf).sqrt()), exact);
+            moments.push(var);
         }
-        let nf = f64::from(n);
-        let mean = sum / nf;
-        let var = sum2 / nf - mean * mean;
-        assert_within(&format!("irradiance, normal {np}"), (mean, (var / nf).sqrt()), exact);
-        moments.push(var);
+        let ratio = moments[0] / moments[1];
+        println!("{name}: variance with the normal / without: {ratio}");
+        assert!(ratio < bound, "{name}: variance with the normal / without: {ratio}");
     }
-    let ratio = moments[0] / moments[1];
-    assert!(ratio < 0.3, "variance with the normal / without: {ratio}");
 }
 
 #[test]
