@@ -76,6 +76,8 @@ pub struct SceneGeometry {
     mesh_emitters: Vec<Emitter>,
     sphere_emitters: Vec<Option<u32>>,
     n_tris: u32,
+    /// Boxes around every emitting primitive.
+    emitter_bounds: EmitterBounds,
 }
 
 /// A triangle's vertices in [`SceneGeometry::verts`], its mesh and its index in that mesh.
@@ -149,7 +151,18 @@ impl SceneGeometry {
                 ShadeTri { v, mesh: mi as u32, local }
             })
             .collect();
-        Self { bvh, shade, verts, mesh_emitters, sphere_emitters, n_tris }
+        let emitter_bounds = EmitterBounds::new(scene, &mesh_emitters, &sphere_emitters);
+        Self { bvh, shade, verts, mesh_emitters, sphere_emitters, n_tris, emitter_bounds }
+    }
+
+    /// Whether `ray` may hit an emitting primitive in its interval: `false` only where the
+    /// closest hit [`SceneGeometry::intersect`] would find, if any, is not a light's (see
+    /// [`EmitterBounds`]). A ray traced only for the emission it finds need not be traced
+    /// where this is `false`.
+    #[inline]
+    #[must_use]
+    pub fn may_hit_emitter(&self, ray: &Ray) -> bool {
+        self.emitter_bounds.may_hit(ray)
     }
 
     /// The BVH.
@@ -227,6 +240,86 @@ impl SceneGeometry {
     pub fn occluded(&self, ray: &Ray, counters: &mut RayCounters) -> bool {
         counters.rays += 1;
         self.bvh.occluded(ray)
+    }
+}
+
+/// A few axis-aligned boxes that hold every emitting primitive of a scene (at most
+/// [`EmitterBounds::MAX_BOXES`]: one per primitive where there are that few, else groups of
+/// primitives neighbouring along the axis their centres spread most on), each grown by a
+/// margin far above the rounding of the ray–box and ray–primitive tests, so that a ray that
+/// misses every box cannot hit an emitter. Lets the integrator skip the last ray of a path (it
+/// counts only for the emission it finds) where it cannot find any: in a Cornell box most of
+/// them.
+#[derive(Clone, Debug, Default)]
+struct EmitterBounds {
+    /// `[min, max]` of each box.
+    boxes: Vec<[Vec3; 2]>,
+}
+
+impl EmitterBounds {
+    /// The most boxes kept (each costs a slab test for every ray asked about).
+    const MAX_BOXES: usize = 8;
+
+    fn new(scene: &Scene, mesh_emitters: &[Emitter], sphere_emitters: &[Option<u32>]) -> Self {
+        let mut prims: Vec<[Vec3; 2]> = Vec::new();
+        for (m, e) in scene.meshes.iter().zip(mesh_emitters) {
+            if *e != Emitter::None {
+                prims.extend(m.indices.iter().map(|t| {
+                    let [a, b, c] = t.map(|i| m.positions[i as usize]);
+                    [a.min(b).min(c), a.max(b).max(c)]
+                }));
+            }
+        }
+        for (s, e) in scene.spheres.iter().zip(sphere_emitters) {
+            if e.is_some() {
+                let r = Vec3::splat(s.radius.abs());
+                prims.push([s.center - r, s.center + r]);
+            }
+        }
+        if prims.len() > Self::MAX_BOXES {
+            let centre = |b: &[Vec3; 2]| b[0] + b[1];
+            let (lo, hi) = prims
+                .iter()
+                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), b| (lo.min(centre(b)), hi.max(centre(b))));
+            let axis = (hi - lo).max_position();
+            prims.sort_by(|a, b| centre(a)[axis].total_cmp(&centre(b)[axis]));
+            let chunk = prims.len().div_ceil(Self::MAX_BOXES);
+            prims = prims
+                .chunks(chunk)
+                .map(|c| {
+                    c.iter().fold([Vec3::INFINITY, Vec3::NEG_INFINITY], |[lo, hi], b| [lo.min(b[0]), hi.max(b[1])])
+                })
+                .collect();
+        }
+        // Grown by 10⁻⁴ of the box's extent plus 10⁻⁴ of its largest coordinate: thousands of
+        // times the relative rounding of f32 (and boxes of zero thickness, such as a
+        // rectangle's, get some).
+        let boxes = prims
+            .into_iter()
+            .filter(|[lo, hi]| lo.is_finite() && hi.is_finite())
+            .map(|[lo, hi]| {
+                let margin = Vec3::splat(1e-4 * ((hi - lo).max_element() + lo.abs().max(hi.abs()).max_element()));
+                [lo - margin, hi + margin]
+            })
+            .collect();
+        Self { boxes }
+    }
+
+    /// Whether `ray` meets a box in its interval (conservatively: also where a slab's
+    /// distances are NaN, and with a relative slack on the overlap of the slabs).
+    #[inline]
+    fn may_hit(&self, ray: &Ray) -> bool {
+        let inv = ray.d.recip();
+        self.boxes.iter().any(|[lo, hi]| {
+            let t0 = (*lo - ray.o) * inv;
+            let t1 = (*hi - ray.o) * inv;
+            // `min`/`max` drop a NaN (a ray parallel to a slab and starting on its plane: it
+            // runs inside that slab, which then does not bound the interval).
+            let near = t0.min(t1).max_element();
+            let far = t0.max(t1).min_element();
+            let far = far + far.abs() * 1e-5;
+            !(near > far || far < ray.t_min.max(0.0) || near > ray.t_max)
+        })
     }
 }
 
@@ -431,5 +524,84 @@ mod tests {
             if mesh == u32::MAX { spheres += 1 } else { tris += 1 }
         }
         assert!(tris > 1000 && spheres > 100, "{tris} triangle and {spheres} sphere hits");
+    }
+
+    /// A Cornell-like room (floor, ceiling, a random clutter mesh) with a rectangle light of zero
+    /// thickness under the ceiling, 40 small emitting triangles along a line (more than
+    /// `MAX_BOXES`: grouped) and an emitting sphere. No ray whose closest hit is an emitter is
+    /// refused by `may_hit_emitter`, also rays along the axes, rays aimed at the emitters'
+    /// corners and edges and rays starting on the light; and most rays of random directions
+    /// are refused (the test is of some use).
+    #[test]
+    fn emitter_bounds_never_refuse_a_ray_that_hits_an_emitter() {
+        let mut rng = Pcg32::new(5, 11);
+        let quad = |c: Vec3, a: Vec3, b: Vec3, material: u32| Mesh {
+            positions: vec![c, c + a, c + a + b, c + b],
+            indices: vec![[0, 1, 2], [0, 2, 3]],
+            material,
+            ..Default::default()
+        };
+        let mut scene = Scene::default();
+        scene.meshes.push(quad(Vec3::new(-2.0, -2.0, -2.0), 4.0 * Vec3::X, 4.0 * Vec3::Z, 0));
+        scene.meshes.push(quad(Vec3::new(-2.0, 2.0, -2.0), 4.0 * Vec3::Z, 4.0 * Vec3::X, 0));
+        scene.meshes.push(quad(Vec3::new(-0.5, 1.99, -0.5), Vec3::Z, Vec3::X, 1));
+        let mut strip = Mesh { material: 2, ..Default::default() };
+        for k in 0..40 {
+            let c = Vec3::new(-1.9 + 0.09 * k as f32, 0.5, 1.5);
+            let base = strip.positions.len() as u32;
+            strip.positions.extend([c, c + Vec3::new(0.05, 0.0, 0.0), c + Vec3::new(0.0, 0.05, 0.01)]);
+            strip.indices.push([base, base + 1, base + 2]);
+        }
+        scene.meshes.push(strip);
+        scene.meshes.push(mesh(&mut rng, 200, 150, 3, false));
+        scene.spheres.push(Sphere { center: Vec3::new(1.2, -1.4, -1.0), radius: 0.3, material: 4 });
+        let emitters = vec![Emitter::None, Emitter::None, Emitter::Whole(0), Emitter::PerTriangle(1)];
+        let geometry = SceneGeometry::new(&scene, &BuildOptions::default(), emitters, vec![Some(41)]);
+        assert!(geometry.emitter_bounds.boxes.len() <= EmitterBounds::MAX_BOXES);
+        let mut targets: Vec<Vec3> = Vec::new();
+        for m in &scene.meshes[2..4] {
+            for t in &m.indices {
+                let [a, b, c] = t.map(|i| m.positions[i as usize]);
+                targets.extend([a, b, c, 0.5 * (a + b), 0.5 * (b + c), 0.5 * (a + c), (a + b + c) / 3.0]);
+            }
+        }
+        let mut counters = RayCounters::default();
+        let (mut emitter_hits, mut refused, mut random_refused) = (0, 0, 0);
+        let mut check = |ray: Ray, emitter_hits: &mut u32, refused: &mut u32| {
+            let hit = geometry.intersect(&scene, &ray, &mut counters);
+            let may = geometry.may_hit_emitter(&ray);
+            if hit.is_some_and(|h| h.light.is_some()) {
+                assert!(may, "{ray:?} hits emitter {hit:?} but was refused");
+                *emitter_hits += 1;
+            }
+            *refused += u32::from(!may);
+        };
+        let mut r = || rng.next_f32();
+        for i in 0..20_000 {
+            let o = Vec3::new(r(), r(), r()) * 3.8 - 1.9;
+            let d = match i % 4 {
+                // Along an axis, toward the ceiling or a side.
+                0 => [Vec3::Y, Vec3::X, Vec3::NEG_X, Vec3::Z][(i / 4) % 4],
+                // At an emitter's corner, edge or centre, a little off by rounding.
+                1 => (targets[(i / 4) % targets.len()] - o).normalize(),
+                // From a point of the light.
+                2 => {
+                    let from = Vec3::new(-0.5 + r(), 1.99, -0.5 + r());
+                    let ray = Ray::new(from, (targets[(i / 4) % targets.len()] - from).normalize());
+                    check(ray, &mut emitter_hits, &mut refused);
+                    continue;
+                }
+                _ => (Vec3::new(r(), r(), r()) - 0.5).normalize(),
+            };
+            let before = refused;
+            check(Ray::new(o, d), &mut emitter_hits, &mut refused);
+            if i % 4 == 3 {
+                random_refused += refused - before;
+            }
+        }
+        assert!(emitter_hits > 1000, "{emitter_hits} emitter hits");
+        // Random directions from random points of the room: the boxes cover little of the
+        // sphere of directions.
+        assert!(random_refused > 3000, "{random_refused} of 5000 random rays refused");
     }
 }

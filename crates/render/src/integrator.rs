@@ -354,7 +354,26 @@ impl Integrator<'_> {
         let mut scattered = false;
         let mut depth = 0u32;
         loop {
-            let hit = self.scene.geometry.intersect(&self.scene.scene, &ray, counters);
+            let hit = if depth < self.max_depth {
+                self.scene.geometry.intersect(&self.scene.scene, &ray, counters)
+            } else {
+                // The path's last ray counts only for the emission it finds. Not traced where
+                // that would get no weight (NEE without MIS counted it), nor where no emitter
+                // lies in its way and nothing is at infinity; where only infinite lights can
+                // be found, an occlusion test tells whether it escapes (the same traversal
+                // and tests as the closest hit's: the image is bit for bit the same).
+                if nee && !mis && matches!(prev, Some((_, _, _, false))) {
+                    return;
+                }
+                let geometry = &self.scene.geometry;
+                if geometry.may_hit_emitter(&ray) {
+                    geometry.intersect(&self.scene.scene, &ray, counters)
+                } else if self.scene.infinite_lights.is_empty() || geometry.occluded(&ray, counters) {
+                    return;
+                } else {
+                    None
+                }
+            };
             // Emission found along the ray: counted in full at the camera and after specular
             // bounces, MIS-weighted after others (and not at all without MIS: NEE counted it).
             let weight_of = |p_light: f32| match prev {
