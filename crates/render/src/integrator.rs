@@ -357,21 +357,15 @@ impl Integrator<'_> {
             let hit = if depth < self.max_depth {
                 self.scene.geometry.intersect(&self.scene.scene, &ray, counters)
             } else {
-                // The path's last ray counts only for the emission it finds. Not traced where
-                // that would get no weight (NEE without MIS counted it), nor where no emitter
-                // lies in its way and nothing is at infinity; where only infinite lights can
-                // be found, an occlusion test tells whether it escapes (the same traversal
-                // and tests as the closest hit's: the image is bit for bit the same).
+                // The path's last ray counts only for the emission it finds: not traced where
+                // that would get no weight (NEE without MIS counted it), and otherwise traced
+                // only as far as it can find any.
                 if nee && !mis && matches!(prev, Some((_, _, _, false))) {
                     return;
                 }
-                let geometry = &self.scene.geometry;
-                if geometry.may_hit_emitter(&ray) {
-                    geometry.intersect(&self.scene.scene, &ray, counters)
-                } else if self.scene.infinite_lights.is_empty() || geometry.occluded(&ray, counters) {
-                    return;
-                } else {
-                    None
+                match self.trace_for_emission(&ray, counters) {
+                    Some(hit) => hit,
+                    None => return,
                 }
             };
             // Emission found along the ray: counted in full at the camera and after specular
@@ -528,8 +522,28 @@ impl Integrator<'_> {
     /// emitter or the environment), with the density light sampling would give that direction
     /// (light choice included).
     fn incident_emission(&self, si: &SurfaceInteraction, wi: Vec3, counters: &mut RayCounters) -> (Vec3, f32) {
-        let hit = self.scene.geometry.intersect(&self.scene.scene, &si.spawn_ray(wi), counters);
-        self.emission_along(Some((si.p, si.ns)), wi, hit.as_ref())
+        match self.trace_for_emission(&si.spawn_ray(wi), counters) {
+            Some(hit) => self.emission_along(Some((si.p, si.ns)), wi, hit.as_ref()),
+            None => (Vec3::ZERO, 0.0),
+        }
+    }
+
+    /// The closest hit of a ray traced only for the emission it finds, or `None` where it
+    /// cannot find any: where no emitter's box lies in its way
+    /// ([`SceneGeometry::may_hit_emitter`](crate::geometry::SceneGeometry::may_hit_emitter))
+    /// and there is no light at infinity or something blocks it (an occlusion test, which
+    /// stops at the first hit, instead of the closest hit: the same traversal and primitive
+    /// tests, so `Some(None)`, an escape, exactly where the closest hit would find nothing).
+    /// The radiance found is bit for bit that of tracing the ray.
+    fn trace_for_emission(&self, ray: &Ray, counters: &mut RayCounters) -> Option<Option<SurfaceInteraction>> {
+        let geometry = &self.scene.geometry;
+        if geometry.may_hit_emitter(ray) {
+            Some(geometry.intersect(&self.scene.scene, ray, counters))
+        } else if self.scene.infinite_lights.is_empty() || geometry.occluded(ray, counters) {
+            None
+        } else {
+            Some(None)
+        }
     }
 
     /// What a ray leaving `from` in direction `wi` receives from the emitter it hits (`hit`) or,
@@ -716,5 +730,85 @@ mod tests {
         assert_eq!(clamp_radiance(l, 2.0), Vec3::new(2.0, 1.0, 0.5));
         assert_eq!(clamp_radiance(l, 8.0), l);
         assert_eq!(clamp_radiance(l, 100.0), l);
+    }
+
+    /// Tracing a ray only as far as it can find emission gives bit for bit the radiance and
+    /// light density of its closest hit: random rays in a room with an area light, an
+    /// emitting sphere and emitting triangles among clutter, with and without a light at
+    /// infinity; and the shortcut is taken for most of them.
+    #[test]
+    fn tracing_for_emission_finds_what_the_closest_hit_finds() {
+        use pathtracer_math::Pcg32;
+        use pathtracer_scene::{Light as SceneLight, Material, MaterialKind, Mesh, Scene, Sphere};
+        for ambient in [false, true] {
+            let mut rng = Pcg32::new(9, u64::from(ambient));
+            let mut scene = Scene::default();
+            scene.materials.push(Material::new("wall", MaterialKind::Diffuse { reflectance: Vec3::splat(0.5) }));
+            scene.materials.push(Material::new("glow", MaterialKind::Emission { radiance: Vec3::new(3.0, 2.0, 1.0) }));
+            let mut clutter = Mesh::default();
+            for k in 0..300u32 {
+                let c = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 3.6 - 1.8;
+                let mut e = || (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 0.4;
+                clutter.positions.extend([c, c + e(), c + e()]);
+                clutter.indices.push([3 * k, 3 * k + 1, 3 * k + 2]);
+            }
+            scene.meshes.push(clutter);
+            let c = Vec3::new(1.0, -1.0, 0.5);
+            let glow_mesh = Mesh {
+                positions: vec![c, c + Vec3::new(0.3, 0.0, 0.0), c + Vec3::new(0.0, 0.3, 0.1)],
+                indices: vec![[0, 1, 2]],
+                material: 1,
+                ..Default::default()
+            };
+            scene.meshes.push(glow_mesh);
+            scene.spheres.push(Sphere { center: Vec3::new(-1.2, 0.8, -0.9), radius: 0.25, material: 1 });
+            scene.lights.push(SceneLight::Area {
+                position: Vec3::new(0.0, 1.95, 0.0),
+                normal: Vec3::NEG_Y,
+                dim_x: Vec3::X,
+                dim_y: Vec3::Z,
+                radiance: Vec3::splat(5.0),
+            });
+            if ambient {
+                scene.lights.push(SceneLight::Ambient { radiance: Vec3::splat(0.25) });
+            }
+            let rs = RenderScene::new(scene, &Default::default());
+            let it = Integrator {
+                scene: &rs,
+                kind: IntegratorKind::Path,
+                direct: DirectStrategy::Mis,
+                light_samples: 1,
+                max_depth: 5,
+                rr_depth: None,
+                bounces: BounceFilter::default(),
+                bxdf_options: BxdfOptions::default(),
+                clamp: None,
+            };
+            let mut counters = RayCounters::default();
+            let (mut shortcuts, mut found) = (0, 0);
+            for _ in 0..20_000 {
+                let o = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 3.8 - 1.9;
+                let d = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
+                let np = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
+                let ray = Ray::new(o, d);
+                let hit = rs.geometry.intersect(&rs.scene, &ray, &mut counters);
+                shortcuts += usize::from(!rs.geometry.may_hit_emitter(&ray));
+                let want = it.emission_along(Some((o, np)), d, hit.as_ref());
+                let got = match it.trace_for_emission(&ray, &mut counters) {
+                    Some(h) => it.emission_along(Some((o, np)), d, h.as_ref()),
+                    None => (Vec3::ZERO, 0.0),
+                };
+                assert_eq!(
+                    (want.0.to_array().map(f32::to_bits), want.1.to_bits()),
+                    (got.0.to_array().map(f32::to_bits), got.1.to_bits()),
+                    "ray {ray:?}, ambient {ambient}"
+                );
+                found += usize::from(want.0 != Vec3::ZERO);
+            }
+            assert!(found > 200, "{found} rays found emission");
+            // Most rays miss the emitters' boxes: without the ambient light they are not
+            // traced, with it they take the occlusion test instead of the closest hit.
+            assert!(shortcuts > 10_000, "{shortcuts} shortcuts (ambient {ambient})");
+        }
     }
 }
