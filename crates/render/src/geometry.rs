@@ -276,6 +276,9 @@ impl EmitterBounds {
                 prims.push([s.center - r, s.center + r]);
             }
         }
+        // A primitive with a coordinate that is not finite is not in the BVH (nothing hits it);
+        // dropped before grouping, so that it cannot make its group's box infinite.
+        prims.retain(|[lo, hi]| lo.is_finite() && hi.is_finite());
         if prims.len() > Self::MAX_BOXES {
             let centre = |b: &[Vec3; 2]| b[0] + b[1];
             let (lo, hi) = prims
@@ -296,7 +299,6 @@ impl EmitterBounds {
         // rectangle's, get some).
         let boxes = prims
             .into_iter()
-            .filter(|[lo, hi]| lo.is_finite() && hi.is_finite())
             .map(|[lo, hi]| {
                 let margin = Vec3::splat(1e-4 * ((hi - lo).max_element() + lo.abs().max(hi.abs()).max_element()));
                 [lo - margin, hi + margin]
@@ -603,5 +605,33 @@ mod tests {
         // Random directions from random points of the room: the boxes cover little of the
         // sphere of directions.
         assert!(random_refused > 3000, "{random_refused} of 5000 random rays refused");
+    }
+
+    /// An emitting triangle with a coordinate that is not finite (not in the BVH) leaves the
+    /// boxes finite and covering every other emitter, also when the emitters are grouped.
+    #[test]
+    fn emitter_bounds_ignore_primitives_that_are_not_finite() {
+        for n in [5u32, 20] {
+            let mut m = Mesh { material: 0, ..Default::default() };
+            for k in 0..n {
+                let c = Vec3::new(k as f32, 0.0, 0.0);
+                m.positions.extend([c, c + Vec3::Y, c + Vec3::Z]);
+                m.indices.push([3 * k, 3 * k + 1, 3 * k + 2]);
+            }
+            m.positions[3 * (n as usize / 2) + 1] = Vec3::new(0.0, f32::INFINITY, 0.0);
+            let mut scene = Scene::default();
+            scene.meshes.push(m);
+            let b = EmitterBounds::new(&scene, &[Emitter::PerTriangle(0)], &[]);
+            assert!(!b.boxes.is_empty() && b.boxes.len() <= EmitterBounds::MAX_BOXES);
+            assert!(b.boxes.iter().all(|[lo, hi]| lo.is_finite() && hi.is_finite()), "{:?}", b.boxes);
+            for (k, t) in scene.meshes[0].indices.iter().enumerate() {
+                if k == n as usize / 2 {
+                    continue;
+                }
+                let [a, c, d] = t.map(|i| scene.meshes[0].positions[i as usize]);
+                let inside = |p: Vec3| b.boxes.iter().any(|[lo, hi]| p.cmpge(*lo).all() && p.cmple(*hi).all());
+                assert!(inside(a) && inside(c) && inside(d), "triangle {k} of {n} outside {:?}", b.boxes);
+            }
+        }
     }
 }
