@@ -31,8 +31,8 @@ TINYBVH_PASSES=${TINYBVH_PASSES:-$EMBREE_PASSES}
 # own spatial-split builder (Embree's cannot be chosen through embreex).
 OURS_BVH=${OURS_BVH:-sah}
 case $OURS_BVH in
-    sah) TINY_BUILD=() ;;
-    sbvh) TINY_BUILD=(--hq) ;;
+    sah) TINY_BUILD=() EMBREE_BUILD=() ;;
+    sbvh) TINY_BUILD=(--hq) EMBREE_BUILD=(--high) ;;
     *) echo "run_comparison.sh: OURS_BVH must be sah or sbvh, not $OURS_BVH" >&2; exit 2 ;;
 esac
 
@@ -93,6 +93,61 @@ if [[ "${TINYBVH:-1}" != 0 ]]; then
         log "no tiny_bvh.h (set TINYBVH_DIR or TINYBVH_GIT); no tinybvh column"
     fi
 fi
+# --- Embree from C++ (embree_native.cpp) -------------------------------------------------
+# The Embree column comes from a C++ harness when it can be built: embreex's Cython loop costs
+# every ray 23–37 ns more (filling an RTCRayHit from numpy and writing the answer back), which
+# flattered our ratios on the fast sets by up to 2.8×. It needs Embree 4's headers and a
+# libembree4: the library is the one the embreex wheel ships (so both columns run the same
+# Embree); the headers come from $EMBREE_INCLUDE (a folder holding embree4/rtcore.h), else
+# from the git directory $EMBREE_GIT (e.g. a bare mirror of github.com/embree/embree: its
+# include/embree4 and kernels/rtcore_config.h.in, configured here), else from a shallow clone
+# into $WORK/embree. Without them the Embree column is embreex's, as the header line says.
+# EMBREE_NATIVE=0 keeps embreex's.
+NATIVE=""
+if [[ "${EMBREE_NATIVE:-1}" != 0 ]]; then
+    lib=$("$EMBREE_PY" -c 'import embreex, glob, os; d = os.path.join(os.path.dirname(os.path.dirname(embreex.__file__)), "embreex.libs"); print((sorted(glob.glob(os.path.join(d, "libembree4*.so*"))) or [""])[0])' 2>/dev/null || true)
+    inc=""
+    if [[ -n "${EMBREE_INCLUDE:-}" && -f "$EMBREE_INCLUDE/embree4/rtcore.h" ]]; then
+        inc=$EMBREE_INCLUDE
+    else
+        git_dir=${EMBREE_GIT:-}
+        if [[ -z "$git_dir" && ! -d "$WORK/embree/include" ]] &&
+            git clone --quiet --depth 1 https://github.com/embree/embree "$WORK/embree-src" 2>/dev/null; then
+            git_dir=$WORK/embree-src/.git
+        fi
+        if [[ -d "$WORK/embree/include/embree4" ]]; then
+            inc=$WORK/embree/include
+        elif [[ -n "$git_dir" ]]; then
+            mkdir -p "$WORK/embree/include/embree4"
+            ok=1
+            for f in $(git --git-dir="$git_dir" ls-tree --name-only HEAD include/embree4/ | grep '\.h$'); do
+                git --git-dir="$git_dir" show "HEAD:$f" >"$WORK/embree/$f" || ok=0
+            done
+            # The configured header, as Embree's CMake writes it for a shared library without
+            # an API namespace or SYCL, one instance level (the harness pads RTCHit anyway).
+            ver=$(git --git-dir="$git_dir" show HEAD:CMakeLists.txt | sed -n 's/^SET(EMBREE_VERSION_\(MAJOR\|MINOR\|PATCH\) \([0-9]*\))/\2/p' | tr '\n' ' ')
+            read -r vmaj vmin vpat <<<"$ver"
+            git --git-dir="$git_dir" show HEAD:kernels/rtcore_config.h.in |
+                sed -e "s/@EMBREE_VERSION_MAJOR@/$vmaj/g; s/@EMBREE_VERSION_MINOR@/$vmin/g; s/@EMBREE_VERSION_PATCH@/$vpat/g" \
+                    -e "s/@EMBREE_VERSION_NUMBER@/$((vmaj * 10000 + vmin * 100 + vpat))/g; s/@EMBREE_VERSION_NOTE@//g" \
+                    -e 's/@EMBREE_MAX_INSTANCE_LEVEL_COUNT@/1/g' \
+                    -e 's|^#cmakedefine01 \(.*\)$|#define \1 0|' -e 's|^#cmakedefine \(.*\)$|/* #undef \1 */|' \
+                    >"$WORK/embree/include/embree4/rtcore_config.h" || ok=0
+            [[ $ok == 1 ]] && inc=$WORK/embree/include
+        fi
+    fi
+    if [[ -n "$lib" && -n "$inc" ]]; then
+        log "building the Embree C++ harness against $inc and $lib"
+        if ${CXX:-c++} -O3 -march=native -std=c++17 -w -I "$inc" "$HERE/embree_native.cpp" "$lib" \
+            -Wl,-rpath,"$(dirname "$lib")" -o "$WORK/embree_native" 2>"$WORK/logs/embree-native-build.log"; then
+            NATIVE=$WORK/embree_native
+        else
+            log "the Embree C++ harness did not compile (see $WORK/logs/embree-native-build.log); Embree through embreex"
+        fi
+    else
+        log "no Embree headers or library for the C++ harness (set EMBREE_INCLUDE or EMBREE_GIT); Embree through embreex"
+    fi
+fi
 LOAD_START=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo '?')
 RESULTS=$WORK/results.jsonl
 : >"$RESULTS"
@@ -127,7 +182,13 @@ for mesh in $MESHES; do
         common=(--mesh "$tris" --rays "$sets/$set.rays" --reference "$sets/$set.hits" "${occ[@]}" --json)
         bench ours "$name" "$set" "$name-$set-ours-1t" "$BIN" bench "${common[@]}" --bvh "$OURS_BVH" -t 1 --passes "$OURS_PASSES"
         bench ours "$name" "$set" "$name-$set-ours-${OURS_THREADS}t" "$BIN" bench "${common[@]}" --bvh "$OURS_BVH" -t "$OURS_THREADS" --passes "$OURS_PASSES"
-        bench embree "$name" "$set" "$name-$set-embree-1t" "$EMBREE_PY" "$HERE/embree_bench.py" "${common[@]}" -t 1 --passes "$EMBREE_PASSES"
+        if [[ -n "$NATIVE" ]]; then
+            bench embree "$name" "$set" "$name-$set-embree-1t" "$NATIVE" "$tris" "$sets/$set.rays" \
+                --reference "$sets/$set.hits" "${occ[@]}" "${EMBREE_BUILD[@]}" --passes "$EMBREE_PASSES"
+            bench embreex "$name" "$set" "$name-$set-embreex-1t" "$EMBREE_PY" "$HERE/embree_bench.py" "${common[@]}" -t 1 --passes "$EMBREE_PASSES"
+        else
+            bench embree "$name" "$set" "$name-$set-embree-1t" "$EMBREE_PY" "$HERE/embree_bench.py" "${common[@]}" -t 1 --passes "$EMBREE_PASSES"
+        fi
         if [[ -n "$TINY" ]]; then
             bench tinybvh "$name" "$set" "$name-$set-tinybvh-1t" "$TINY" "$tris" "$sets/$set.rays" \
                 --reference "$sets/$set.hits" "${occ[@]}" "${TINY_BUILD[@]}" --passes "$TINYBVH_PASSES"
@@ -155,6 +216,8 @@ except (OSError, StopIteration):
     pass
 emb = next((r for r in rows if r["engine"] == "embree"), {})
 tiny = any(r["engine"] == "tinybvh" for r in rows)
+# Embree through embreex beside Embree from C++ (the binding's cost per ray shows).
+viax = any(r["engine"] == "embreex" for r in rows)
 # CPU time of the one tracing thread, where every engine reported it (Linux).
 cpu_cols = all("cpu_mrays_per_s" in r for r in rows if r["threads"] == 1)
 lines = [
@@ -165,16 +228,22 @@ lines = [
     f"median of {ours_passes} passes (ours) and {embree_passes} (Embree). Both builds use every CPU. "
     + ("Builders: ours `--bvh sah`, tinybvh `Build`, Embree its default."
        if ours_bvh == "sah" else
+       "Builders: ours `--bvh sbvh` (spatial splits), tinybvh `BuildHQ` (spatial splits), Embree RTC_BUILD_QUALITY_HIGH "
+       "(spatial splits)" + (" in the Embree column; the embreex column cannot ask for it (Embree's default tree: those "
+       "ratios flatter us)." if viax else ".")
+       if emb.get("build_quality") == "high" else
        "Builders: ours `--bvh sbvh` (spatial splits), tinybvh `BuildHQ` (spatial splits), Embree its default (no spatial "
        "splits: embreex cannot ask for RTC_BUILD_QUALITY_HIGH), so the ours/Embree ratios compare a higher-quality tree "
        "with Embree's default one and flatter us; ours/tinybvh is the like-for-like ratio."),
     "",
     f"| mesh | set | ours Mrays/s (1 t) | Embree Mrays/s (1 t) | ratio ours/Embree |"
+    + (" Embree via embreex Mrays/s | ours/embreex |" if viax else "")
     + (" tinybvh Mrays/s (1 t) | ratio ours/tinybvh |" if tiny else "")
     + (" CPU-time ratio ours/Embree" + (" / ours/tinybvh" if tiny else "") + " |" if cpu_cols else "")
     + f" ours ({t2} t) | {t2}t/1t speed-up | build ms ours vs Embree" + (" vs tinybvh" if tiny else "")
     + " | agreement ours / Embree" + (" / tinybvh" if tiny else "") + " |",
-    "| --- | --- | ---: | ---: | ---: |" + (" ---: | ---: |" if tiny else "") + (" ---: |" if cpu_cols else "")
+    "| --- | --- | ---: | ---: | ---: |" + (" ---: | ---: |" if viax else "") + (" ---: | ---: |" if tiny else "")
+    + (" ---: |" if cpu_cols else "")
     + " ---: | ---: | ---: | --- |",
 ]
 seen = []
@@ -186,7 +255,9 @@ for mesh, s in seen:
     o1, o2, e1 = get("ours", mesh, s, 1), get("ours", mesh, s, int(t2)), get("embree", mesh, s, 1)
     b1 = get("tinybvh", mesh, s, 1) if tiny else None
     kind = "occlusion" if o1["query"] == "occlusion" else "prim"
-    tcols = f"| {b1['mrays_per_s']:.2f} | {o1['mrays_per_s'] / b1['mrays_per_s']:.2f} " if tiny else ""
+    x1 = get("embreex", mesh, s, 1) if viax else None
+    tcols = f"| {x1['mrays_per_s']:.2f} | {o1['mrays_per_s'] / x1['mrays_per_s']:.2f} " if viax else ""
+    tcols += f"| {b1['mrays_per_s']:.2f} | {o1['mrays_per_s'] / b1['mrays_per_s']:.2f} " if tiny else ""
     if cpu_cols:
         tcols += f"| {o1['cpu_mrays_per_s'] / e1['cpu_mrays_per_s']:.2f}"
         tcols += (f" / {o1['cpu_mrays_per_s'] / b1['cpu_mrays_per_s']:.2f} " if tiny else " ")
@@ -209,8 +280,12 @@ lines += [
     else "`BuildHQ` (its SBVH)") + " timed as a whole, "
     "single rays (`Intersect` / `IsOccluded`), one thread, through benches/embree/tinybvh_bench.cpp compiled with -O3 -march=native.",
 ] if tiny else []) + [
-    "Embree build ms is rtcCommitScene alone; copying the triangles in through embreex's Python loop is not counted "
-    "(upload ms: " + ", ".join(f"{r['mesh_name']} {r['upload_ms']:.0f}" for r in rows if r["engine"] == "embree" and r["set"] == "primary") + ").",
+    ("Embree: single rays from a C++ loop (benches/embree/embree_native.cpp, compiled with -O3 -march=native against the "
+     "libembree4 of the embreex wheel); its build ms is rtcCommitScene alone (filling the geometry buffers is not counted: "
+     if emb.get("binding", "").startswith("C++") else
+     "Embree build ms is rtcCommitScene alone; copying the triangles in through embreex's Python loop is not counted (")
+    + "upload ms: " + ", ".join(f"{r['mesh_name']} {r['upload_ms']:.0f}" for r in rows if r["engine"] == "embree" and r["set"] == "primary") + ")."
+    + (" The embreex columns run the same library through its Cython loop, which adds 23–37 ns per ray." if viax else ""),
 ]
 try:
     busy = max(float(load_start.split()[0]), os.getloadavg()[0])

@@ -1,0 +1,175 @@
+// Embree 4 called from C++ on the ray sets of shared/formats/rays.md, printed like
+// `pathtracer bench --json` (the same keys on the last line): the peer without a binding in
+// between. Through embreex every ray also pays its Cython loop (filling one RTCRayHit from
+// numpy arrays and writing the answer back: 37 ns a ray for closest hit, 23 for occlusion,
+// measured with rays that miss the scene's box), which flatters the ratios of fast sets.
+//
+// This file is the project's own harness; Embree is NOT part of the repository:
+// run_comparison.sh compiles this file against Embree 4's headers and links it with the
+// libembree4 that the embreex wheel ships, both found at run time.
+//
+//   c++ -O3 -march=native -std=c++17 -I EMBREE_INCLUDE embree_native.cpp LIBEMBREE4.so -o embree_native
+//   embree_native MESH.tris SET.rays [--reference SET.hits] [--occlusion] [--passes N] [--high]
+//
+// One tracing thread, single rays (rtcIntersect1 / rtcOccluded1, no packets or streams), as
+// embree_bench.py does; the scene and build are Embree's defaults (rtcNewDevice(NULL), a
+// triangle geometry, default scene flags and build quality; --high: RTC_BUILD_QUALITY_HIGH,
+// Embree's builder with spatial splits, the peer of `pathtracer bench --bvh sbvh`) and the
+// build time is rtcCommitScene alone. Each pass copies fresh rays in untimed (Embree overwrites tfar and
+// the hit), so only the queries are timed.
+#include <embree4/rtcore.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <time.h>
+#include <vector>
+
+// This thread's CPU time in seconds (steadier than wall time on a shared machine).
+static double thread_cpu_s() {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static std::vector<char> read_file(const char* path, const char* magic, size_t rec, uint64_t& n) {
+    FILE* f = std::fopen(path, "rb");
+    if (!f) { std::fprintf(stderr, "%s: cannot open\n", path); std::exit(1); }
+    std::fseek(f, 0, SEEK_END);
+    long len = std::ftell(f);
+    std::fseek(f, 0, SEEK_SET);
+    std::vector<char> data(len > 0 ? (size_t)len : 0);
+    if (len > 0 && std::fread(data.data(), 1, data.size(), f) != data.size()) { std::fprintf(stderr, "%s: read error\n", path); std::exit(1); }
+    std::fclose(f);
+    if (data.size() < 16 || std::memcmp(data.data(), magic, 8) != 0) { std::fprintf(stderr, "%s: bad magic, expected %s\n", path, magic); std::exit(1); }
+    std::memcpy(&n, data.data() + 8, 8);
+    if (data.size() != 16 + n * rec) { std::fprintf(stderr, "%s: length %zu, expected %llu\n", path, data.size(), (unsigned long long)(16 + n * rec)); std::exit(1); }
+    return data;
+}
+
+// A ray and hit as Embree takes them, with room after them: the library was built apart
+// from the headers, and a larger instance-level count there would make its RTCHit longer.
+struct alignas(16) PaddedRayHit {
+    RTCRayHit rh;
+    unsigned char pad[64];
+};
+
+static void on_error(void*, RTCError code, const char* msg) {
+    std::fprintf(stderr, "embree error %d: %s\n", (int)code, msg ? msg : "");
+    std::exit(1);
+}
+
+int main(int argc, char** argv) {
+    if (argc < 3) { std::fprintf(stderr, "usage: %s MESH.tris SET.rays [--reference HITS] [--occlusion] [--passes N] [--high]\n", argv[0]); return 2; }
+    const char* mesh = argv[1];
+    const char* rays_path = argv[2];
+    const char* ref = nullptr;
+    bool occlusion = false;
+    bool high = false;
+    int passes = 3;
+    for (int i = 3; i < argc; i++) {
+        std::string a = argv[i];
+        if (a == "--reference" && i + 1 < argc) ref = argv[++i];
+        else if (a == "--occlusion") occlusion = true;
+        else if (a == "--high") high = true;
+        else if (a == "--passes" && i + 1 < argc) passes = std::max(1, std::atoi(argv[++i]));
+        else { std::fprintf(stderr, "unknown argument %s\n", a.c_str()); return 2; }
+    }
+    uint64_t nt = 0, nr = 0, nh = 0;
+    std::vector<char> td = read_file(mesh, "PTTRIS01", 36, nt);
+    std::vector<char> rd = read_file(rays_path, "PTRAYS01", 32, nr);
+    const float* tf = reinterpret_cast<const float*>(td.data() + 16);
+    const float* rf = reinterpret_cast<const float*>(rd.data() + 16);
+
+    RTCDevice device = rtcNewDevice(nullptr);
+    if (!device) { std::fprintf(stderr, "rtcNewDevice failed (error %d)\n", (int)rtcGetDeviceError(nullptr)); return 1; }
+    rtcSetDeviceErrorFunction(device, on_error, nullptr);
+    long version = (long)rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_VERSION);
+    RTCScene scene = rtcNewScene(device);
+    if (high) rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    auto u0 = std::chrono::steady_clock::now();
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    if (high) rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_HIGH);
+    float* vb = (float*)rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), 3 * nt);
+    unsigned* ib = (unsigned*)rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), nt);
+    std::memcpy(vb, tf, nt * 9 * sizeof(float));
+    for (uint64_t i = 0; i < 3 * nt; i++) ib[i] = (unsigned)i;
+    rtcCommitGeometry(geom);
+    rtcAttachGeometry(scene, geom);
+    rtcReleaseGeometry(geom);
+    double upload_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - u0).count();
+    auto b0 = std::chrono::steady_clock::now();
+    rtcCommitScene(scene);
+    double build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - b0).count();
+
+    std::vector<PaddedRayHit> rays(nr);
+    for (uint64_t i = 0; i < nr; i++) {
+        const float* r = rf + 8 * i;
+        RTCRayHit& h = rays[i].rh;
+        std::memset(&rays[i], 0, sizeof(PaddedRayHit));
+        h.ray.org_x = r[0]; h.ray.org_y = r[1]; h.ray.org_z = r[2]; h.ray.tnear = r[3];
+        h.ray.dir_x = r[4]; h.ray.dir_y = r[5]; h.ray.dir_z = r[6];
+        h.ray.tfar = std::isinf(r[7]) ? INFINITY : r[7];
+        h.ray.mask = 0xFFFFFFFFu;
+        h.ray.flags = 0;
+        h.ray.time = 0.0f;
+        h.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        h.hit.primID = RTC_INVALID_GEOMETRY_ID;
+    }
+    std::vector<PaddedRayHit> work(nr);
+    std::vector<double> times, cpu_times;
+    for (int p = 0; p < passes; p++) {
+        std::memcpy((void*)work.data(), rays.data(), nr * sizeof(PaddedRayHit));  // fresh rays (untimed)
+        double c0 = thread_cpu_s();
+        auto t0 = std::chrono::steady_clock::now();
+        if (occlusion) {
+            for (uint64_t i = 0; i < nr; i++) rtcOccluded1(scene, &work[i].rh.ray, nullptr);
+        } else {
+            for (uint64_t i = 0; i < nr; i++) rtcIntersect1(scene, &work[i].rh, nullptr);
+        }
+        times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        cpu_times.push_back(thread_cpu_s() - c0);
+    }
+    std::sort(times.begin(), times.end());
+    std::sort(cpu_times.begin(), cpu_times.end());
+    double median = times[times.size() / 2];
+    double mrays = nr / median / 1e6;
+    double cpu_mrays = nr / cpu_times[cpu_times.size() / 2] / 1e6;
+    uint64_t hit = 0;
+    std::vector<uint32_t> prim(nr);
+    for (uint64_t i = 0; i < nr; i++) {
+        const RTCRayHit& h = work[i].rh;
+        // rtcOccluded1 sets tfar to −∞ for an occluded ray.
+        bool is_hit = occlusion ? h.ray.tfar == -INFINITY : h.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+        prim[i] = is_hit ? (occlusion ? 0u : h.hit.primID) : 0xFFFFFFFFu;
+        hit += is_hit;
+    }
+    std::printf("%s: %llu triangles, Embree %ld built in %.1f ms; %llu %s rays (%llu hit), 1 thread: %.2f Mrays/s (median of %d passes, %.1f ms)\n",
+                mesh, (unsigned long long)nt, version, build_ms, (unsigned long long)nr, occlusion ? "occlusion" : "closest",
+                (unsigned long long)hit, mrays, passes, median * 1e3);
+    double agreement = -1;
+    if (ref) {
+        std::vector<char> hd = read_file(ref, "PTHITS01", 8, nh);
+        if (nh != nr) { std::fprintf(stderr, "%s: %llu records for %llu rays\n", ref, (unsigned long long)nh, (unsigned long long)nr); return 1; }
+        uint64_t ok = 0;
+        for (uint64_t i = 0; i < nr; i++) {
+            uint32_t want;
+            std::memcpy(&want, hd.data() + 16 + 8 * i + 4, 4);
+            ok += occlusion ? ((want != 0xFFFFFFFFu) == (prim[i] != 0xFFFFFFFFu)) : (want == prim[i]);
+        }
+        agreement = 100.0 * ok / std::max<uint64_t>(nr, 1);
+        std::printf("agreement with %s: %s %.3f %%\n", ref, occlusion ? "occlusion" : "primitive", agreement);
+    }
+    rtcReleaseScene(scene);
+    rtcReleaseDevice(device);
+    std::printf("{\"mesh\":\"%s\",\"triangles\":%llu,\"build_ms\":%.3f,\"upload_ms\":%.3f,\"rays\":%llu,\"query\":\"%s\",\"threads\":1,\"mrays_per_s\":%.4f,\"cpu_mrays_per_s\":%.4f",
+                mesh, (unsigned long long)nt, build_ms, upload_ms, (unsigned long long)nr, occlusion ? "occlusion" : "closest", mrays, cpu_mrays);
+    if (ref) std::printf(",\"agreement_pct\":%.4f", agreement);
+    std::printf(",\"engine\":\"embree\",\"embree_version\":\"%ld.%ld.%ld\",\"binding\":\"C++, no binding\",\"build_quality\":\"%s\"}\n",
+                version / 10000, (version / 100) % 100, version % 100, high ? "high" : "default");
+    return 0;
+}
