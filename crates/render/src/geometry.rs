@@ -307,16 +307,17 @@ impl EmitterBounds {
         Self { boxes }
     }
 
-    /// Whether `ray` meets a box in its interval (conservatively: also where a slab's
-    /// distances are NaN, and with a relative slack on the overlap of the slabs).
+    /// Whether `ray` meets a box in its interval (with a relative slack on the overlap of the
+    /// slabs).
     #[inline]
     fn may_hit(&self, ray: &Ray) -> bool {
         let inv = ray.d.recip();
         self.boxes.iter().any(|[lo, hi]| {
             let t0 = (*lo - ray.o) * inv;
             let t1 = (*hi - ray.o) * inv;
-            // `min`/`max` drop a NaN (a ray parallel to a slab and starting on its plane: it
-            // runs inside that slab, which then does not bound the interval).
+            // A ray parallel to a slab gets ±∞ for its planes (outside the slab: a miss), or a
+            // NaN for a plane it starts on, which `min`/`max` drop; either way it cannot reach
+            // the emitters, which lie strictly inside the grown box.
             let near = t0.min(t1).max_element();
             let far = t0.max(t1).min_element();
             let far = far + far.abs() * 1e-5;
