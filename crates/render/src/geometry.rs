@@ -156,9 +156,9 @@ impl SceneGeometry {
     }
 
     /// Whether `ray` may hit an emitting primitive in its interval: `false` only where the
-    /// closest hit [`SceneGeometry::intersect`] would find, if any, is not a light's (see
-    /// [`EmitterBounds`]). A ray traced only for the emission it finds need not be traced
-    /// where this is `false`.
+    /// closest hit [`SceneGeometry::intersect`] would find, if any, is not a light's: the ray
+    /// misses a few boxes, a little larger than need be, that hold every emitting primitive.
+    /// A ray traced only for the emission it finds need not be traced where this is `false`.
     #[inline]
     #[must_use]
     pub fn may_hit_emitter(&self, ray: &Ray) -> bool {
