@@ -86,7 +86,7 @@ fn main() {
         s.sah_cost
     );
     let mut results: Vec<(SimdPath, Vec<(u32, u32)>)> = Vec::new();
-    for path in [SimdPath::Baseline, SimdPath::Avx2] {
+    for path in [SimdPath::Baseline, SimdPath::Avx2, SimdPath::Avx512] {
         if !bvh.set_simd_path(path) {
             println!("{path:?}: not available on this CPU");
             continue;

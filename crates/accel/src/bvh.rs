@@ -370,13 +370,19 @@ pub enum SimdPath {
     /// x86-64 with AVX2 (and POPCNT, which every AVX2 CPU has): the eight child boxes in one
     /// 8-lane AVX pass; the leaf test as in [`SimdPath::Baseline`] (VEX-encoded, no FMA).
     Avx2,
+    /// x86-64 with AVX-512 (F, VL, BW and DQ, with BMI1, BMI2 and LZCNT, which every such CPU
+    /// has): the [`SimdPath::Avx2`] kernel compiled again with those enabled, so that the
+    /// compiler can keep the per-ray constants in 32 vector registers instead of spilling them
+    /// and use mask registers and EVEX forms. The operations and their order are the AVX2
+    /// path's (no FMA), so are the hits.
+    Avx512,
 }
 
 impl SimdPath {
     /// The best path this CPU supports (`is_x86_feature_detected!` at run time).
     #[must_use]
     pub fn detect() -> SimdPath {
-        if Self::Avx2.is_supported() { Self::Avx2 } else { Self::Baseline }
+        [Self::Avx512, Self::Avx2].into_iter().find(|p| p.is_supported()).unwrap_or(Self::Baseline)
     }
 
     /// Whether this CPU can run the path.
@@ -386,8 +392,19 @@ impl SimdPath {
             Self::Baseline => true,
             #[cfg(target_arch = "x86_64")]
             Self::Avx2 => std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt"),
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx512 => {
+                Self::Avx2.is_supported()
+                    && std::is_x86_feature_detected!("avx512f")
+                    && std::is_x86_feature_detected!("avx512vl")
+                    && std::is_x86_feature_detected!("avx512bw")
+                    && std::is_x86_feature_detected!("avx512dq")
+                    && std::is_x86_feature_detected!("bmi1")
+                    && std::is_x86_feature_detected!("bmi2")
+                    && std::is_x86_feature_detected!("lzcnt")
+            }
             #[cfg(not(target_arch = "x86_64"))]
-            Self::Avx2 => false,
+            Self::Avx2 | Self::Avx512 => false,
         }
     }
 }
@@ -528,10 +545,12 @@ impl Bvh {
     #[inline(always)]
     fn traverse<const ANY: bool, const COUNT: bool>(&self, ray: &Ray, counters: &mut TraversalCounters) -> Option<Hit> {
         #[cfg(target_arch = "x86_64")]
-        if self.simd == SimdPath::Avx2 {
-            // SAFETY: `simd` is `Avx2` only when the CPU supports AVX2 (see `set_simd_path`
-            // and `SimdPath::detect`).
-            return unsafe { self.traverse_avx2::<ANY, COUNT>(ray, counters) };
+        match self.simd {
+            // SAFETY: `simd` is a path only when the CPU supports it (see `set_simd_path` and
+            // `SimdPath::detect`).
+            SimdPath::Avx512 => return unsafe { self.traverse_avx2::<ANY, COUNT, true>(ray, counters) },
+            SimdPath::Avx2 => return unsafe { self.traverse_avx2::<ANY, COUNT, false>(ray, counters) },
+            SimdPath::Baseline => {}
         }
         self.traverse_baseline::<ANY, COUNT>(ray, counters)
     }
@@ -547,30 +566,52 @@ impl Bvh {
         self.traverse_impl::<ANY, COUNT, false, 0>(ray, counters)
     }
 
-    /// The traversal compiled with AVX2 enabled, so that the 8-lane box test inlines, and once
-    /// for each octant of ray directions (`OCT` bit `a`: the direction is negative on axis
-    /// `a`, as [`SlabRay`] counts it), so that the box test's near and far rows are constants.
+    /// The traversal compiled with AVX2 enabled (`AVX512`: and AVX-512, see
+    /// [`SimdPath::Avx512`]), so that the 8-lane box test inlines, and once for each octant of
+    /// ray directions (`OCT` bit `a`: the direction is negative on axis `a`, as [`SlabRay`]
+    /// counts it), so that the box test's near and far rows are constants.
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 (`AVX512`: [`SimdPath::Avx512`]'s features).
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    unsafe fn traverse_avx2<const ANY: bool, const COUNT: bool>(
+    unsafe fn traverse_avx2<const ANY: bool, const COUNT: bool, const AVX512: bool>(
         &self,
         ray: &Ray,
         counters: &mut TraversalCounters,
     ) -> Option<Hit> {
-        // SAFETY (each call): the caller guarantees AVX2.
+        // SAFETY (each call): the caller guarantees the features.
         unsafe {
             match octant(ray) {
-                0 => self.traverse_avx2_octant::<ANY, COUNT, 0>(ray, counters),
-                1 => self.traverse_avx2_octant::<ANY, COUNT, 1>(ray, counters),
-                2 => self.traverse_avx2_octant::<ANY, COUNT, 2>(ray, counters),
-                3 => self.traverse_avx2_octant::<ANY, COUNT, 3>(ray, counters),
-                4 => self.traverse_avx2_octant::<ANY, COUNT, 4>(ray, counters),
-                5 => self.traverse_avx2_octant::<ANY, COUNT, 5>(ray, counters),
-                6 => self.traverse_avx2_octant::<ANY, COUNT, 6>(ray, counters),
-                _ => self.traverse_avx2_octant::<ANY, COUNT, 7>(ray, counters),
+                0 => self.traverse_octant::<ANY, COUNT, AVX512, 0>(ray, counters),
+                1 => self.traverse_octant::<ANY, COUNT, AVX512, 1>(ray, counters),
+                2 => self.traverse_octant::<ANY, COUNT, AVX512, 2>(ray, counters),
+                3 => self.traverse_octant::<ANY, COUNT, AVX512, 3>(ray, counters),
+                4 => self.traverse_octant::<ANY, COUNT, AVX512, 4>(ray, counters),
+                5 => self.traverse_octant::<ANY, COUNT, AVX512, 5>(ray, counters),
+                6 => self.traverse_octant::<ANY, COUNT, AVX512, 6>(ray, counters),
+                _ => self.traverse_octant::<ANY, COUNT, AVX512, 7>(ray, counters),
+            }
+        }
+    }
+
+    /// The kernel of octant `OCT` with AVX2 or AVX-512 enabled.
+    ///
+    /// # Safety
+    /// As [`Bvh::traverse_avx2`].
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn traverse_octant<const ANY: bool, const COUNT: bool, const AVX512: bool, const OCT: u32>(
+        &self,
+        ray: &Ray,
+        counters: &mut TraversalCounters,
+    ) -> Option<Hit> {
+        // SAFETY: the caller guarantees the features.
+        unsafe {
+            if AVX512 {
+                self.traverse_avx512_octant::<ANY, COUNT, OCT>(ray, counters)
+            } else {
+                self.traverse_avx2_octant::<ANY, COUNT, OCT>(ray, counters)
             }
         }
     }
@@ -582,6 +623,21 @@ impl Bvh {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,popcnt")]
     unsafe fn traverse_avx2_octant<const ANY: bool, const COUNT: bool, const OCT: u32>(
+        &self,
+        ray: &Ray,
+        counters: &mut TraversalCounters,
+    ) -> Option<Hit> {
+        self.traverse_impl::<ANY, COUNT, true, OCT>(ray, counters)
+    }
+
+    /// [`Bvh::traverse_avx2_octant`] compiled with AVX-512 enabled too.
+    ///
+    /// # Safety
+    /// The CPU must support [`SimdPath::Avx512`]'s features; the ray's direction must lie in
+    /// octant `OCT`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,popcnt,avx512f,avx512vl,avx512bw,avx512dq,bmi1,bmi2,lzcnt")]
+    unsafe fn traverse_avx512_octant<const ANY: bool, const COUNT: bool, const OCT: u32>(
         &self,
         ray: &Ray,
         counters: &mut TraversalCounters,

@@ -56,12 +56,15 @@ fn compare(name: &str, shapes: &[Shape], rays: &[Ray]) {
         }
         // Every other SIMD path this CPU has: the very same hits (bits and primitive, ties
         // included) and occlusion answers as the baseline.
-        if bvh.set_simd_path(SimdPath::Avx2) {
+        for path in [SimdPath::Avx2, SimdPath::Avx512] {
+            if !bvh.set_simd_path(path) {
+                continue;
+            }
             for (ray, (&(_, occ), &base)) in rays.iter().zip(want.iter().zip(&baseline)) {
                 let got = bvh.intersect(ray);
                 let bits = |h: Option<Hit>| h.map(|h| (h.prim, h.order, h.t.to_bits(), h.u.to_bits(), h.v.to_bits()));
-                assert_eq!(bits(got), bits(base), "{name} {opts:?} {ray:?}: AVX2 vs baseline");
-                assert_eq!(bvh.occluded(ray), occ, "{name} {opts:?} {ray:?}: AVX2 occluded");
+                assert_eq!(bits(got), bits(base), "{name} {opts:?} {ray:?}: {path:?} vs baseline");
+                assert_eq!(bvh.occluded(ray), occ, "{name} {opts:?} {ray:?}: {path:?} occluded");
             }
         }
         if !shapes.is_empty() {
