@@ -47,9 +47,11 @@
 //! CPUs with AVX2 (detected at run time with `is_x86_feature_detected!`; the whole traversal
 //! loop is compiled again with `#[target_feature(enable = "avx2,popcnt")]`, once for each of
 //! the eight octants of ray directions, so that the rows of the near and far planes are
-//! constants; a query picks its octant from the signs of the direction), two 4-lane SSE
-//! passes on other x86-64 CPUs (SSE2 is always there), an equivalent scalar loop elsewhere. The
-//! three do the same operations in the same order (no FMA), so they return the same bits;
+//! constants; a query picks its octant from the signs of the direction; on CPUs with AVX-512
+//! the same loop is compiled once more with AVX-512 F/VL/BW/DQ enabled, for its 32 registers
+//! and EVEX forms), two 4-lane SSE passes on other x86-64 CPUs (SSE2 is always there), an
+//! equivalent scalar loop elsewhere. They do the same operations in the same order (no FMA),
+//! so they return the same bits;
 //! the tests check the kernels against each other and every path of whole trees against brute
 //! force, and the AVX2 and baseline traversals return bit-identical hits (primitive, `t`, `u`,
 //! `v`) on every test ray: the image does not depend on the path. Closest-hit queries visit
