@@ -372,9 +372,8 @@ pub enum SimdPath {
     Avx2,
     /// x86-64 with AVX-512 (F, VL, BW and DQ, with BMI1, BMI2 and LZCNT, which every such CPU
     /// has): the [`SimdPath::Avx2`] kernel compiled again with those enabled, so that the
-    /// compiler can keep the per-ray constants in 32 vector registers instead of spilling them
-    /// and use mask registers and EVEX forms. The operations and their order are the AVX2
-    /// path's (no FMA), so are the hits.
+    /// compiler may use 32 vector registers, mask registers and EVEX forms. The operations and
+    /// their order are the AVX2 path's (no FMA), so are the hits.
     Avx512,
 }
 
