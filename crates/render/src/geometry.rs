@@ -1,7 +1,7 @@
 //! The scene's geometry as the renderer traces it: one BVH over every triangle and sphere,
 //! and the surface description at a hit.
 use pathtracer_accel::{BuildOptions, Bvh, Shape, TraversalCounters};
-use pathtracer_math::{Ray, Vec2, Vec3};
+use pathtracer_math::{Bounds3, Ray, Vec2, Vec3};
 use pathtracer_scene::{MaterialId, Scene};
 
 /// The geometric description of a ray's hit.
@@ -252,8 +252,7 @@ impl SceneGeometry {
 /// them.
 #[derive(Clone, Debug, Default)]
 struct EmitterBounds {
-    /// `[min, max]` of each box.
-    boxes: Vec<[Vec3; 2]>,
+    boxes: Vec<Bounds3>,
 }
 
 impl EmitterBounds {
@@ -261,60 +260,60 @@ impl EmitterBounds {
     const MAX_BOXES: usize = 8;
 
     fn new(scene: &Scene, mesh_emitters: &[Emitter], sphere_emitters: &[Option<u32>]) -> Self {
-        let mut prims: Vec<[Vec3; 2]> = Vec::new();
+        let mut prims: Vec<Bounds3> = Vec::new();
         for (m, e) in scene.meshes.iter().zip(mesh_emitters) {
             if *e != Emitter::None {
                 prims.extend(m.indices.iter().map(|t| {
                     let [a, b, c] = t.map(|i| m.positions[i as usize]);
-                    [a.min(b).min(c), a.max(b).max(c)]
+                    let mut bounds = Bounds3::from_points(a, b);
+                    bounds.grow(c);
+                    bounds
                 }));
             }
         }
         for (s, e) in scene.spheres.iter().zip(sphere_emitters) {
             if e.is_some() {
                 let r = Vec3::splat(s.radius.abs());
-                prims.push([s.center - r, s.center + r]);
+                prims.push(Bounds3 { min: s.center - r, max: s.center + r });
             }
         }
         // A primitive with a coordinate that is not finite is not in the BVH (nothing hits it);
         // dropped before grouping, so that it cannot make its group's box infinite.
-        prims.retain(|[lo, hi]| lo.is_finite() && hi.is_finite());
+        prims.retain(|b| b.min.is_finite() && b.max.is_finite());
         if prims.len() > Self::MAX_BOXES {
-            let centre = |b: &[Vec3; 2]| b[0] + b[1];
-            let (lo, hi) = prims
-                .iter()
-                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), b| (lo.min(centre(b)), hi.max(centre(b))));
-            let axis = (hi - lo).max_position();
-            prims.sort_by(|a, b| centre(a)[axis].total_cmp(&centre(b)[axis]));
+            let centres = prims.iter().fold(Bounds3::EMPTY, |mut c, b| {
+                c.grow(b.centroid());
+                c
+            });
+            let axis = centres.max_axis();
+            prims.sort_by(|a, b| a.centroid()[axis].total_cmp(&b.centroid()[axis]));
             let chunk = prims.len().div_ceil(Self::MAX_BOXES);
-            prims = prims
-                .chunks(chunk)
-                .map(|c| {
-                    c.iter().fold([Vec3::INFINITY, Vec3::NEG_INFINITY], |[lo, hi], b| [lo.min(b[0]), hi.max(b[1])])
-                })
-                .collect();
+            prims = prims.chunks(chunk).map(|c| c.iter().fold(Bounds3::EMPTY, |u, b| u.union(b))).collect();
         }
         // Grown by 10⁻⁴ of the box's extent plus 10⁻⁴ of its largest coordinate: thousands of
         // times the relative rounding of f32 (and boxes of zero thickness, such as a
         // rectangle's, get some).
         let boxes = prims
             .into_iter()
-            .map(|[lo, hi]| {
-                let margin = Vec3::splat(1e-4 * ((hi - lo).max_element() + lo.abs().max(hi.abs()).max_element()));
-                [lo - margin, hi + margin]
+            .map(|b| {
+                let margin =
+                    Vec3::splat(1e-4 * (b.extent().max_element() + b.min.abs().max(b.max.abs()).max_element()));
+                Bounds3 { min: b.min - margin, max: b.max + margin }
             })
             .collect();
         Self { boxes }
     }
 
-    /// Whether `ray` meets a box in its interval (with a relative slack on the overlap of the
-    /// slabs).
+    /// Whether `ray` meets a box in its interval: [`Bounds3::intersect_p`]'s slab test with a
+    /// relative slack on the far distance, so that rounding cannot refuse a ray that meets
+    /// the box far from its origin (a ray that hits an emitter passes at least the margin
+    /// inside every face).
     #[inline]
     fn may_hit(&self, ray: &Ray) -> bool {
         let inv = ray.d.recip();
-        self.boxes.iter().any(|[lo, hi]| {
-            let t0 = (*lo - ray.o) * inv;
-            let t1 = (*hi - ray.o) * inv;
+        self.boxes.iter().any(|b| {
+            let t0 = (b.min - ray.o) * inv;
+            let t1 = (b.max - ray.o) * inv;
             // A ray parallel to a slab gets ±∞ for its planes (outside the slab: a miss), or a
             // NaN for a plane it starts on, which `min`/`max` drop; either way it cannot reach
             // the emitters, which lie strictly inside the grown box.
@@ -624,13 +623,13 @@ mod tests {
             scene.meshes.push(m);
             let b = EmitterBounds::new(&scene, &[Emitter::PerTriangle(0)], &[]);
             assert!(!b.boxes.is_empty() && b.boxes.len() <= EmitterBounds::MAX_BOXES);
-            assert!(b.boxes.iter().all(|[lo, hi]| lo.is_finite() && hi.is_finite()), "{:?}", b.boxes);
+            assert!(b.boxes.iter().all(|b| b.min.is_finite() && b.max.is_finite()), "{:?}", b.boxes);
             for (k, t) in scene.meshes[0].indices.iter().enumerate() {
                 if k == n as usize / 2 {
                     continue;
                 }
                 let [a, c, d] = t.map(|i| scene.meshes[0].positions[i as usize]);
-                let inside = |p: Vec3| b.boxes.iter().any(|[lo, hi]| p.cmpge(*lo).all() && p.cmple(*hi).all());
+                let inside = |p: Vec3| b.boxes.iter().any(|b| p.cmpge(b.min).all() && p.cmple(b.max).all());
                 assert!(inside(a) && inside(c) && inside(d), "triangle {k} of {n} outside {:?}", b.boxes);
             }
         }
