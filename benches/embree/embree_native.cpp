@@ -19,6 +19,8 @@
 // the hit), so only the queries are timed.
 #include <embree4/rtcore.h>
 
+#include "harness_io.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,28 +30,6 @@
 #include <string>
 #include <time.h>
 #include <vector>
-
-// This thread's CPU time in seconds (steadier than wall time on a shared machine).
-static double thread_cpu_s() {
-    timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return ts.tv_sec + ts.tv_nsec * 1e-9;
-}
-
-static std::vector<char> read_file(const char* path, const char* magic, size_t rec, uint64_t& n) {
-    FILE* f = std::fopen(path, "rb");
-    if (!f) { std::fprintf(stderr, "%s: cannot open\n", path); std::exit(1); }
-    std::fseek(f, 0, SEEK_END);
-    long len = std::ftell(f);
-    std::fseek(f, 0, SEEK_SET);
-    std::vector<char> data(len > 0 ? (size_t)len : 0);
-    if (len > 0 && std::fread(data.data(), 1, data.size(), f) != data.size()) { std::fprintf(stderr, "%s: read error\n", path); std::exit(1); }
-    std::fclose(f);
-    if (data.size() < 16 || std::memcmp(data.data(), magic, 8) != 0) { std::fprintf(stderr, "%s: bad magic, expected %s\n", path, magic); std::exit(1); }
-    std::memcpy(&n, data.data() + 8, 8);
-    if (data.size() != 16 + n * rec) { std::fprintf(stderr, "%s: length %zu, expected %llu\n", path, data.size(), (unsigned long long)(16 + n * rec)); std::exit(1); }
-    return data;
-}
 
 // A ray and hit as Embree takes them, with room after them: the library was built apart
 // from the headers, and a larger instance-level count there would make its RTCHit longer.
@@ -79,7 +59,7 @@ int main(int argc, char** argv) {
         else if (a == "--passes" && i + 1 < argc) passes = std::max(1, std::atoi(argv[++i]));
         else { std::fprintf(stderr, "unknown argument %s\n", a.c_str()); return 2; }
     }
-    uint64_t nt = 0, nr = 0, nh = 0;
+    uint64_t nt = 0, nr = 0;
     std::vector<char> td = read_file(mesh, "PTTRIS01", 36, nt);
     std::vector<char> rd = read_file(rays_path, "PTRAYS01", 32, nr);
     const float* tf = reinterpret_cast<const float*>(td.data() + 16);
@@ -151,19 +131,7 @@ int main(int argc, char** argv) {
     std::printf("%s: %llu triangles, Embree %ld built in %.1f ms; %llu %s rays (%llu hit), 1 thread: %.2f Mrays/s (median of %d passes, %.1f ms)\n",
                 mesh, (unsigned long long)nt, version, build_ms, (unsigned long long)nr, occlusion ? "occlusion" : "closest",
                 (unsigned long long)hit, mrays, passes, median * 1e3);
-    double agreement = -1;
-    if (ref) {
-        std::vector<char> hd = read_file(ref, "PTHITS01", 8, nh);
-        if (nh != nr) { std::fprintf(stderr, "%s: %llu records for %llu rays\n", ref, (unsigned long long)nh, (unsigned long long)nr); return 1; }
-        uint64_t ok = 0;
-        for (uint64_t i = 0; i < nr; i++) {
-            uint32_t want;
-            std::memcpy(&want, hd.data() + 16 + 8 * i + 4, 4);
-            ok += occlusion ? ((want != 0xFFFFFFFFu) == (prim[i] != 0xFFFFFFFFu)) : (want == prim[i]);
-        }
-        agreement = 100.0 * ok / std::max<uint64_t>(nr, 1);
-        std::printf("agreement with %s: %s %.3f %%\n", ref, occlusion ? "occlusion" : "primitive", agreement);
-    }
+    double agreement = ref ? agreement_pct(ref, prim, occlusion) : -1;
     rtcReleaseScene(scene);
     rtcReleaseDevice(device);
     std::printf("{\"mesh\":\"%s\",\"triangles\":%llu,\"build_ms\":%.3f,\"upload_ms\":%.3f,\"rays\":%llu,\"query\":\"%s\",\"threads\":1,\"mrays_per_s\":%.4f,\"cpu_mrays_per_s\":%.4f",

@@ -78,7 +78,7 @@ if [[ "${TINYBVH:-1}" != 0 ]]; then
         hdr=$WORK/tinybvh/tiny_bvh.h
     fi
     if [[ -n "$hdr" && -x "$WORK/tinybvh_bench" && "$WORK/tinybvh_bench" -nt "$hdr" &&
-        "$WORK/tinybvh_bench" -nt "$HERE/tinybvh_bench.cpp" ]]; then
+        "$WORK/tinybvh_bench" -nt "$HERE/tinybvh_bench.cpp" && "$WORK/tinybvh_bench" -nt "$HERE/harness_io.h" ]]; then
         log "reusing $WORK/tinybvh_bench (newer than $hdr and the harness)"
         TINY=$WORK/tinybvh_bench
     elif [[ -n "$hdr" ]]; then
