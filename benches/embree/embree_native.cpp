@@ -1,8 +1,8 @@
 // Embree 4 called from C++ on the ray sets of shared/formats/rays.md, printed like
 // `pathtracer bench --json` (the same keys on the last line): the peer without a binding in
 // between. Through embreex every ray also pays its Cython loop (filling one RTCRayHit from
-// numpy arrays and writing the answer back: 37 ns a ray for closest hit, 23 for occlusion,
-// measured with rays that miss the scene's box), which flatters the ratios of fast sets.
+// numpy arrays and writing the answer back: 37–40 ns a ray for closest hit, 23 for
+// occlusion, by embreex_overhead.py), which flatters the ratios of fast sets.
 //
 // This file is the project's own harness; Embree is NOT part of the repository:
 // run_comparison.sh compiles this file against Embree 4's headers and links it with the

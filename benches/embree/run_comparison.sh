@@ -95,7 +95,7 @@ if [[ "${TINYBVH:-1}" != 0 ]]; then
 fi
 # --- Embree from C++ (embree_native.cpp) -------------------------------------------------
 # The Embree column comes from a C++ harness when it can be built: embreex's Cython loop costs
-# every ray 23–37 ns more (filling an RTCRayHit from numpy and writing the answer back), which
+# every ray 23–40 ns more (filling an RTCRayHit from numpy and writing the answer back), which
 # flattered our ratios on the fast sets by up to 2.8×. It needs Embree 4's headers and a
 # libembree4: the library is the one the embreex wheel ships (so both columns run the same
 # Embree); the headers come from $EMBREE_INCLUDE (a folder holding embree4/rtcore.h), else
@@ -285,7 +285,7 @@ lines += [
      if emb.get("binding", "").startswith("C++") else
      "Embree build ms is rtcCommitScene alone; copying the triangles in through embreex's Python loop is not counted (")
     + "upload ms: " + ", ".join(f"{r['mesh_name']} {r['upload_ms']:.0f}" for r in rows if r["engine"] == "embree" and r["set"] == "primary") + ")."
-    + (" The embreex columns run the same library through its Cython loop, which adds 23–37 ns per ray." if viax else ""),
+    + (" The embreex columns run the same library through its Cython loop, which adds 23–40 ns per ray." if viax else ""),
 ]
 try:
     busy = max(float(load_start.split()[0]), os.getloadavg()[0])
