@@ -11,7 +11,7 @@ use crate::shape::Shape;
 use crate::simd::SlabRay;
 #[cfg(target_arch = "x86_64")]
 use crate::simd::octant;
-use crate::sphere::intersect_sphere;
+use crate::sphere::intersect_sphere_in;
 use crate::triangle::WatertightRay;
 use pathtracer_math::{Bounds3, Ray, Vec3};
 
@@ -737,8 +737,7 @@ impl Bvh {
                 } else {
                     for (i, p) in self.prims[start..start + count].iter().enumerate() {
                         let hit = if is_sphere(p) {
-                            let r = Ray { t_max, ..*ray };
-                            intersect_sphere(&r, Vec3::new(p[0], p[1], p[2]), p[3]).map(|t| (t, 0.0, 0.0))
+                            intersect_sphere_in(ray, t_max, Vec3::new(p[0], p[1], p[2]), p[3]).map(|t| (t, 0.0, 0.0))
                         } else {
                             let (a, b, c) = verts(p);
                             wt.intersect_verts(a, b, c, t_min, t_max)
