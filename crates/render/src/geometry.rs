@@ -15,7 +15,9 @@ pub struct SurfaceInteraction {
     pub n: Vec3,
     /// Unit shading normal (interpolated vertex normal; the geometric one where there is none).
     pub ns: Vec3,
-    /// Texture coordinates (zero where the mesh has none).
+    /// Texture coordinates: a mesh's, interpolated (zero where the mesh has none); a sphere's
+    /// `(φ/2π, θ/π)` (θ from +Y, φ from +X toward +Z) where its material has a texture, zero
+    /// where it has none (nothing reads them then).
     pub uv: Vec2,
     /// The material.
     pub material: MaterialId,
@@ -75,6 +77,9 @@ pub struct SceneGeometry {
     verts: Vec<[Vec3; 2]>,
     mesh_emitters: Vec<Emitter>,
     sphere_emitters: Vec<Option<u32>>,
+    /// Per sphere: whether its material has a texture, the only reader of a hit's `uv`
+    /// (without one the sphere's hit record skips the `acos` and `atan2` of its coordinates).
+    sphere_textured: Vec<bool>,
     n_tris: u32,
     /// Boxes around every emitting primitive.
     emitter_bounds: EmitterBounds,
@@ -152,7 +157,12 @@ impl SceneGeometry {
             })
             .collect();
         let emitter_bounds = EmitterBounds::new(scene, &mesh_emitters, &sphere_emitters);
-        Self { bvh, shade, verts, mesh_emitters, sphere_emitters, n_tris, emitter_bounds }
+        let sphere_textured = scene
+            .spheres
+            .iter()
+            .map(|s| scene.materials.get(s.material as usize).is_some_and(|m| m.base_color_texture.is_some()))
+            .collect();
+        Self { bvh, shade, verts, mesh_emitters, sphere_emitters, sphere_textured, n_tris, emitter_bounds }
     }
 
     /// Whether `ray` may hit an emitting primitive in its interval: `false` only where the
@@ -218,9 +228,13 @@ impl SceneGeometry {
             let n = ((p_ray - s.center) / s.radius).normalize();
             // Re-project onto the surface to remove the error of o + t·d.
             let p = s.center + s.radius * n;
-            let theta = n.y.clamp(-1.0, 1.0).acos();
-            let phi = n.z.atan2(n.x).rem_euclid(std::f32::consts::TAU);
-            let uv = Vec2::new(phi / std::f32::consts::TAU, theta / std::f32::consts::PI);
+            let uv = if self.sphere_textured[si] {
+                let theta = n.y.clamp(-1.0, 1.0).acos();
+                let phi = n.z.atan2(n.x).rem_euclid(std::f32::consts::TAU);
+                Vec2::new(phi / std::f32::consts::TAU, theta / std::f32::consts::PI)
+            } else {
+                Vec2::ZERO
+            };
             Some(SurfaceInteraction {
                 p,
                 t: hit.t,
@@ -488,6 +502,38 @@ mod tests {
             // SAFETY: SSE2 is baseline on x86-64.
             let got = unsafe { offset_ray_origin_sse2(p, n) };
             assert_eq!(bits(got), bits(offset_ray_origin_scalar(p, n)), "p {p:?} n {n:?}");
+        }
+    }
+
+    /// A sphere's hit record has its (φ/2π, θ/π) where its material has a texture, and zero
+    /// where it has none (nothing would read them).
+    #[test]
+    fn sphere_uvs_only_where_a_texture_reads_them() {
+        use pathtracer_scene::{Material, MaterialKind, Texture, Wrap};
+        use std::sync::Arc;
+        let mut scene = Scene::default();
+        let plain = Material::new("plain", MaterialKind::Diffuse { reflectance: Vec3::splat(0.5) });
+        let texture =
+            Texture { width: 1, height: 1, texels: vec![Vec3::ONE], wrap_s: Wrap::Repeat, wrap_t: Wrap::Repeat };
+        let textured = Material { base_color_texture: Some(Arc::new(texture)), ..plain.clone() };
+        scene.materials = vec![plain, textured];
+        scene.spheres.push(Sphere { center: Vec3::new(-2.0, 0.0, 0.0), radius: 1.0, material: 0 });
+        scene.spheres.push(Sphere { center: Vec3::new(2.0, 0.0, 0.0), radius: 1.0, material: 1 });
+        let geometry = SceneGeometry::new(&scene, &BuildOptions::default(), vec![], vec![]);
+        let mut counters = RayCounters::default();
+        for (x, textured) in [(-2.0f32, false), (2.0, true)] {
+            // Down −Z onto n = (0.5, 0.5, √½): above the equator, off the poles and the seam.
+            let ray = Ray::new(Vec3::new(x + 0.5, 0.5, 5.0), Vec3::NEG_Z);
+            let si = geometry.intersect(&scene, &ray, &mut counters).expect("hit");
+            let n = si.n;
+            let want = if textured {
+                let phi = n.z.atan2(n.x).rem_euclid(std::f32::consts::TAU);
+                Vec2::new(phi / std::f32::consts::TAU, n.y.acos() / std::f32::consts::PI)
+            } else {
+                Vec2::ZERO
+            };
+            assert_eq!(si.uv, want, "textured {textured}");
+            assert!(!textured || (si.uv.x > 0.0 && si.uv.y > 0.0 && si.uv.y < 0.5), "{:?}", si.uv);
         }
     }
 
