@@ -27,8 +27,6 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
-#include <string>
-#include <time.h>
 #include <vector>
 
 // A ray and hit as Embree takes them, with room after them: the library was built apart
@@ -44,26 +42,15 @@ static void on_error(void*, RTCError code, const char* msg) {
 }
 
 int main(int argc, char** argv) {
-    if (argc < 3) { std::fprintf(stderr, "usage: %s MESH.tris SET.rays [--reference HITS] [--occlusion] [--passes N] [--high]\n", argv[0]); return 2; }
-    const char* mesh = argv[1];
-    const char* rays_path = argv[2];
-    const char* ref = nullptr;
-    bool occlusion = false;
-    bool high = false;
-    int passes = 3;
-    for (int i = 3; i < argc; i++) {
-        std::string a = argv[i];
-        if (a == "--reference" && i + 1 < argc) ref = argv[++i];
-        else if (a == "--occlusion") occlusion = true;
-        else if (a == "--high") high = true;
-        else if (a == "--passes" && i + 1 < argc) passes = std::max(1, std::atoi(argv[++i]));
-        else { std::fprintf(stderr, "unknown argument %s\n", a.c_str()); return 2; }
-    }
-    uint64_t nt = 0, nr = 0;
-    std::vector<char> td = read_file(mesh, "PTTRIS01", 36, nt);
-    std::vector<char> rd = read_file(rays_path, "PTRAYS01", 32, nr);
-    const float* tf = reinterpret_cast<const float*>(td.data() + 16);
-    const float* rf = reinterpret_cast<const float*>(rd.data() + 16);
+    const HarnessArgs args = parse_args(argc, argv, "--high");
+    const HarnessInputs in = read_inputs(args);
+    const char* mesh = args.mesh;
+    const char* ref = args.ref;
+    const bool occlusion = args.occlusion, high = args.quality;
+    const int passes = args.passes;
+    const uint64_t nt = in.nt, nr = in.nr;
+    const float* tf = in.tris;
+    const float* rf = in.rays;
 
     RTCDevice device = rtcNewDevice(nullptr);
     if (!device) { std::fprintf(stderr, "rtcNewDevice failed (error %d)\n", (int)rtcGetDeviceError(nullptr)); return 1; }
@@ -101,24 +88,16 @@ int main(int argc, char** argv) {
         h.hit.primID = RTC_INVALID_GEOMETRY_ID;
     }
     std::vector<PaddedRayHit> work(nr);
-    std::vector<double> times, cpu_times;
-    for (int p = 0; p < passes; p++) {
-        std::memcpy((void*)work.data(), rays.data(), nr * sizeof(PaddedRayHit));  // fresh rays (untimed)
-        double c0 = thread_cpu_s();
-        auto t0 = std::chrono::steady_clock::now();
-        if (occlusion) {
-            for (uint64_t i = 0; i < nr; i++) rtcOccluded1(scene, &work[i].rh.ray, nullptr);
-        } else {
-            for (uint64_t i = 0; i < nr; i++) rtcIntersect1(scene, &work[i].rh, nullptr);
-        }
-        times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-        cpu_times.push_back(thread_cpu_s() - c0);
-    }
-    std::sort(times.begin(), times.end());
-    std::sort(cpu_times.begin(), cpu_times.end());
-    double median = times[times.size() / 2];
-    double mrays = nr / median / 1e6;
-    double cpu_mrays = nr / cpu_times[cpu_times.size() / 2] / 1e6;
+    const PassTimes pt = time_passes(
+        passes, nr, [&] { std::memcpy((void*)work.data(), rays.data(), nr * sizeof(PaddedRayHit)); },  // fresh rays
+        [&] {
+            if (occlusion) {
+                for (uint64_t i = 0; i < nr; i++) rtcOccluded1(scene, &work[i].rh.ray, nullptr);
+            } else {
+                for (uint64_t i = 0; i < nr; i++) rtcIntersect1(scene, &work[i].rh, nullptr);
+            }
+        });
+    const double median = pt.median_s, mrays = pt.mrays, cpu_mrays = pt.cpu_mrays;
     uint64_t hit = 0;
     std::vector<uint32_t> prim(nr);
     for (uint64_t i = 0; i < nr; i++) {
