@@ -647,7 +647,8 @@ impl Bvh {
     /// The traversal loop. `ANY`: stop at the first hit (occlusion; the hit's `prim` is then
     /// not looked up, `u32::MAX`). `COUNT`: fill `counters` (compiled out otherwise). `AVX2`:
     /// the 8-lane box test for rays of octant `OCT` (only called from
-    /// [`Bvh::traverse_avx2_octant`]; `OCT` is unused otherwise).
+    /// [`Bvh::traverse_avx2_octant`] and [`Bvh::traverse_avx512_octant`]; `OCT` is unused
+    /// otherwise).
     #[inline(always)]
     fn traverse_impl<const ANY: bool, const COUNT: bool, const AVX2: bool, const OCT: u32>(
         &self,
