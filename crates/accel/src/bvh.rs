@@ -674,7 +674,10 @@ impl Bvh {
                 counters.nodes += 1;
             }
             if meta == META_INTERIOR {
-                let n = &self.nodes[child as usize];
+                debug_assert!((child as usize) < self.nodes.len());
+                // SAFETY: interior children are node indices the build wrote, each inside
+                // `nodes` (checked in debug builds and by the structure tests).
+                let n = unsafe { self.nodes.get_unchecked(child as usize) };
                 #[cfg(target_arch = "x86_64")]
                 if AVX2 {
                     // SAFETY: `AVX2` is set only on the path of `traverse_avx2`, which the
@@ -723,7 +726,13 @@ impl Bvh {
                 if meta & META_SPHERES == 0 {
                     // The leaf's floats and the three after them that its last group's loads
                     // may read (the padding record guarantees them).
-                    let leaf = &self.prims.as_flattened()[9 * start..9 * (start + count) + 3];
+                    let flat = self.prims.as_flattened();
+                    debug_assert!(9 * (start + count) + 3 <= flat.len());
+                    // SAFETY: the build writes leaf ranges inside `prims` and one padding
+                    // record after the last leaf, so the range and its three extra floats lie
+                    // inside (checked in debug builds; `Bvh`'s fields are private to this crate,
+                    // so no tree from elsewhere gets here).
+                    let leaf = unsafe { flat.get_unchecked(9 * start..9 * (start + count) + 3) };
                     #[cfg(target_arch = "x86_64")]
                     let hit = w4.leaf::<ANY>(&wt, leaf, count, t_min, t_max);
                     #[cfg(not(target_arch = "x86_64"))]

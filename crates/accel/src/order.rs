@@ -58,8 +58,17 @@ impl Stack {
         }
         self.sp -= 1;
         let i = self.sp;
-        // SAFETY: entries below the old `sp` have been written by `push` or the vector stores.
-        unsafe { Some((self.child[i].assume_init(), self.meta[i].assume_init(), self.t[i].assume_init())) }
+        debug_assert!(i < SLOTS);
+        // SAFETY: `sp` never exceeds `SLOTS` (every push checks the room it writes), so `i`
+        // is in bounds; entries below the old `sp` have been written by `push` or the vector
+        // stores.
+        unsafe {
+            Some((
+                self.child.get_unchecked(i).assume_init(),
+                self.meta.get_unchecked(i).assume_init(),
+                self.t.get_unchecked(i).assume_init(),
+            ))
+        }
     }
 }
 
