@@ -764,8 +764,14 @@ impl Bvh {
             }
             // Pop the next node whose entry distance is not past the closest hit so far.
             loop {
+                if ANY {
+                    // Any hit will do: no distance to check (the pushes did not write them).
+                    let Some((c, m)) = stack.pop_any() else { break 'walk };
+                    (child, meta) = (c, m);
+                    break;
+                }
                 let Some((c, m, t_entry)) = stack.pop() else { break 'walk };
-                if ANY || t_entry <= t_max {
+                if t_entry <= t_max {
                     child = c;
                     meta = m;
                     break;

@@ -50,7 +50,23 @@ impl Stack {
         self.sp += 1;
     }
 
-    /// The top entry `(child, meta, entry distance)`, removed; `None` when empty.
+    /// The top entry `(child, meta)`, removed, without its distance; `None` when empty. The
+    /// pop of occlusion queries, whose pushes ([`push_rest`], [`push_rest_avx2`]) need not
+    /// write the distances.
+    #[inline(always)]
+    pub(crate) fn pop_any(&mut self) -> Option<(u32, u32)> {
+        if self.sp == 0 {
+            return None;
+        }
+        self.sp -= 1;
+        let i = self.sp;
+        debug_assert!(i < SLOTS);
+        // SAFETY: as in `pop`; only the child and meta arrays are read, which every push writes.
+        unsafe { Some((self.child.get_unchecked(i).assume_init(), self.meta.get_unchecked(i).assume_init())) }
+    }
+
+    /// The top entry `(child, meta, entry distance)`, removed; `None` when empty. Only for
+    /// stacks whose every entry was pushed with its distance (closest-hit queries).
     #[inline(always)]
     pub(crate) fn pop(&mut self) -> Option<(u32, u32, f32)> {
         if self.sp == 0 {
@@ -60,8 +76,8 @@ impl Stack {
         let i = self.sp;
         debug_assert!(i < SLOTS);
         // SAFETY: `sp` never exceeds `SLOTS` (every push checks the room it writes), so `i`
-        // is in bounds; entries below the old `sp` have been written by `push` or the vector
-        // stores.
+        // is in bounds; entries below the old `sp` have been written by `push` or the
+        // closest-hit vector stores, distances included.
         unsafe {
             Some((
                 self.child.get_unchecked(i).assume_init(),
@@ -213,7 +229,9 @@ pub(crate) unsafe fn push_sorted_avx2(
         // The nearest is the last entered lane of the sorted order: descend into it, keep
         // the `k − 1` before it.
         stack.sp = sp + k - 1;
-        (stack.child[sp + k - 1].assume_init(), stack.meta[sp + k - 1].assume_init())
+        // SAFETY: `k ≤ 8`, so `sp + k − 1 < sp + WIDTH ≤ SLOTS` (asserted above); the
+        // stores just wrote that entry.
+        (stack.child.get_unchecked(sp + k - 1).assume_init(), stack.meta.get_unchecked(sp + k - 1).assume_init())
     }
 }
 
@@ -230,8 +248,10 @@ pub(crate) unsafe fn push_two_avx2(n: &Node, mask: u32, t: std::arch::x86_64::__
     let mut d = [0f32; WIDTH];
     // SAFETY: AVX is enabled on this function; an unaligned store into a local array.
     unsafe { std::arch::x86_64::_mm256_storeu_ps(d.as_mut_ptr(), t) };
-    let a = mask.trailing_zeros() as usize;
-    let b = (mask & (mask - 1)).trailing_zeros() as usize;
+    // (`& 7`: `mask` has two bits among the eight lanes, so the lanes are below 8 anyway;
+    // said so, the indexing below needs no bounds checks.)
+    let a = mask.trailing_zeros() as usize & 7;
+    let b = (mask & (mask - 1)).trailing_zeros() as usize & 7;
     // Which is nearer is a coin toss to the branch predictor: selected without a branch.
     let a_far = sort_key(d[a], a) > sort_key(d[b], b);
     let (far, near) = (std::hint::select_unpredictable(a_far, a, b), std::hint::select_unpredictable(a_far, b, a));
@@ -240,8 +260,8 @@ pub(crate) unsafe fn push_two_avx2(n: &Node, mask: u32, t: std::arch::x86_64::__
 }
 
 /// [`push_rest`] on the AVX2 path: the entered lanes but the first compressed with a table
-/// and stored eight at a time. Same entries in the same order as [`push_rest`] (their
-/// distances are not stored: occlusion never reads them).
+/// and stored eight at a time. Same entries in the same order as [`push_rest`]; their
+/// distances are not written (occlusion pops with [`Stack::pop_any`]).
 ///
 /// # Safety
 /// The CPU must support AVX2 and POPCNT; `mask` must have at least one bit set.
@@ -263,8 +283,6 @@ pub(crate) unsafe fn push_rest_avx2(n: &Node, mask: u32, stack: &mut Stack) -> (
         assert!(sp + WIDTH <= SLOTS, "traversal stack overflow");
         _mm256_storeu_si256(stack.child.as_mut_ptr().add(sp).cast(), child);
         _mm256_storeu_si256(stack.meta.as_mut_ptr().add(sp).cast(), meta);
-        // Occlusion pops ignore the distance, but every entry below `sp` must be initialised.
-        _mm256_storeu_ps(stack.t.as_mut_ptr().add(sp).cast(), _mm256_setzero_ps());
         stack.sp = sp + rest.count_ones() as usize;
     }
     (n.child[first], n.meta[first])
@@ -291,6 +309,10 @@ mod tests {
             out.push((c, m, t.to_bits()));
         }
         out
+    }
+
+    fn drain_any(stack: &mut Stack) -> Vec<(u32, u32)> {
+        std::iter::from_fn(|| stack.pop_any()).collect()
     }
 
     /// The scalar order is the definition: nearest descended, the rest popped nearest first,
@@ -386,7 +408,7 @@ mod tests {
                 // SAFETY: as above.
                 let first_b = unsafe { push_rest_avx2(&n, mask, &mut b) };
                 assert_eq!(first_a, first_b, "mask {mask:08b}");
-                assert_eq!(drain(&mut a), drain(&mut b), "mask {mask:08b}");
+                assert_eq!(drain_any(&mut a), drain_any(&mut b), "mask {mask:08b}");
             }
         }
     }
