@@ -29,11 +29,19 @@ pub(crate) fn octant(ray: &Ray) -> u32 {
 }
 
 /// Per-ray constants of the slab test.
+///
+/// A plane's distance is computed as `(o − plane) · (−1/d)`, the same value as the textbook
+/// `(plane − o) · (1/d)` (negating both factors changes no bit of a product, and `o − plane`
+/// is exactly `−(plane − o)`), but with the node's row as the subtraction's second operand,
+/// which x86 can read straight from memory: no separate load per row. Only the sign of a zero
+/// distance (the origin on a plane) can differ, and no result sees it: the running maximum
+/// starts at `t_min ≥ 0` and keeps it on equal zeros, and the comparisons treat ±0 alike.
 pub(crate) struct SlabRay {
     o: [f32; 3],
-    inv_d: [f32; 3],
-    /// `inv_d · (1 + 2·γ(3))`, for the far planes.
-    inv_far: [f32; 3],
+    /// `−1/d`.
+    neg_inv: [f32; 3],
+    /// `−(1/d) · (1 + 2·γ(3))`, for the far planes.
+    neg_inv_far: [f32; 3],
     /// Row of [`Node::bounds`] holding the near plane on each axis (`a`, or `3 + a` when the
     /// direction is negative); the far plane is the other one.
     near: [usize; 3],
@@ -43,12 +51,12 @@ impl SlabRay {
     #[inline]
     pub(crate) fn new(ray: &Ray) -> Self {
         let inv = ray.d.recip();
-        // `1/−0 = −∞`, so a negative zero counts as negative, consistently with `inv_d`.
+        // `1/−0 = −∞`, so a negative zero counts as negative, consistently with `neg_inv`.
         let near = |a: usize, neg: bool| if neg { 3 + a } else { a };
         Self {
             o: ray.o.to_array(),
-            inv_d: inv.to_array(),
-            inv_far: (inv * FAR_SCALE).to_array(),
+            neg_inv: (-inv).to_array(),
+            neg_inv_far: (-(inv * FAR_SCALE)).to_array(),
             near: [near(0, inv.x < 0.0), near(1, inv.y < 0.0), near(2, inv.z < 0.0)],
         }
     }
@@ -76,8 +84,8 @@ impl SlabRay {
         let mut t1 = t_max;
         for a in 0..3 {
             let (lo, hi) = if self.near[a] == a { (b.min[a], b.max[a]) } else { (b.max[a], b.min[a]) };
-            let tn = (lo - self.o[a]) * self.inv_d[a];
-            let tf = (hi - self.o[a]) * self.inv_far[a];
+            let tn = (self.o[a] - lo) * self.neg_inv[a];
+            let tf = (self.o[a] - hi) * self.neg_inv_far[a];
             if tn > t0 {
                 t0 = tn;
             }
@@ -121,12 +129,12 @@ impl SlabRay {
                     let near = self.near[a];
                     let far = if near == a { 3 + a } else { a };
                     let o = _mm_set1_ps(self.o[a]);
-                    let inv = _mm_set1_ps(self.inv_d[a]);
-                    let inv_far = _mm_set1_ps(self.inv_far[a]);
+                    let neg_inv = _mm_set1_ps(self.neg_inv[a]);
+                    let neg_inv_far = _mm_set1_ps(self.neg_inv_far[a]);
                     let lo = _mm_load_ps(n.bounds[near].as_ptr().add(4 * half));
                     let hi = _mm_load_ps(n.bounds[far].as_ptr().add(4 * half));
-                    let tn = _mm_mul_ps(_mm_sub_ps(lo, o), inv);
-                    let tf = _mm_mul_ps(_mm_sub_ps(hi, o), inv_far);
+                    let tn = _mm_mul_ps(_mm_sub_ps(o, lo), neg_inv);
+                    let tf = _mm_mul_ps(_mm_sub_ps(o, hi), neg_inv_far);
                     // `maxps`/`minps` return the second operand when either is NaN: a NaN
                     // distance leaves the running bound as it is, like `entry`'s comparisons.
                     t0 = _mm_max_ps(tn, t0);
@@ -164,12 +172,12 @@ impl SlabRay {
             for a in 0..3 {
                 let (near, far) = if OCT >> a & 1 == 1 { (3 + a, a) } else { (a, 3 + a) };
                 let o = _mm256_set1_ps(self.o[a]);
-                let inv = _mm256_set1_ps(self.inv_d[a]);
-                let inv_far = _mm256_set1_ps(self.inv_far[a]);
+                let neg_inv = _mm256_set1_ps(self.neg_inv[a]);
+                let neg_inv_far = _mm256_set1_ps(self.neg_inv_far[a]);
                 let lo = _mm256_load_ps(n.bounds[near].as_ptr());
                 let hi = _mm256_load_ps(n.bounds[far].as_ptr());
-                let tn = _mm256_mul_ps(_mm256_sub_ps(lo, o), inv);
-                let tf = _mm256_mul_ps(_mm256_sub_ps(hi, o), inv_far);
+                let tn = _mm256_mul_ps(_mm256_sub_ps(o, lo), neg_inv);
+                let tf = _mm256_mul_ps(_mm256_sub_ps(o, hi), neg_inv_far);
                 t0 = _mm256_max_ps(tn, t0);
                 t1 = _mm256_min_ps(tf, t1);
             }
@@ -190,8 +198,8 @@ impl SlabRay {
             for a in 0..3 {
                 let near = self.near[a];
                 let far = if near == a { 3 + a } else { a };
-                let tn = (n.bounds[near][i] - self.o[a]) * self.inv_d[a];
-                let tf = (n.bounds[far][i] - self.o[a]) * self.inv_far[a];
+                let tn = (self.o[a] - n.bounds[near][i]) * self.neg_inv[a];
+                let tf = (self.o[a] - n.bounds[far][i]) * self.neg_inv_far[a];
                 if tn > t0 {
                     t0 = tn;
                 }
@@ -203,5 +211,42 @@ impl SlabRay {
             mask |= u32::from(t0 <= t1) << i;
         }
         (mask, out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pathtracer_math::Pcg32;
+
+    /// The slab test's form `(o − plane) · (−1/d)` gives the bits of the textbook
+    /// `(plane − o) · (1/d)` for every input, up to the sign of a zero (the origin on the plane)
+    /// and NaN payloads: so the hits of the traversal are those of the textbook test.
+    #[test]
+    fn negated_distance_form_is_the_textbook_distance() {
+        let mut rng = Pcg32::new(5, 9);
+        let special = [0.0, -0.0, 1.0, -1.0, 1e-30, -3e38, f32::MIN_POSITIVE, 1e-45, f32::INFINITY, f32::NEG_INFINITY];
+        let mut pick = |rng: &mut Pcg32| match rng.next_u32() % 4 {
+            0 => special[(rng.next_u32() % special.len() as u32) as usize],
+            1 => f32::from_bits(rng.next_u32()),
+            _ => (rng.next_f32() - 0.5) * 10f32.powi((rng.next_u32() % 20) as i32 - 10),
+        };
+        let (mut zeros, mut checked) = (0, 0);
+        for _ in 0..1_000_000 {
+            let (plane, o, d) = (pick(&mut rng), pick(&mut rng), pick(&mut rng));
+            let o = if rng.next_u32() % 8 == 0 { plane } else { o };
+            let inv = 1.0 / d;
+            for scale in [1.0, FAR_SCALE] {
+                let textbook = (plane - o) * (inv * scale);
+                let ours = (o - plane) * -(inv * scale);
+                if textbook == 0.0 && ours == 0.0 {
+                    zeros += 1;
+                } else if !(textbook.is_nan() && ours.is_nan()) {
+                    assert_eq!(ours.to_bits(), textbook.to_bits(), "plane {plane} o {o} d {d} scale {scale}");
+                }
+                checked += 1;
+            }
+        }
+        assert!(zeros > 10_000 && checked == 2_000_000);
     }
 }
