@@ -5,6 +5,7 @@
 #   benches/embree/compare_builds.sh time      BIN_A BIN_B [ROUNDS] [MESH:SET ...]
 #   benches/embree/compare_builds.sh callgrind BIN_A BIN_B [SLICE]  [MESH:SET ...]
 #   benches/embree/compare_builds.sh build     BIN_A BIN_B [ROUNDS] [MESH:SET ...]
+#   benches/embree/compare_builds.sh peers     BIN   WORK  [ROUNDS] [MESH:SET ...]
 #
 # `time` alternates the two binaries ROUNDS times (default 5) per set, one tracing thread
 # pinned to CPU 0, and prints the median CPU-time throughput of each and their ratio.
@@ -15,6 +16,12 @@
 # show. `build` times the BVH build of each set's mesh (a one-ray query, `build_ms` of
 # `bench --json`, ROUNDS alternations, default 8; RAYON_NUM_THREADS=1 for one thread) and
 # counts the instructions of the whole one-ray process (load + build) under callgrind.
+# `peers` alternates BIN with the peers' harnesses that run_comparison.sh built in WORK
+# (`embree_native`, `tinybvh_bench`; either may be missing) ROUNDS times (default 7) per set,
+# the same pinned thread, on the sets in WORK/sets (or $SETS), and prints each one's median
+# CPU-time throughput and the ratios:
+# run_comparison.sh times each engine once, minutes apart, while this host's speed drifts by
+# tens of per cent over minutes, so its ratios move by as much between runs.
 # Sets default to all nine (for `build`: the three meshes); the ray sets come from $SETS (default
 # /tmp/pathtracer-bench/sets, as run_comparison.sh leaves them). $A_ARGS and $B_ARGS are extra
 # `bench` arguments for each side (split on spaces), so that one binary can be compared with
@@ -26,12 +33,13 @@ if [[ -n "${CI:-}" ]]; then
     echo "compare_builds.sh: a manual benchmark, not for CI (CI is set); nothing done" >&2
     exit 0
 fi
-[[ $# -ge 3 ]] || { sed -n '2,19p' "$0" >&2; exit 2; }
+[[ $# -ge 3 ]] || { sed -n '2,25p' "$0" >&2; exit 2; }
 MODE=$1 A=$2 B=$3
 shift 3
 N=${1:-}
 [[ $N =~ ^[0-9]+$ ]] && shift || N=""
 SETS_DIR=${SETS:-/tmp/pathtracer-bench/sets}
+[[ $MODE == peers ]] && SETS_DIR=${SETS:-$B/sets}
 PYTHON=${PYTHON:-python3}
 ALL="CBbunny:primary CBbunny:diffuse CBbunny:shadow stanford_dragon_100k:primary stanford_dragon_100k:diffuse stanford_dragon_100k:shadow building:primary building:diffuse building:shadow"
 [[ $MODE == build ]] && ALL="CBbunny:primary stanford_dragon_100k:primary building:primary"
@@ -128,8 +136,32 @@ print(f"{sys.argv[1]:24s} build ms A {st.median(a):6.1f}  B {st.median(b):6.1f} 
       f"load+build instructions A {ia / 1e6:6.1f}M  B {ib / 1e6:6.1f}M ({ib / ia:.3f})")
 EOF
         ;;
+    peers)
+        # Columns: ours, Embree, tinybvh (a peer without a harness in WORK is left out).
+        runs=("" "" "")
+        for _ in $(seq "${N:-7}"); do
+            v=$(taskset -c 0 "$A" bench --mesh "$tris" --rays "$rays" "${occ[@]}" -t 1 --passes 3 --json 2>/dev/null |
+                tail -n 1 | "$PYTHON" -c 'import json, sys; o = json.load(sys.stdin); print(o.get("cpu_mrays_per_s", o["mrays_per_s"]))')
+            runs[0]+=" $v"
+            for k in 1 2; do
+                h=$B/embree_native
+                [[ $k == 2 ]] && h=$B/tinybvh_bench
+                [[ -x $h ]] || continue
+                v=$(taskset -c 0 "$h" "$tris" "$rays" "${occ[@]}" --passes 3 2>/dev/null |
+                    tail -n 1 | "$PYTHON" -c 'import json, sys; o = json.load(sys.stdin); print(o.get("cpu_mrays_per_s", o["mrays_per_s"]))')
+                runs[k]+=" $v"
+            done
+        done
+        "$PYTHON" - "$ms" "${runs[0]}" "${runs[1]}" "${runs[2]}" <<'EOF'
+import statistics as st, sys
+ours, emb, tiny = ([float(x) for x in a.split()] for a in sys.argv[2:5])
+m = st.median(ours)
+col = lambda name, v: f"{name} {st.median(v):7.2f} (ours/{name} {m / st.median(v):.3f})" if v else f"{name} -"
+print(f"{sys.argv[1]:32s} ours {m:7.2f}  {col('Embree', emb)}  {col('tinybvh', tiny)}  Mrays/s (CPU time, medians)")
+EOF
+        ;;
     *)
-        echo "compare_builds.sh: MODE is time, callgrind or build" >&2
+        echo "compare_builds.sh: MODE is time, callgrind, build or peers" >&2
         exit 2
         ;;
     esac
