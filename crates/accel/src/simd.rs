@@ -226,7 +226,7 @@ mod tests {
     fn negated_distance_form_is_the_textbook_distance() {
         let mut rng = Pcg32::new(5, 9);
         let special = [0.0, -0.0, 1.0, -1.0, 1e-30, -3e38, f32::MIN_POSITIVE, 1e-45, f32::INFINITY, f32::NEG_INFINITY];
-        let mut pick = |rng: &mut Pcg32| match rng.next_u32() % 4 {
+        let pick = |rng: &mut Pcg32| match rng.next_u32() % 4 {
             0 => special[(rng.next_u32() % special.len() as u32) as usize],
             1 => f32::from_bits(rng.next_u32()),
             _ => (rng.next_f32() - 0.5) * 10f32.powi((rng.next_u32() % 20) as i32 - 10),
@@ -234,7 +234,7 @@ mod tests {
         let (mut zeros, mut checked) = (0, 0);
         for _ in 0..1_000_000 {
             let (plane, o, d) = (pick(&mut rng), pick(&mut rng), pick(&mut rng));
-            let o = if rng.next_u32() % 8 == 0 { plane } else { o };
+            let o = if rng.next_u32().is_multiple_of(8) { plane } else { o };
             let inv = 1.0 / d;
             for scale in [1.0, FAR_SCALE] {
                 let textbook = (plane - o) * (inv * scale);
