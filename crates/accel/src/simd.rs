@@ -34,8 +34,11 @@ pub(crate) fn octant(ray: &Ray) -> u32 {
 /// `(plane − o) · (1/d)` (negating both factors changes no bit of a product, and `o − plane`
 /// is exactly `−(plane − o)`), but with the node's row as the subtraction's second operand,
 /// which x86 can read straight from memory: no separate load per row. Only the sign of a zero
-/// distance (the origin on a plane) can differ, and no result sees it: the running maximum
-/// starts at `t_min ≥ 0` and keeps it on equal zeros, and the comparisons treat ±0 alike.
+/// distance (the origin on a plane) can differ. With `t_min ≥ 0` (every ray the renderer
+/// traces) nothing sees it: the running maximum starts at `t_min` and keeps it on equal
+/// zeros, and the comparisons treat ±0 alike. With a negative `t_min` it can change the order
+/// in which that node's children are visited, which decides only between primitives hit at
+/// exactly the same `t`.
 pub(crate) struct SlabRay {
     o: [f32; 3],
     /// `−1/d`.
