@@ -42,10 +42,9 @@
 //!
 //! # Traversal
 //! A fixed stack of `(child, meta, entry distance)` (seven entries per level, in three arrays;
-//! occlusion queries leave the distances unwritten).
-//! At an interior
-//! node the ray is tested against the eight child boxes at once (each plane's distance as
-//! `(o − plane)·(−1/d)`, the textbook value's bits with the row read as a memory operand): one 8-lane AVX pass on x86-64
+//! occlusion queries leave the distances unwritten). At an interior node the ray is tested
+//! against the eight child boxes at once (each plane's distance as `(o − plane)·(−1/d)`, the
+//! textbook value's bits with the row read as a memory operand): one 8-lane AVX pass on x86-64
 //! CPUs with AVX2 (detected at run time with `is_x86_feature_detected!`; the whole traversal
 //! loop is compiled again with `#[target_feature(enable = "avx2,popcnt")]`, once for each of
 //! the eight octants of ray directions, so that the rows of the near and far planes are
