@@ -12,7 +12,8 @@
 //   embree_native MESH.tris SET.rays [--reference SET.hits] [--occlusion] [--passes N] [--high]
 //
 // One tracing thread, single rays (rtcIntersect1 / rtcOccluded1, no packets or streams), as
-// embree_bench.py does; the scene and build are Embree's defaults (rtcNewDevice(NULL), a
+// embree_bench.py does; the scene and build are Embree's defaults (rtcNewDevice(NULL) unless
+// $EMBREE_CONFIG gives a device config such as "isa=avx2" to pick Embree's kernels, a
 // triangle geometry, default scene flags and build quality; --high: RTC_BUILD_QUALITY_HIGH,
 // Embree's builder with spatial splits, the peer of `pathtracer bench --bvh sbvh`) and the
 // build time is rtcCommitScene alone. Each pass copies fresh rays in untimed (Embree overwrites tfar and
@@ -26,6 +27,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <vector>
 
@@ -52,7 +54,7 @@ int main(int argc, char** argv) {
     const float* tf = in.tris;
     const float* rf = in.rays;
 
-    RTCDevice device = rtcNewDevice(nullptr);
+    RTCDevice device = rtcNewDevice(std::getenv("EMBREE_CONFIG"));
     if (!device) { std::fprintf(stderr, "rtcNewDevice failed (error %d)\n", (int)rtcGetDeviceError(nullptr)); return 1; }
     rtcSetDeviceErrorFunction(device, on_error, nullptr);
     long version = (long)rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_VERSION);
