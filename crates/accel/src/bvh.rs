@@ -684,14 +684,15 @@ impl Bvh {
                     // caller runs only on CPUs with AVX2; the pushes get the lanes they ask for.
                     let (mask, t, entered) = unsafe { slab.hit8_avx2::<OCT>(n, t_min, t_max) };
                     if mask != 0 {
-                        (child, meta) = if ANY {
-                            // No branch on whether one child was entered or more (a coin
-                            // toss on incoherent rays): the stores of the rest serve one too.
-                            unsafe { push_rest_avx2(n, mask, &mut stack) }
-                        } else if mask & (mask - 1) == 0 {
-                            // One child hit: descend.
+                        (child, meta) = if mask & (mask - 1) == 0 {
+                            // One child hit: descend (for occlusion too: cheaper than the
+                            // compressing push, and on incoherent rays no slower for its
+                            // coin-toss branch; see the README, 2026-12-25).
                             let i = mask.trailing_zeros() as usize;
                             (n.child[i], n.meta[i])
+                        } else if ANY {
+                            // Any hit will do: the rest in lane order, no sorting.
+                            unsafe { push_rest_avx2(n, mask, &mut stack) }
                         } else if mask.count_ones() == 2 {
                             unsafe { push_two_avx2(n, mask, t, &mut stack) }
                         } else {

@@ -395,8 +395,8 @@ mod tests {
             assert_eq!(first_a, first_b, "mask {mask:08b} t {t:?}");
             assert_eq!(drain(&mut a), drain(&mut b), "mask {mask:08b} t {t:?}");
 
-            // Occlusion's AVX2 push also takes a single child (the traversal does not tell one
-            // child from several there): a mask with one of its bits.
+            // Occlusion's AVX2 push also takes a single child (its contract, though the
+            // traversal now descends into a lone child without it): a mask with one bit.
             let single = 1 << (round % 8);
             for mask in [mask, single] {
                 let (mut a, mut b) = (Stack::new(), Stack::new());
