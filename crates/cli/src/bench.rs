@@ -4,7 +4,7 @@ use crate::mesh_input;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use pathtracer_accel::rayset::{self, HitRecord, NO_HIT};
-use pathtracer_accel::{Bvh, Shape};
+use pathtracer_accel::{Bvh, Shape, SimdPath};
 use pathtracer_math::Ray;
 use rayon::prelude::*;
 use std::path::PathBuf;
@@ -38,8 +38,46 @@ pub struct BenchArgs {
     /// Print one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
+    /// The traversal kernels: the best this CPU has, or one path named for a comparison (every
+    /// path returns the same hits); a path this CPU cannot run is an error.
+    #[arg(long, value_enum, default_value_t = SimdChoice::Auto)]
+    pub simd: SimdChoice,
     #[command(flatten)]
     pub bvh: BvhArgs,
+}
+
+/// `--simd`: which of the traversal's SIMD paths ([`SimdPath`]) the queries run on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SimdChoice {
+    /// The best path this CPU supports ([`SimdPath::detect`]).
+    Auto,
+    /// SSE2 (x86-64) or portable scalar code.
+    Baseline,
+    /// AVX2 kernels.
+    Avx2,
+    /// AVX-512 kernels.
+    Avx512,
+}
+
+impl SimdChoice {
+    /// The path asked for (`None`: whatever the build chose).
+    fn path(self) -> Option<SimdPath> {
+        match self {
+            Self::Auto => None,
+            Self::Baseline => Some(SimdPath::Baseline),
+            Self::Avx2 => Some(SimdPath::Avx2),
+            Self::Avx512 => Some(SimdPath::Avx512),
+        }
+    }
+}
+
+/// The command-line name of `path`.
+fn simd_name(path: SimdPath) -> &'static str {
+    match path {
+        SimdPath::Baseline => "baseline",
+        SimdPath::Avx2 => "avx2",
+        SimdPath::Avx512 => "avx512",
+    }
 }
 
 /// Traces every ray into its record of `out` (as long as `rays`).
@@ -100,8 +138,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let rays = rayset::read_rays(&args.rays)?;
     let shapes: Vec<Shape> = mesh.tris.iter().map(|t| Shape::Triangle(*t)).collect();
     let t0 = Instant::now();
-    let bvh = Bvh::build(&shapes, &args.bvh.options());
+    let mut bvh = Bvh::build(&shapes, &args.bvh.options());
     let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+    if let Some(path) = args.simd.path()
+        && !bvh.set_simd_path(path)
+    {
+        bail!("--simd {}: this CPU cannot run that path (it has {})", simd_name(path), simd_name(SimdPath::detect()));
+    }
+    let simd = simd_name(bvh.simd_path());
 
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build().context("cannot start threads")?;
     let mut times = Vec::with_capacity(args.passes);
@@ -133,7 +177,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let query = if args.occlusion { "occlusion" } else { "closest" };
     let hit_count = hits.iter().filter(|h| h.prim != NO_HIT).count();
     println!(
-        "{}: {} triangles, BVH {:?} built in {build_ms:.1} ms; {} {query} rays ({} hit), {} thread(s): {mrays:.2} Mrays/s (median of {} passes, {:.1} ms)",
+        "{}: {} triangles, BVH {:?} built in {build_ms:.1} ms; {} {query} rays ({} hit), {} thread(s), {simd} kernels: {mrays:.2} Mrays/s (median of {} passes, {:.1} ms)",
         args.mesh.display(),
         mesh.tris.len(),
         args.bvh.bvh,
@@ -173,7 +217,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.json {
         let esc = |s: String| s.replace('\\', "\\\\").replace('"', "\\\"");
         println!(
-            "{{\"mesh\":\"{}\",\"triangles\":{},\"build_ms\":{build_ms:.3},\"rays\":{},\"query\":\"{query}\",\"threads\":{},\"mrays_per_s\":{mrays:.4}{}{}}}",
+            "{{\"mesh\":\"{}\",\"triangles\":{},\"build_ms\":{build_ms:.3},\"rays\":{},\"query\":\"{query}\",\"threads\":{},\"simd\":\"{simd}\",\"mrays_per_s\":{mrays:.4}{}{}}}",
             esc(args.mesh.display().to_string()),
             mesh.tris.len(),
             rays.len(),

@@ -752,3 +752,66 @@ fn info_reports_the_tree_and_its_costs() {
         assert!((mem[0] - mem[1] - mem[2]).abs() <= 0.11 && mem[0] < 200.0, "{text}");
     }
 }
+
+/// `bench --simd` runs the queries on the path asked for (every path the CPU has gives the
+/// same hits, byte for byte), says which in its JSON, and refuses a path the CPU lacks.
+#[test]
+fn bench_runs_on_the_simd_path_asked_for() {
+    let dir = tmp_dir("bench-simd");
+    let sets = dir.join("sets");
+    let out = pathtracer(&dir, &["rays", "--mesh", cornell().as_str(), "--out", sets.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let tris = std::fs::read_dir(&sets)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "tris"))
+        .expect("a .tris file");
+    let supported = |name: &str| match name {
+        "baseline" => true,
+        #[cfg(target_arch = "x86_64")]
+        "avx2" => std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt"),
+        #[cfg(target_arch = "x86_64")]
+        "avx512" => {
+            use std::is_x86_feature_detected as has;
+            has!("avx2")
+                && has!("popcnt")
+                && has!("avx512f")
+                && has!("avx512vl")
+                && has!("avx512bw")
+                && has!("avx512dq")
+                && has!("bmi1")
+                && has!("bmi2")
+                && has!("lzcnt")
+        }
+        _ => false,
+    };
+    for (set, occlusion) in [("diffuse", false), ("shadow", true)] {
+        let mut first: Option<Vec<u8>> = None;
+        for simd in ["baseline", "avx2", "avx512", "auto"] {
+            let hits = dir.join(format!("{set}-{simd}.hits"));
+            let rays = sets.join(format!("{set}.rays"));
+            let mut args = vec!["bench", "--mesh", tris.to_str().unwrap(), "--rays", rays.to_str().unwrap()];
+            args.extend(["--simd", simd, "--passes", "1", "--json", "--hits", hits.to_str().unwrap()]);
+            if occlusion {
+                args.push("--occlusion");
+            }
+            let out = pathtracer(&dir, &args);
+            if simd != "auto" && !supported(simd) {
+                let stderr = assert_fails(&out, &["--simd", simd, "cannot run"]);
+                assert!(!hits.exists(), "{stderr}");
+                continue;
+            }
+            assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            let json = stdout.lines().last().unwrap();
+            if simd != "auto" {
+                assert!(json.contains(&format!("\"simd\":\"{simd}\"")), "{json}");
+            }
+            let bytes = std::fs::read(&hits).unwrap();
+            match &first {
+                None => first = Some(bytes),
+                Some(f) => assert!(f == &bytes, "{set}: --simd {simd} gives other hits than the baseline"),
+            }
+        }
+    }
+}
