@@ -134,16 +134,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.threads == 0 || args.passes == 0 {
         bail!("--threads and --passes must be at least 1");
     }
+    if let Some(path) = args.simd.path()
+        && !path.is_supported()
+    {
+        bail!("--simd {}: this CPU cannot run that path (it has {})", simd_name(path), simd_name(SimdPath::detect()));
+    }
     let mesh = mesh_input::load(&args.mesh)?;
     let rays = rayset::read_rays(&args.rays)?;
     let shapes: Vec<Shape> = mesh.tris.iter().map(|t| Shape::Triangle(*t)).collect();
     let t0 = Instant::now();
     let mut bvh = Bvh::build(&shapes, &args.bvh.options());
     let build_ms = t0.elapsed().as_secs_f64() * 1e3;
-    if let Some(path) = args.simd.path()
-        && !bvh.set_simd_path(path)
-    {
-        bail!("--simd {}: this CPU cannot run that path (it has {})", simd_name(path), simd_name(SimdPath::detect()));
+    if let Some(path) = args.simd.path() {
+        // Checked before the inputs are read, so this cannot fail here.
+        let ok = bvh.set_simd_path(path);
+        debug_assert!(ok);
     }
     let simd = simd_name(bvh.simd_path());
 
