@@ -118,6 +118,13 @@ pub fn encode_srgb8(linear: f32) -> u8 {
     (v * 255.0 + 0.5) as u8
 }
 
+/// How every EXR file is encoded: the exr crate's fast lossless choice (RLE in 64×64 tiles),
+/// with the tiles stored in increasing order. In its default, unspecified order the crate's
+/// parallel compression stores the tiles as they finish, so the same image gave other bytes from
+/// run to run (the pixels the same); sorted, equal images give equal files.
+pub(crate) const EXR_ENCODING: exr::prelude::Encoding =
+    exr::prelude::Encoding { line_order: exr::prelude::LineOrder::Increasing, ..exr::prelude::Encoding::FAST_LOSSLESS };
+
 /// Writes `image` to `path` in the format its extension names.
 ///
 /// # Errors
@@ -132,12 +139,14 @@ pub fn write_image(image: &Image, path: &Path) -> Result<(), FilmError> {
             })
         }
         OutputFormat::Exr => {
+            use exr::prelude::*;
             let w = image.width as usize;
-            exr::prelude::write_rgb_file(path, w, image.height as usize, |x, y| {
-                let p = image.pixels[y * w + x];
+            let pixels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+                let p = image.pixels[pos.y() * w + pos.x()];
                 (p.x, p.y, p.z)
-            })
-            .map_err(|e| match e {
+            });
+            let layer = Layer::new((w, image.height as usize), LayerAttributes::default(), EXR_ENCODING, pixels);
+            exr::image::Image::from_layer(layer).write().to_file(path).map_err(|e| match e {
                 exr::error::Error::Io(source) => FilmError::Io { path: path.to_path_buf(), source },
                 other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
             })
@@ -188,8 +197,7 @@ pub fn write_exr_layers(path: &Path, layers: &[(&str, &Image)]) -> Result<(), Fi
             channels.push(AnyChannel::new(full.as_str(), FlatSamples::F32(img.pixels.iter().map(|p| p[k]).collect())));
         }
     }
-    let layer =
-        Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels.into()));
+    let layer = Layer::new((w, h), LayerAttributes::default(), EXR_ENCODING, AnyChannels::sort(channels.into()));
     exr::image::Image::from_layer(layer).write().to_file(path).map_err(|e| match e {
         exr::error::Error::Io(source) => FilmError::Io { path: path.to_path_buf(), source },
         other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },

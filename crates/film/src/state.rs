@@ -411,7 +411,7 @@ impl FilmState {
     /// See [`FilmError`].
     pub fn write_exr(&self, path: &Path, shown: Option<&Image>, extra: &[(&str, &Image)]) -> Result<(), FilmError> {
         use exr::prelude::{
-            AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Layer, LayerAttributes, WritableImage,
+            AnyChannel, AnyChannels, AttributeValue, FlatSamples, Layer, LayerAttributes, WritableImage,
         };
         let (w, h) = (self.width as usize, self.height as usize);
         let mean = self.image();
@@ -463,7 +463,7 @@ impl FilmState {
         }
         let mut attrs = LayerAttributes::default();
         attrs.other.insert(exr_text(ATTR_STATE), AttributeValue::Text(exr_text(&state)));
-        let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, AnyChannels::sort(channels.into()));
+        let layer = Layer::new((w, h), attrs, crate::output::EXR_ENCODING, AnyChannels::sort(channels.into()));
         let tmp = path.with_file_name(format!(
             ".{}.{}.tmp",
             path.file_name().map_or_else(|| "film".into(), |n| n.to_string_lossy().into_owned()),
@@ -688,6 +688,39 @@ mod tests {
         f.write_exr(&p, Some(&shown), &[]).unwrap();
         let g = FilmState::read_exr(&p).unwrap();
         assert!((g.pixels[4].mean() - f.pixels[4].mean()).abs().max_element() < 1e-6);
+    }
+
+    /// Every EXR writer stores its tiles in increasing order, so equal images give equal bytes:
+    /// the header says so, and four writes of an image of 20 tiles are the same file (with the
+    /// exr crate's default order, tiles compressed in parallel were stored as they finished).
+    #[test]
+    fn equal_images_give_equal_exr_files() {
+        let (w, h) = (300, 200);
+        let mut film = FilmState::new(w, h, [0, 0, w, h], 1, false);
+        film.open_range(0, 1);
+        for (i, p) in film.pixels.iter_mut().enumerate() {
+            let v = (i % 97) as f32 * 0.25;
+            p.add(Vec3::new(v, 1.0 - v, 0.5 * v), v);
+        }
+        let image = film.image();
+        type Writer<'a> = &'a dyn Fn(&std::path::Path);
+        let writers: [(&str, Writer); 3] = [
+            ("state", &|p| film.write_exr(p, None, &[]).unwrap()),
+            ("image", &|p| crate::write_image(&image, p).unwrap()),
+            ("layers", &|p| crate::write_exr_layers(p, &[("", &image), ("extra", &image)]).unwrap()),
+        ];
+        for (name, write) in writers {
+            let files: Vec<Vec<u8>> = (0..4)
+                .map(|k| {
+                    let p = tmp(&format!("equal-{name}-{k}.exr"));
+                    write(&p);
+                    let meta = exr::meta::MetaData::read_from_file(&p, false).unwrap();
+                    assert_eq!(meta.headers[0].line_order, exr::meta::attribute::LineOrder::Increasing, "{name}");
+                    std::fs::read(&p).unwrap()
+                })
+                .collect();
+            assert!(files.iter().all(|f| f == &files[0]), "{name}: equal images, other bytes");
+        }
     }
 
     #[test]
