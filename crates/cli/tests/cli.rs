@@ -766,24 +766,14 @@ fn bench_runs_on_the_simd_path_asked_for() {
         .map(|e| e.unwrap().path())
         .find(|p| p.extension().is_some_and(|x| x == "tris"))
         .expect("a .tris file");
-    let supported = |name: &str| match name {
-        "baseline" => true,
-        #[cfg(target_arch = "x86_64")]
-        "avx2" => std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt"),
-        #[cfg(target_arch = "x86_64")]
-        "avx512" => {
-            use std::is_x86_feature_detected as has;
-            has!("avx2")
-                && has!("popcnt")
-                && has!("avx512f")
-                && has!("avx512vl")
-                && has!("avx512bw")
-                && has!("avx512dq")
-                && has!("bmi1")
-                && has!("bmi2")
-                && has!("lzcnt")
+    let supported = |name: &str| {
+        use pathtracer_accel::SimdPath;
+        match name {
+            "baseline" => SimdPath::Baseline.is_supported(),
+            "avx2" => SimdPath::Avx2.is_supported(),
+            "avx512" => SimdPath::Avx512.is_supported(),
+            _ => false,
         }
-        _ => false,
     };
     for (set, occlusion) in [("diffuse", false), ("shadow", true)] {
         let mut first: Option<Vec<u8>> = None;
