@@ -125,6 +125,22 @@ pub fn encode_srgb8(linear: f32) -> u8 {
 pub(crate) const EXR_ENCODING: exr::prelude::Encoding =
     exr::prelude::Encoding { line_order: exr::prelude::LineOrder::Increasing, ..exr::prelude::Encoding::FAST_LOSSLESS };
 
+/// An EXR encoder's error as a [`FilmError`] naming `path`.
+fn exr_error(path: &Path) -> impl Fn(exr::error::Error) -> FilmError + '_ {
+    move |e| match e {
+        exr::error::Error::Io(source) => FilmError::Io { path: path.to_path_buf(), source },
+        other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
+    }
+}
+
+/// A PNG encoder's error as a [`FilmError`] naming `path`.
+fn png_error(path: &Path) -> impl Fn(image::ImageError) -> FilmError + '_ {
+    move |e| match e {
+        image::ImageError::IoError(source) => FilmError::Io { path: path.to_path_buf(), source },
+        other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
+    }
+}
+
 /// Writes `image` to `path` in the format its extension names.
 ///
 /// # Errors
@@ -133,10 +149,7 @@ pub fn write_image(image: &Image, path: &Path) -> Result<(), FilmError> {
     match OutputFormat::from_path(path)? {
         OutputFormat::Png => {
             let bytes: Vec<u8> = image.pixels.iter().flat_map(|p| p.to_array().map(encode_srgb8)).collect();
-            image::save_buffer(path, &bytes, image.width, image.height, image::ColorType::Rgb8).map_err(|e| match e {
-                image::ImageError::IoError(source) => FilmError::Io { path: path.to_path_buf(), source },
-                other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
-            })
+            image::save_buffer(path, &bytes, image.width, image.height, image::ColorType::Rgb8).map_err(png_error(path))
         }
         OutputFormat::Exr => {
             use exr::prelude::*;
@@ -146,10 +159,7 @@ pub fn write_image(image: &Image, path: &Path) -> Result<(), FilmError> {
                 (p.x, p.y, p.z)
             });
             let layer = Layer::new((w, image.height as usize), LayerAttributes::default(), EXR_ENCODING, pixels);
-            exr::image::Image::from_layer(layer).write().to_file(path).map_err(|e| match e {
-                exr::error::Error::Io(source) => FilmError::Io { path: path.to_path_buf(), source },
-                other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
-            })
+            exr::image::Image::from_layer(layer).write().to_file(path).map_err(exr_error(path))
         }
     }
 }
@@ -170,10 +180,7 @@ pub fn rate_colour(rate: f32) -> [u8; 3] {
 /// See [`FilmError`].
 pub fn write_rate_map(path: &Path, width: u32, height: u32, counts: &[u32], max: u32) -> Result<(), FilmError> {
     let bytes: Vec<u8> = counts.iter().flat_map(|&n| rate_colour(n as f32 / max.max(1) as f32)).collect();
-    image::save_buffer(path, &bytes, width, height, image::ColorType::Rgb8).map_err(|e| match e {
-        image::ImageError::IoError(source) => FilmError::Io { path: path.to_path_buf(), source },
-        other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
-    })
+    image::save_buffer(path, &bytes, width, height, image::ColorType::Rgb8).map_err(png_error(path))
 }
 
 /// Writes several images of one size into one OpenEXR file (linear f32), as the layers of a
@@ -198,10 +205,7 @@ pub fn write_exr_layers(path: &Path, layers: &[(&str, &Image)]) -> Result<(), Fi
         }
     }
     let layer = Layer::new((w, h), LayerAttributes::default(), EXR_ENCODING, AnyChannels::sort(channels.into()));
-    exr::image::Image::from_layer(layer).write().to_file(path).map_err(|e| match e {
-        exr::error::Error::Io(source) => FilmError::Io { path: path.to_path_buf(), source },
-        other => FilmError::Encode { path: path.to_path_buf(), message: other.to_string() },
-    })
+    exr::image::Image::from_layer(layer).write().to_file(path).map_err(exr_error(path))
 }
 
 #[cfg(test)]
