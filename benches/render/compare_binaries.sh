@@ -25,8 +25,10 @@ out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 : >"$out/old.times"; : >"$out/new.times"
 run() {
-  local v=$1 bin=$old extra=()
-  [ "$v" = new ] && { bin=$new; extra=("$@"); extra=("${extra[@]:1}"); }
+  local v=$1 bin=$old
+  shift
+  local extra=("$@")
+  [ "$v" = new ] && bin=$new
   /usr/bin/time -o "$out/time" -f "%e %U" "${pin[@]}" "$bin" "$scene" -s "${SPP:-64}" -l 1 -m 5 \
     -r "${res[@]}" -t "${THREADS:-2}" "${extra[@]}" -f "$out/$v.exr" >/dev/null 2>&1
   read -r w u <"$out/time"
