@@ -35,8 +35,8 @@ const PARALLEL_SPLIT: usize = 4096;
 
 /// Cost of one traversal step and of one primitive test in the binary SAH (relative units).
 ///
-/// `C_TRAV` only decides when a range that fits in a leaf (at most `max_leaf_size`
-/// primitives) becomes one; the plane chosen does not depend on it. It must stay below about
+/// `C_TRAV` only decides when a range that fits in a leaf (at most [`BINARY_LEAF_SIZE`] and
+/// `max_leaf_size` primitives) becomes one; the plane chosen does not depend on it. It must stay below about
 /// 2.6, or the split of a range whose children are much smaller than itself loses to a leaf:
 /// with `C_TRAV = 3`, the right wall and the ceiling of a Cornell box (two triangles each; the
 /// range's box is the whole scene, its children's are two faces) cost
@@ -879,20 +879,50 @@ fn build_serial(cfg: &Builder, refs: &mut [PrimRef], base: usize, depth: usize, 
     }
 }
 
+/// The most primitives in a leaf of the binary tree (fewer when [`BuildOptions::max_leaf_size`]
+/// is smaller). The collapse merges binary leaves into the 8-wide tree's leaves of up to
+/// `max_leaf_size` where its cost model finds that cheaper. Letting the binary SAH make leaves
+/// of up to eight instead (it prices each primitive of a leaf alike) put the Cornell box's six
+/// wall triangles into one leaf at the root, which every ray tested: CBbunny's shadow rays took
+/// 1.5× the time.
+const BINARY_LEAF_SIZE: usize = 4;
+
 /// Cost of testing the eight child boxes of one 8-wide node, in the collapse's cost model
 /// (the binary build has its own constants). Tuned on the ray sets of `benches/embree` under
 /// callgrind: from 0.6 to 1 the trees hardly change; at 2 the Cornell box's walls join the
 /// bunny's leaves and CBbunny's shadow rays cost 1.5×.
 pub(crate) const NODE_COST: f32 = 1.0;
-/// Cost of one group of up to four triangles of a leaf (one four-lane watertight test).
+/// Cost of a group of up to four triangles of a leaf (one four-lane watertight test; a group of
+/// [`GROUP`](crate::bvh::GROUP) with at most four lanes used takes that test on every path).
 const LEAF_GROUP_COST: f32 = 1.0;
+/// Cost of a group of five to eight triangles (one eight-lane test on the AVX2 and AVX-512
+/// paths, two four-lane tests on the baseline path). More than the four-lane test's: its loads
+/// span twice the bytes. At 1.2 the Cornell box's walls in CBbunny became one leaf at the root,
+/// which every ray tested (shadow rays: +41 % instructions under callgrind); at 1.0 and 1.5 the
+/// meshes' ray sets cost the same instructions within 1 %.
+const LEAF_WIDE_GROUP_COST: f32 = 1.5;
+/// A leaf of more than four primitives is made only where its box's surface area is at most
+/// this many times that of the largest binary leaf it merges. The SAH prices a leaf by the
+/// chance that a ray from outside enters its box; rays that start inside a room enter the box
+/// of a leaf made of its walls every time, but those of the walls apart only where they end.
+/// Without this bound the four walls of the structure tests' room (two triangles each, boxes
+/// of 0.3 of the room's area) became one leaf of the room's whole area, and the primitives
+/// tested per ray tripled (2.8 → 9.7); the meshes' wide leaves, whose binary leaves overlap,
+/// stay within it.
+const WIDE_LEAF_SPREAD: f32 = 2.0;
 /// Cost of each primitive of a leaf on top of its group's (so that of two leaves of equal
 /// cost otherwise the one with fewer primitives wins).
 const LEAF_PRIM_COST: f32 = 0.05;
 
 /// The collapse's cost of a leaf of `count` primitives, per unit of relative area.
 pub(crate) fn leaf_cost(count: u32) -> f32 {
-    LEAF_GROUP_COST * count.div_ceil(4) as f32 + LEAF_PRIM_COST * count as f32
+    let group = crate::bvh::GROUP as u32;
+    let group_cost = |lanes: u32| match lanes {
+        0 => 0.0,
+        1..=4 => LEAF_GROUP_COST,
+        _ => LEAF_WIDE_GROUP_COST,
+    };
+    (count / group) as f32 * LEAF_WIDE_GROUP_COST + group_cost(count % group) + LEAF_PRIM_COST * count as f32
 }
 
 /// How the collapse represents a binary subtree given `i` slots of an 8-wide node.
@@ -935,10 +965,12 @@ impl Choice {
 /// The SAH-optimal collapse of the binary tree into 8-wide nodes (the dynamic program of
 /// Ylitie, Karras and Laine 2017, §3.1). For every binary node and every number of slots `i`
 /// in `1..=8` it finds the least expected cost of the node's subtree when it may
-/// fill `i` slots of its 8-wide parent: one leaf of all its primitives (if they fit in one),
-/// one interior node, or its two children sharing the slots. A cost is a surface area times
-/// [`NODE_COST`] per 8-wide node, and [`LEAF_GROUP_COST`] per group of four primitives plus
-/// [`LEAF_PRIM_COST`] per primitive for a leaf. So binary subtrees of a few primitives become
+/// fill `i` slots of its 8-wide parent: one leaf of all its primitives (if they fit in one and,
+/// for more than four, its box is within [`WIDE_LEAF_SPREAD`] of its binary leaves'), one
+/// interior node, or its two children sharing the slots. A cost is a surface area times
+/// [`NODE_COST`] per 8-wide node, and for a leaf [`LEAF_GROUP_COST`] or
+/// [`LEAF_WIDE_GROUP_COST`] per group of up to four or eight primitives ([`leaf_cost`]) plus
+/// [`LEAF_PRIM_COST`] per primitive. So binary subtrees of a few primitives become
 /// one leaf, and 8-wide nodes fill their slots where that pays: on the dragon the greedy
 /// collapse of earlier versions (open the largest child until there are eight) made 10,691
 /// nodes of 4.3 children on average, this one 6,830 of 6.0.
@@ -968,9 +1000,18 @@ struct SubtreeCost {
     cost: [f32; WIDTH],
     /// `nodes[i − 1]`: the 8-wide nodes the subtree emits when it fills `i` slots as planned.
     nodes: [u32; WIDTH],
+    /// The subtree's primitives: the first in the leaf order, and how many.
+    start: u32,
+    /// The largest surface area of its binary leaves.
+    leaf_area: f32,
     count: u32,
     slots: u8,
 }
+
+/// Whether the primitives `start .. start + count` of the leaf order may form one leaf: with
+/// spatial splits, not when two of them are pieces of one primitive (the leaf would test it
+/// twice).
+type Mergeable<'a> = &'a (dyn Fn(u32, u32) -> bool + Sync);
 
 /// Binary subtrees whose part of the node array (gaps included) holds at least this many
 /// entries have their halves planned in parallel.
@@ -980,13 +1021,20 @@ const PARALLEL_PLAN: usize = 4096;
 /// `choice`, both starting at its root). For subtrees of at least [`PARALLEL_EMIT`] entries,
 /// `emitted[0]` is set to the number of 8-wide nodes the subtree emits as an interior node
 /// (`emitted` is indexed like `bin`; the other entries are not written).
-fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], emitted: &mut [u32], max_leaf: usize) -> SubtreeCost {
+fn plan(
+    bin: &[BinaryNode],
+    choice: &mut [[u8; WIDTH]],
+    emitted: &mut [u32],
+    max_leaf: usize,
+    mergeable: Mergeable,
+) -> SubtreeCost {
     let node = &bin[0];
     let area = node.bounds().surface_area();
     if node.is_leaf() {
         let count = u32::from(node.count);
         choice[0][0] = Choice::Leaf.encode();
-        return SubtreeCost { cost: [area * leaf_cost(count); WIDTH], nodes: [0; WIDTH], count, slots: 1 };
+        let cost = [area * leaf_cost(count); WIDTH];
+        return SubtreeCost { cost, nodes: [0; WIDTH], start: node.offset, leaf_area: area, count, slots: 1 };
     }
     let second = node.offset as usize;
     let (own, rest) = choice.split_at_mut(1);
@@ -995,9 +1043,12 @@ fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], emitted: &mut [u32], max
     let (e_left, e_right) = e_rest.split_at_mut(second - 1);
     let (b_left, b_right) = (&bin[1..second], &bin[second..]);
     let (left, right) = if bin.len() >= PARALLEL_PLAN {
-        rayon::join(|| plan(b_left, c_left, e_left, max_leaf), || plan(b_right, c_right, e_right, max_leaf))
+        rayon::join(
+            || plan(b_left, c_left, e_left, max_leaf, mergeable),
+            || plan(b_right, c_right, e_right, max_leaf, mergeable),
+        )
     } else {
-        (plan(b_left, c_left, e_left, max_leaf), plan(b_right, c_right, e_right, max_leaf))
+        (plan(b_left, c_left, e_left, max_leaf, mergeable), plan(b_right, c_right, e_right, max_leaf, mergeable))
     };
     let (cl, cr) = (left.cost, right.cost);
     // `split[j]`: the best sharing of `j + 1` slots between the children. A subtree of `m`
@@ -1020,7 +1071,9 @@ fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], emitted: &mut [u32], max
     // `8 − k`, of which it uses what it can).
     let all = split[slots - 1];
     let (mut best, mut how) = (area * NODE_COST + all.0, Choice::Interior(all.1));
-    if count as usize <= max_leaf {
+    let leaf_area = left.leaf_area.max(right.leaf_area);
+    let fits = count <= 4 || area <= WIDE_LEAF_SPREAD * leaf_area;
+    if count as usize <= max_leaf && fits && mergeable(left.start, count) {
         let leaf = area * leaf_cost(count);
         if leaf <= best {
             (best, how) = (leaf, Choice::Leaf);
@@ -1048,16 +1101,16 @@ fn plan(bin: &[BinaryNode], choice: &mut [[u8; WIDTH]], emitted: &mut [u32], max
     if bin.len() >= PARALLEL_EMIT {
         own_emitted[0] = nodes[0];
     }
-    SubtreeCost { cost, nodes, count, slots: slots as u8 }
+    SubtreeCost { cost, nodes, start: left.start, leaf_area, count, slots: slots as u8 }
 }
 
 impl<'a> Collapse<'a> {
-    fn new(bin: &'a [BinaryNode], max_leaf: usize) -> Collapse<'a> {
+    fn new(bin: &'a [BinaryNode], max_leaf: usize, mergeable: Mergeable) -> Collapse<'a> {
         let mut choice = vec![[0u8; WIDTH]; bin.len()];
         advise_huge_pages(&mut choice);
         // Zeroed and written at a few entries only, so its pages are mostly never touched.
         let mut emitted = vec![0u32; bin.len()];
-        let root = plan(bin, &mut choice, &mut emitted, max_leaf);
+        let root = plan(bin, &mut choice, &mut emitted, max_leaf, mergeable);
         Collapse {
             bin,
             choice,
@@ -1207,9 +1260,10 @@ impl Collapse<'_> {
 fn collapse(
     bin: &[BinaryNode],
     max_leaf: usize,
+    mergeable: Mergeable,
     make_leaf: impl Fn(usize, usize) -> bool + Sync,
 ) -> (Vec<Node>, (u32, u32)) {
-    let plan = Collapse::new(bin, max_leaf);
+    let plan = Collapse::new(bin, max_leaf, mergeable);
     let slot = |b: usize| -> (u32, u32) {
         if plan.choice(b, 1) == Choice::Leaf {
             let (start, count) = plan.range(b);
@@ -1313,7 +1367,7 @@ fn build_binary(shapes: &[Shape], opts: &BuildOptions) -> Option<(Vec<PrimRef>, 
         return None;
     }
     let cfg = Builder {
-        max_leaf: opts.max_leaf_size.clamp(1, MAX_LEAF_SIZE),
+        max_leaf: opts.max_leaf_size.clamp(1, BINARY_LEAF_SIZE),
         split: opts.split,
         bins: opts.buckets.clamp(2, 256),
         scratch: Bins::new(0),
@@ -1385,17 +1439,24 @@ pub(crate) fn build(shapes: &[Shape], opts: &BuildOptions) -> Bvh {
         prims.set_len(n);
         prim_ids.set_len(n);
     }
-    // Each leaf's records are laid out for the four-lane test when the collapse makes the
-    // leaf, inside its parallel emission.
+    // Each leaf's records are laid out for the leaf tests when the collapse makes the leaf,
+    // inside its parallel emission.
     let records = LeafRecords(prims.as_mut_ptr(), n);
-    let (nodes, root) = collapse(&bin, max_leaf, |start, count| {
+    // With spatial splits a primitive may have references in several binary leaves; no leaf
+    // of the collapse holds two of them.
+    let distinct = |start: u32, count: u32| {
+        let ids = &refs[start as usize..(start + count) as usize];
+        ids.iter().enumerate().all(|(k, r)| ids[..k].iter().all(|q| q.index() != r.index()))
+    };
+    let mergeable: Mergeable = if opts.split == SplitMethod::Sbvh { &distinct } else { &|_, _| true };
+    let (nodes, root) = collapse(&bin, max_leaf, mergeable, |start, count| {
         // SAFETY: `prims` outlives the collapse and is not otherwise touched during it. The
         // collapse calls this once for each leaf it makes, and the leaves' ranges are
         // disjoint (each primitive is in exactly one leaf, which the structure tests check),
         // so no two calls, on whatever threads, reach the same records.
         let leaf = unsafe { records.leaf(start, count) };
         let spheres = leaf.iter().any(is_sphere);
-        // Leaves of triangles only take the layout of the four-lane test.
+        // Leaves of triangles only take the layout of the SIMD leaf tests.
         if !spheres {
             to_soa(leaf);
         }
@@ -1507,11 +1568,11 @@ mod tests {
             let opts = BuildOptions { max_leaf_size: 1 + round % 4, ..BuildOptions::default() };
             let (_, bin, _) = build_binary(&shapes, &opts).unwrap();
             for max_leaf in [1, 4, 8] {
-                let plan = Collapse::new(&bin, max_leaf);
+                let plan = Collapse::new(&bin, max_leaf, &|_, _| true);
                 let want = brute_slot(&bin, 0, max_leaf);
                 let got = plan.root_cost;
                 assert!((got - want).abs() <= 1e-5 * want, "round {round}, leaves ≤ {max_leaf}: {got} vs {want}");
-                let (nodes, root) = collapse(&bin, max_leaf, |_, _| false);
+                let (nodes, root) = collapse(&bin, max_leaf, &|_, _| true, |_, _| false);
                 interior_roots += usize::from(root.1 == META_INTERIOR);
                 let emitted = tree_cost(&nodes, root, area(&bin, 0));
                 assert!((emitted - want).abs() <= 1e-5 * want, "round {round}: emitted {emitted} vs {want}");
@@ -1533,7 +1594,7 @@ mod tests {
             .collect();
         let opts = BuildOptions::default();
         let (_, bin, _) = build_binary(&shapes, &opts).unwrap();
-        let want = Collapse::new(&bin, opts.max_leaf_size).root_cost / area(&bin, 0);
+        let want = Collapse::new(&bin, opts.max_leaf_size, &|_, _| true).root_cost / area(&bin, 0);
         let got = Bvh::build(&shapes, &opts).stats().collapse_cost;
         assert!((got - want).abs() <= 1e-4 * want, "{got} vs {want}");
     }

@@ -49,10 +49,13 @@ pub struct BuildOptions {
     /// this is binned with `max(count, 4)` bins (never more than `buckets`). Ignored by
     /// [`SplitMethod::Midpoint`].
     pub buckets: usize,
-    /// Most primitives in one leaf (default 4; clamped to `1..=`[`MAX_LEAF_SIZE`]). A range of
-    /// more primitives is always split. A range of at most this many becomes a leaf with
-    /// [`SplitMethod::Midpoint`], and with [`SplitMethod::Sah`] when the SAH says a leaf is
-    /// no more expensive than the best split.
+    /// Most primitives in one leaf (default 8; clamped to `1..=`[`MAX_LEAF_SIZE`]). The binary
+    /// tree that the builder makes first has leaves of at most `min(max_leaf_size, 4)`: a
+    /// range of more primitives is always split, and one of at most that many becomes a leaf
+    /// with [`SplitMethod::Midpoint`], and with [`SplitMethod::Sah`] when the SAH says a leaf
+    /// is no more expensive than the best split. Its collapse into the 8-wide tree merges
+    /// binary subtrees into leaves of up to `max_leaf_size` where its cost model finds that
+    /// cheaper (a leaf of five to eight triangles is one eight-lane test on the AVX2 paths).
     pub max_leaf_size: usize,
 }
 
@@ -61,7 +64,7 @@ pub const MAX_LEAF_SIZE: usize = 16;
 
 impl Default for BuildOptions {
     fn default() -> Self {
-        Self { split: SplitMethod::Sah, buckets: 16, max_leaf_size: 4 }
+        Self { split: SplitMethod::Sah, buckets: 16, max_leaf_size: 8 }
     }
 }
 
@@ -119,7 +122,8 @@ pub struct BvhStats {
     pub sah_cost: f32,
     /// The cost the builder's collapse into 8-wide nodes minimises, with its weights: 1 per
     /// 8-wide node, and per leaf 1 for each group of up to four primitives (one four-lane
-    /// test) plus 0.05 per primitive, each times the node's area relative to the root's (0 for
+    /// test) and 1.5 for each of five to eight (one eight-lane test), plus 0.05 per
+    /// primitive, each times the node's area relative to the root's (0 for
     /// an empty tree). The binary tree before the collapse is built with the binned SAH's
     /// own weights (`C_trav = 2`, `C_isect = 1` per binary node, in `build.rs`).
     pub collapse_cost: f32,
@@ -232,19 +236,29 @@ impl Node {
 /// sees bit-identical inputs to [`intersect_triangle`](crate::intersect_triangle).
 pub(crate) type Prim = [f32; 9];
 
+/// Triangles per group of a leaf's layout ([`soa_offset`]): one eight-lane watertight test on
+/// the AVX2 and AVX-512 paths, two four-lane ones on the baseline path.
+pub(crate) const GROUP: usize = 8;
+
+/// Floats that a group's row loads may read past the leaf's last float: a row of `m` lanes is
+/// read with one load of [`GROUP`] floats. The padding record after the last leaf holds them.
+pub(crate) const LEAF_OVERREAD: usize = GROUP - 1;
+const _: () = assert!(LEAF_OVERREAD <= 9, "the padding record must cover the row loads");
+
 /// Where coordinate `a` of vertex `v` of triangle `i` lies among the `9 × count` floats of a
-/// leaf of `count` triangles (no spheres): the triangles form groups of four (the last one
-/// `m = count mod 4` if that is not 0), each group nine rows of `m` floats, one per lane,
-/// axis by axis (`v0.x, v1.x, v2.x, v0.y, …, v2.z`: the three rows of an axis are adjacent, so
-/// the test, which reads the axes in a per-ray order, finds them from one offset per axis).
-/// So the four-lane test loads each row with one
-/// unaligned load (the lanes past `m` read the next floats and are ignored), with no
-/// transposition; one record of padding after the last leaf keeps those loads inside the array.
+/// leaf of `count` triangles (no spheres): the triangles form groups of [`GROUP`] (the last
+/// one `m = count mod GROUP` if that is not 0), each group nine rows of `m` floats, one per
+/// lane, axis by axis (`v0.x, v1.x, v2.x, v0.y, …, v2.z`: the three rows of an axis are
+/// adjacent, so the test, which reads the axes in a per-ray order, finds them from one offset
+/// per axis). So the eight-lane test loads each row with one unaligned load (the lanes past
+/// `m` read the next floats and are ignored), and the four-lane test each half of a row with
+/// one, with no transposition; one record of padding after the last leaf keeps those loads
+/// inside the array ([`LEAF_OVERREAD`]).
 #[inline(always)]
 pub(crate) fn soa_offset(count: usize, i: usize, v: usize, a: usize) -> usize {
-    let g = i / 4;
-    let m = (count - 4 * g).min(4);
-    36 * g + (3 * a + v) * m + i % 4
+    let g = i / GROUP;
+    let m = (count - GROUP * g).min(GROUP);
+    9 * GROUP * g + (3 * a + v) * m + i % GROUP
 }
 
 /// The vertices of triangle `i` of a leaf of `count` triangles laid out by [`soa_offset`]
@@ -257,9 +271,9 @@ pub(crate) fn soa_verts(leaf: &[f32], count: usize, i: usize) -> [[f32; 3]; 3] {
 /// Rewrites the records of a leaf of triangles (at most [`MAX_LEAF_SIZE`]) from one record
 /// per triangle into the layout of [`soa_offset`].
 ///
-/// Group by group: group `g` (of `m` triangles) is records `4g ..` of the leaf before and
-/// floats `36g .. 36g + 9m` after, so each group is transposed within its own records (a full
-/// group with constant bounds, which the compiler unrolls).
+/// Group by group: group `g` (of `m` triangles) is records `GROUP·g ..` of the leaf before and
+/// floats `9·GROUP·g .. 9·GROUP·g + 9m` after, so each group is transposed within its own
+/// records (with constant bounds, which the compiler unrolls).
 pub(crate) fn to_soa(leaf: &mut [Prim]) {
     debug_assert!(leaf.len() <= MAX_LEAF_SIZE);
     #[inline(always)]
@@ -274,8 +288,13 @@ pub(crate) fn to_soa(leaf: &mut [Prim]) {
             }
         }
     }
-    for recs in leaf.chunks_mut(4) {
+    const _: () = assert!(GROUP == 8, "one arm per group size below");
+    for recs in leaf.chunks_mut(GROUP) {
         match recs.len() {
+            8 => group::<8>(recs),
+            7 => group::<7>(recs),
+            6 => group::<6>(recs),
+            5 => group::<5>(recs),
             4 => group::<4>(recs),
             3 => group::<3>(recs),
             2 => group::<2>(recs),
@@ -725,17 +744,23 @@ impl Bvh {
                     counters.prims += count as u64;
                 }
                 if meta & META_SPHERES == 0 {
-                    // The leaf's floats and the three after them that its last group's loads
-                    // may read (the padding record guarantees them).
+                    // The leaf's floats and the `LEAF_OVERREAD` after them that its last
+                    // group's loads may read (the padding record guarantees them).
                     let flat = self.prims.as_flattened();
-                    debug_assert!(9 * (start + count) + 3 <= flat.len());
+                    debug_assert!(9 * (start + count) + LEAF_OVERREAD <= flat.len());
                     // SAFETY: the build writes leaf ranges inside `prims` and one padding
-                    // record after the last leaf, so the range and its three extra floats lie
+                    // record after the last leaf, so the range and its extra floats lie
                     // inside (checked in debug builds; `Bvh`'s fields are private to this crate,
                     // so no tree from elsewhere gets here).
-                    let leaf = unsafe { flat.get_unchecked(9 * start..9 * (start + count) + 3) };
+                    let leaf = unsafe { flat.get_unchecked(9 * start..9 * (start + count) + LEAF_OVERREAD) };
                     #[cfg(target_arch = "x86_64")]
-                    let hit = w4.leaf::<ANY>(&wt, leaf, count, t_min, t_max);
+                    let hit = if AVX2 && count > 4 {
+                        // SAFETY: `AVX2` is set only on the path of `traverse_avx2`, which the
+                        // caller runs only on CPUs with AVX2, and compiled with it enabled.
+                        unsafe { crate::leaf::leaf8::<ANY>(&w4, &wt, leaf, count, t_min, t_max) }
+                    } else {
+                        w4.leaf::<ANY>(&wt, leaf, count, t_min, t_max)
+                    };
                     #[cfg(not(target_arch = "x86_64"))]
                     let hit = leaf_scalar::<ANY>(&wt, leaf, count, 0..count, t_min, t_max);
                     if let Some((t, i, u, v)) = hit {

@@ -30,15 +30,17 @@
 //!   such a `(child, meta)` pair, next to the scene bounds).
 //! - **Primitives**: packed in leaf order, 36 bytes each, every coordinate exactly as given (so
 //!   the watertight test sees the same inputs as [`intersect_triangle`] and returns
-//!   bit-identical hits). A leaf of triangles only is stored for the four-lane leaf test: in
-//!   groups of four triangles, each group as nine rows (`v0.x`, `v1.x`, `v2.x`, `v0.y`, … `v2.z`) of one float
-//!   per triangle, so each row is one load with no transposition. A leaf holding a sphere keeps
+//!   bit-identical hits). A leaf of triangles only is stored for the SIMD leaf tests: in
+//!   groups of eight triangles, each group as nine rows (`v0.x`, `v1.x`, `v2.x`, `v0.y`, …
+//!   `v2.z`) of one float per triangle, so each row is one load with no transposition (one
+//!   eight-lane load on the AVX2 paths for a group of five to eight, one four-lane load per
+//!   half of a row otherwise). A leaf holding a sphere keeps
 //!   one record per primitive: a triangle's three vertices, or a sphere as centre, radius and a
 //!   NaN marker. One record of padding follows the last leaf. A `u32` map back to the input
 //!   indices is read once per query, for the final hit. With the default options the dragon
-//!   (100k triangles) takes about 57.5 bytes per triangle in all: ~17.5 for nodes, 36 + 4 for
-//!   primitives and ids (the greedy collapse of earlier versions left the nodes near the
-//!   leaves half empty: ~27 for nodes, 67 in all).
+//!   (100k triangles) takes about 52.8 bytes per triangle in all: ~12.8 for nodes, 36 + 4 for
+//!   primitives and ids (with leaves of at most four, 17.5 for nodes; the greedy collapse of
+//!   earlier versions left the nodes near the leaves half empty: ~27 for nodes, 67 in all).
 //!
 //! # Traversal
 //! A fixed stack of `(child, meta, entry distance)` (seven entries per level, in three arrays;
@@ -63,9 +65,12 @@
 //! do no sorting at all (descend into the first child entered, push the others, no distance
 //! check on pop) and stop at the first hit.
 //!
-//! A leaf of triangles is tested four triangles at a time (SSE on x86-64): each row of a group
-//! is one load into a structure-of-arrays register and the watertight test runs on four lanes with the scalar test's operations in the same order, so `t`, `u`,
-//! `v` are bit-identical to [`intersect_triangle`]'s. A group in which some edge function is
+//! A leaf of triangles is tested a group at a time: eight triangles with AVX2 (a group of five
+//! to eight on the AVX2 and AVX-512 paths), four with SSE (smaller groups, and every group on
+//! the baseline path, as two halves). Each row of a group is one load into a
+//! structure-of-arrays register and the watertight test runs on the lanes with the scalar
+//! test's operations in the same order, so `t`, `u`, `v` are bit-identical to
+//! [`intersect_triangle`]'s. A group in which some edge function is
 //! exactly zero (a ray through an edge or a vertex) is redone with the scalar test and its
 //! `f64` re-evaluation, keeping the test watertight. Leaves holding spheres, and every leaf off
 //! x86-64, use the scalar tests one primitive at a time. The SIMD and scalar leaf tests are
@@ -91,10 +96,14 @@
 //! nodes by the dynamic program of Ylitie, Karras and Laine (2017): for every binary node and
 //! every number of slots from one to eight, the least SAH cost of its subtree (a leaf of all its
 //! primitives when they fit in one, an 8-wide node, or its children sharing the slots), so nodes
-//! fill their slots where that pays and small subtrees become one leaf. The nodes are then
+//! fill their slots where that pays and small subtrees become one leaf. The binary leaves hold
+//! at most four primitives; the collapse merges them into leaves of up to
+//! [`BuildOptions::max_leaf_size`] (default 8), pricing a group of five to eight at 1.5 times
+//! one of four, and only where the leaf's box is at most twice its largest binary leaf's (so
+//! the walls of a room do not become one leaf that every ray in it tests). The nodes are then
 //! emitted depth first, large subtrees in parallel (the program also counts the nodes each
 //! subtree emits, so each gets its own part of the array), and each leaf's records are laid
-//! out for the four-lane test as the emission makes the leaf. The build's large arrays ask the
+//! out for the leaf tests as the emission makes the leaf. The build's large arrays ask the
 //! OS for transparent huge pages before they are first written (fewer page faults).
 //! Nothing in the build depends on the number of threads: the tree is the same on any.
 //!

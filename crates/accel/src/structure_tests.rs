@@ -434,8 +434,9 @@ fn soa_layout_round_trips() {
     }
 }
 
-/// The four-lane leaf test and the scalar loop agree bit for bit (hit, index, `t`, `u`, `v`),
-/// for closest and any hits, on leaves of 1 to 16 triangles; lattice coordinates make edge
+/// The four-lane and (where the CPU has AVX2) eight-lane leaf tests and the scalar loop agree
+/// bit for bit (hit, index, `t`, `u`, `v`), for closest and any hits, on leaves of 1 to 16
+/// triangles; lattice coordinates make edge
 /// functions exactly zero (the scalar fallback) and rays hit shared edges and vertices.
 #[cfg(target_arch = "x86_64")]
 #[test]
@@ -445,7 +446,7 @@ fn simd_leaf_test_matches_scalar() {
     use crate::triangle::WatertightRay;
     let mut rng = Pcg32::new(11, 7);
     let lattice = |rng: &mut Pcg32| (rng.next_f32() * 8.0).floor() * 0.25 - 1.0;
-    let (mut hits, mut zero_paths) = (0, 0);
+    let (mut hits, mut zero_paths, mut avx2_checked) = (0, 0, 0);
     for round in 0..40_000 {
         let fine = round % 2 == 0;
         let coord = |rng: &mut Pcg32| if fine { rng.next_f32() * 2.0 - 1.0 } else { lattice(rng) };
@@ -478,12 +479,24 @@ fn simd_leaf_test_matches_scalar() {
                 want = Some((t, i, u, v));
             }
         }
-        // The leaf layout, followed by three floats of padding (zeros: lanes past the end
-        // must be ignored even where their edge functions come out exactly zero).
+        // The leaf layout, followed by the floats of padding the loads may read (zeros: lanes
+        // past the end must be ignored even where their edge functions come out exactly zero).
         let mut soa = prims.clone();
         to_soa(&mut soa[..count]);
         let mut leaf = soa.as_flattened().to_vec();
-        leaf.extend([0.0; 3]);
+        leaf.extend([0.0; crate::bvh::LEAF_OVERREAD]);
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            let (closest, any) = unsafe {
+                (
+                    crate::leaf::leaf8::<false>(&w4, &wt, &leaf, count, 0.0, t_max),
+                    crate::leaf::leaf8::<true>(&w4, &wt, &leaf, count, 0.0, t_max),
+                )
+            };
+            assert_eq!(bits(closest), bits(want), "{ray:?} {prims:?}");
+            assert_eq!(any.is_some(), want.is_some());
+            avx2_checked += 1;
+        }
         assert_eq!(bits(leaf_scalar::<false>(&wt, &leaf, count, 0..count, 0.0, t_max)), bits(want));
         assert_eq!(bits(w4.leaf::<false>(&wt, &leaf, count, 0.0, t_max)), bits(want), "{ray:?} {prims:?}");
         assert_eq!(w4.leaf::<true>(&wt, &leaf, count, 0.0, t_max).is_some(), want.is_some());
@@ -492,6 +505,7 @@ fn simd_leaf_test_matches_scalar() {
         zero_paths += usize::from(!fine && want.is_some());
     }
     assert!(hits > 2_000 && zero_paths > 800, "{hits} hits, {zero_paths} on the lattice");
+    println!("eight-lane test checked on {avx2_checked} rays");
 }
 
 /// A fingerprint of the whole tree: nodes (boxes, children, metadata), the primitive order
@@ -517,14 +531,23 @@ fn fingerprint(bvh: &Bvh) -> u64 {
 /// The builder's speed work must not change the tree it builds (and so the traversal order
 /// and the image): the SAH tree of a fixed soup, large enough for the parallel binning of
 /// the top levels, is pinned. A deliberate change of the builder updates the constants (and
-/// says why in its commit); the midpoint tree is pinned too.
+/// says why in its commit); the midpoint tree is pinned too. So are both at leaf size 4, the
+/// default until the leaves of five to eight triangles (2026-12-25), whose trees that change
+/// left as they were.
 #[test]
 fn built_trees_are_pinned() {
     let shapes = soup(2024, 40_000);
-    let sah = Bvh::build(&shapes, &BuildOptions::default());
-    let mid = Bvh::build(&shapes, &BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() });
-    let got = (fingerprint(&sah), fingerprint(&mid));
-    assert_eq!(got, (0x170f_d751_8b7e_781b, 0xfff6_91b9_7ef8_31b2), "fingerprints {got:#x?}");
+    let pinned = |max_leaf_size: usize| {
+        let opts = BuildOptions { max_leaf_size, ..BuildOptions::default() };
+        let sah = Bvh::build(&shapes, &opts);
+        let mid = Bvh::build(&shapes, &BuildOptions { split: SplitMethod::Midpoint, ..opts });
+        (fingerprint(&sah), fingerprint(&mid))
+    };
+    assert_eq!(BuildOptions::default().max_leaf_size, 8);
+    let got = pinned(8);
+    assert_eq!(got, (0x4077_cc73_55ae_178e, 0xf4fb_f1d3_7c60_6b7e), "fingerprints {got:#x?}");
+    let got = pinned(4);
+    assert_eq!(got, (0x170f_d751_8b7e_781b, 0xfff6_91b9_7ef8_31b2), "fingerprints at leaf size 4 {got:#x?}");
 }
 
 /// The tree does not depend on how many threads build it: the parallel parts (references,
@@ -581,7 +604,7 @@ fn spatial_splits_pay_on_long_thin_triangles() {
     let sbvh_opts = BuildOptions { split: SplitMethod::Sbvh, ..BuildOptions::default() };
     let sah = Bvh::build(&shapes, &BuildOptions::default());
     let sbvh = Bvh::build(&shapes, &sbvh_opts);
-    check(&shapes, &sbvh, 4, SplitMethod::Sbvh);
+    check(&shapes, &sbvh, sbvh_opts.max_leaf_size, SplitMethod::Sbvh);
     let (a, b) = (sah.stats(), sbvh.stats());
     let (wa, wb) = (work_per_ray(&sah, 20_000), work_per_ray(&sbvh, 20_000));
     eprintln!("SAH: cost {} work {wa}; SBVH: cost {} work {wb}, {} references", a.sah_cost, b.sah_cost, b.prims);
@@ -600,7 +623,7 @@ fn spatial_splits_pay_on_long_thin_triangles() {
     // Small compact triangles: few references are cut.
     let compact = soup(8, 3000);
     let c = Bvh::build(&compact, &sbvh_opts);
-    check(&compact, &c, 4, SplitMethod::Sbvh);
+    check(&compact, &c, sbvh_opts.max_leaf_size, SplitMethod::Sbvh);
     let valid = compact.iter().filter(|s| s.is_valid()).count();
     assert!(c.len() < valid + valid / 5, "{} references of {valid}", c.len());
 }
@@ -619,5 +642,8 @@ fn spatial_split_trees_are_pinned_and_do_not_depend_on_the_thread_count() {
     let one = build(1);
     assert_eq!(build(2), one);
     assert_eq!(build(3), one);
-    assert_eq!(one, 0xb2ef_4521_6ffa_651e, "fingerprint {one:#x}");
+    assert_eq!(one, 0x75b1_68c2_9994_8fb0, "fingerprint {one:#x}");
+    // At leaf size 4, the tree of before the leaves of five to eight triangles.
+    let four = Bvh::build(&shapes, &BuildOptions { max_leaf_size: 4, ..opts });
+    assert_eq!(fingerprint(&four), 0xb2ef_4521_6ffa_651e, "fingerprint at leaf size 4 {:#x}", fingerprint(&four));
 }

@@ -24,7 +24,7 @@ pub struct BvhArgs {
     #[arg(long = "bvh-buckets", value_name = "B", default_value_t = 16, value_parser = clap::value_parser!(u32).range(2..=256))]
     pub buckets: u32,
     /// Most primitives per leaf.
-    #[arg(long = "bvh-leaf-size", value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=8))]
+    #[arg(long = "bvh-leaf-size", value_name = "N", default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=8))]
     pub leaf_size: u32,
 }
 

@@ -66,7 +66,7 @@ pub fn run(args: &InfoArgs) -> Result<()> {
     outln!(out, "SAH cost    {:.3} (C_trav = 1, C_isect = 1, relative to the root's area)", s.sah_cost);
     outln!(
         out,
-        "build cost  {:.3} (the collapse's weights: 1 per 8-wide node; a leaf 1 per group of 4 + 0.05 per primitive)",
+        "build cost  {:.3} (the collapse's weights: 1 per 8-wide node; a leaf 1 per group of up to 4, 1.5 per group of 5 to 8, + 0.05 per primitive)",
         s.collapse_cost
     );
     let per = |b: usize| b as f64 / prims.max(1) as f64;
