@@ -348,6 +348,21 @@ fn sah_beats_midpoint_on_a_mesh_in_a_room() {
     }
 }
 
+/// The default leaf size lets the collapse make leaves of five to eight triangles on a fine
+/// mesh (one eight-lane test each), so the tree has fewer nodes than at leaf size 4, while the
+/// room's walls stay apart (`sah_beats_midpoint_on_a_mesh_in_a_room`).
+#[test]
+fn fine_meshes_get_wide_leaves() {
+    let shapes = sphere_in_room(60, 120);
+    let wide = Bvh::build(&shapes, &BuildOptions::default());
+    let four = Bvh::build(&shapes, &BuildOptions { max_leaf_size: 4, ..BuildOptions::default() });
+    let (w, f) = (wide.stats(), four.stats());
+    let count_wide = |h: &[usize]| h[5..].iter().sum::<usize>();
+    assert_eq!(count_wide(&f.leaf_size_histogram), 0);
+    assert!(count_wide(&w.leaf_size_histogram) * 20 > w.leaves, "{:?}", w.leaf_size_histogram);
+    assert!(w.interior_nodes < f.interior_nodes, "{} nodes vs {}", w.interior_nodes, f.interior_nodes);
+}
+
 /// The SSE box test, the AVX2 one (where the CPU has it) and the portable one agree bit for
 /// bit, including on slab planes, with zero direction components and on unused (inverted)
 /// slots.
