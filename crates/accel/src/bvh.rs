@@ -240,9 +240,11 @@ pub(crate) type Prim = [f32; 9];
 /// the AVX2 and AVX-512 paths, two four-lane ones on the baseline path.
 pub(crate) const GROUP: usize = 8;
 
-/// Floats that a group's row loads may read past the leaf's last float: a row of `m` lanes is
-/// read with one load of [`GROUP`] floats. The padding record after the last leaf holds them.
-pub(crate) const LEAF_OVERREAD: usize = GROUP - 1;
+/// Floats that a group's row loads may read past the leaf's last float: a row of five to eight
+/// lanes is read with one load of eight floats (the AVX2 paths), and a row of at most four, or
+/// each half of a row (the four-lane test), with one of four, so no load ends more than three
+/// floats past its row. The padding record after the last leaf holds them.
+pub(crate) const LEAF_OVERREAD: usize = 3;
 const _: () = assert!(LEAF_OVERREAD <= 9, "the padding record must cover the row loads");
 
 /// Where coordinate `a` of vertex `v` of triangle `i` lies among the `9 × count` floats of a
@@ -250,10 +252,11 @@ const _: () = assert!(LEAF_OVERREAD <= 9, "the padding record must cover the row
 /// one `m = count mod GROUP` if that is not 0), each group nine rows of `m` floats, one per
 /// lane, axis by axis (`v0.x, v1.x, v2.x, v0.y, …, v2.z`: the three rows of an axis are
 /// adjacent, so the test, which reads the axes in a per-ray order, finds them from one offset
-/// per axis). So the eight-lane test loads each row with one unaligned load (the lanes past
-/// `m` read the next floats and are ignored), and the four-lane test each half of a row with
-/// one, with no transposition; one record of padding after the last leaf keeps those loads
-/// inside the array ([`LEAF_OVERREAD`]).
+/// per axis). So the eight-lane test loads each row of a group of five to eight with one
+/// unaligned load (the lanes past `m` read the next floats and are ignored), and the four-lane
+/// test each row of a smaller group, or each half of a row, with one, with no transposition;
+/// one record of padding after the last leaf keeps those loads inside the array
+/// ([`LEAF_OVERREAD`]).
 #[inline(always)]
 pub(crate) fn soa_offset(count: usize, i: usize, v: usize, a: usize) -> usize {
     let g = i / GROUP;

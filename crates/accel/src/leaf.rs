@@ -298,8 +298,8 @@ pub(crate) unsafe fn leaf8<const ANY: bool>(
         }
         let valid = (1u32 << m) - 1;
         // SAFETY: the group's rows start at `soa_offset(count, start, v, k)` and hold `m`
-        // floats; each load reads eight, at most `LEAF_OVERREAD` past the leaf's last float,
-        // which `leaf` holds (see `Woop4::leaf`); the caller guarantees AVX2.
+        // floats, five or more; each load reads eight, at most three past the group's last
+        // float, which `leaf` holds (`LEAF_OVERREAD`); the caller guarantees AVX2.
         let (mask, t, u, v) = unsafe {
             let group = leaf.as_ptr().add(9 * start);
             let axis = |k3: usize| group.add(k3 * m);
