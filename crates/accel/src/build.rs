@@ -36,8 +36,8 @@ const PARALLEL_SPLIT: usize = 4096;
 /// Cost of one traversal step and of one primitive test in the binary SAH (relative units).
 ///
 /// `C_TRAV` only decides when a range that fits in a leaf (at most [`BINARY_LEAF_SIZE`] and
-/// `max_leaf_size` primitives) becomes one; the plane chosen does not depend on it. It must stay below about
-/// 2.6, or the split of a range whose children are much smaller than itself loses to a leaf:
+/// `max_leaf_size` primitives) becomes one; the plane chosen does not depend on it. It must
+/// stay below about 2.6, or the split of a range whose children are much smaller than itself loses to a leaf:
 /// with `C_TRAV = 3`, the right wall and the ceiling of a Cornell box (two triangles each; the
 /// range's box is the whole scene, its children's are two faces) cost
 /// `3 + (0.3·2 + 0.4·2) = 4.4 > 4` split, so they became one leaf that every ray tested, and
@@ -897,9 +897,10 @@ pub(crate) const NODE_COST: f32 = 1.0;
 const LEAF_GROUP_COST: f32 = 1.0;
 /// Cost of a group of five to eight triangles (one eight-lane test on the AVX2 and AVX-512
 /// paths, two four-lane tests on the baseline path). More than the four-lane test's: its loads
-/// span twice the bytes. At 1.2 the Cornell box's walls in CBbunny became one leaf at the root,
-/// which every ray tested (shadow rays: +41 % instructions under callgrind); at 1.0 and 1.5 the
-/// meshes' ray sets cost the same instructions within 1 %.
+/// span twice the bytes. With the bound [`WIDE_LEAF_SPREAD`], 1.0, 1.2 and 1.5 give the
+/// benchmark ray sets the same instructions within 1 % under callgrind; without it, at 1.2 the
+/// Cornell box's walls in CBbunny became one leaf at the root, which every ray tested (shadow
+/// rays: +41 % instructions).
 const LEAF_WIDE_GROUP_COST: f32 = 1.5;
 /// A leaf of more than four primitives is made only where its box's surface area is at most
 /// this many times that of the largest binary leaf it merges. The SAH prices a leaf by the
@@ -1518,11 +1519,25 @@ mod tests {
         out
     }
 
+    /// The largest surface area of the binary leaves below `b`.
+    fn largest_leaf(bin: &[BinaryNode], b: usize) -> f32 {
+        if bin[b].is_leaf() {
+            return area(bin, b);
+        }
+        largest_leaf(bin, b + 1).max(largest_leaf(bin, b + bin[b].offset as usize))
+    }
+
     /// The least cost of the subtree of `b` in one slot, by trying every frontier of its
     /// children for its 8-wide node (exponential; small trees only).
     fn brute_slot(bin: &[BinaryNode], b: usize, max_leaf: usize) -> f32 {
         let n = count(bin, b);
-        let leaf = if bin[b].is_leaf() || n <= max_leaf { area(bin, b) * leaf_cost(n as u32) } else { f32::INFINITY };
+        // A leaf of more than four only within the spread of its largest binary leaf.
+        let fits = n <= 4 || area(bin, b) <= WIDE_LEAF_SPREAD * largest_leaf(bin, b);
+        let leaf = if bin[b].is_leaf() || (n <= max_leaf && fits) {
+            area(bin, b) * leaf_cost(n as u32)
+        } else {
+            f32::INFINITY
+        };
         if bin[b].is_leaf() {
             return leaf;
         }
