@@ -231,13 +231,14 @@ impl Node {
 ///
 /// In a leaf flagged [`META_SPHERES`] each record is one primitive: a triangle's three
 /// vertices `v0, v1, v2`, or a sphere as `[cx, cy, cz, r, NaN × 5]` (the NaN marks it). The
-/// records of a leaf of triangles only are laid out for the four-lane test instead (see
+/// records of a leaf of triangles only are laid out for the SIMD leaf tests instead (see
 /// [`soa_offset`]). Either way the coordinates are exactly as given, so the watertight test
 /// sees bit-identical inputs to [`intersect_triangle`](crate::intersect_triangle).
 pub(crate) type Prim = [f32; 9];
 
-/// Triangles per group of a leaf's layout ([`soa_offset`]): one eight-lane watertight test on
-/// the AVX2 and AVX-512 paths, two four-lane ones on the baseline path.
+/// Triangles per group of a leaf's layout ([`soa_offset`]): a group of five to eight is one
+/// eight-lane watertight test on the AVX2 and AVX-512 paths and two four-lane ones on the
+/// baseline path; a group of at most four is one four-lane test on every path.
 pub(crate) const GROUP: usize = 8;
 
 /// Floats that a group's row loads may read past the leaf's last float: a row of five to eight
