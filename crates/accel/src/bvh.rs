@@ -391,7 +391,8 @@ pub enum SimdPath {
     #[default]
     Baseline,
     /// x86-64 with AVX2 (and POPCNT, which every AVX2 CPU has): the eight child boxes in one
-    /// 8-lane AVX pass; the leaf test as in [`SimdPath::Baseline`] (VEX-encoded, no FMA).
+    /// 8-lane AVX pass; a leaf's group of five to eight triangles in one 8-lane test, smaller
+    /// groups in the 4-lane test of [`SimdPath::Baseline`] (VEX-encoded, no FMA).
     Avx2,
     /// x86-64 with AVX-512 (F, VL, BW and DQ, with BMI1, BMI2 and LZCNT, which every such CPU
     /// has): the [`SimdPath::Avx2`] kernel compiled again with those enabled, so that the
