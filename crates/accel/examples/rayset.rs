@@ -2,7 +2,12 @@
 //! file on one thread, printing the build time, throughput, work per ray and the agreement with
 //! a `.hits` reference.
 //!
-//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N] [--builds N] [--build-only] [--midpoint | --sbvh]`
+//! `cargo run --release -p pathtracer-accel --example rayset -- MESH.tris RAYS.rays [HITS.hits] [--occlusion] [--passes N] [--builds N] [--build-only] [--twice] [--midpoint | --sbvh]`
+//!
+//! `--twice` traces each ray twice in a row and counts both: the second trace finds the
+//! ray's nodes and triangles in the caches, so the throughput against a run without it shows
+//! how much of a trace is spent waiting for memory: with the throughputs `once` and `twice` in
+//! rays per second, a warm trace takes `2/twice − 1/once` seconds, a cold one `1/once`.
 //!
 //! Times are the process CPU time where available (Linux: `CLOCK_PROCESS_CPUTIME_ID`; with `RAYON_NUM_THREADS=1` that is one thread), so that
 //! the figures on a loaded, shared machine are not diluted by time slicing; else wall time.
@@ -38,6 +43,7 @@ fn now() -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let occlusion = args.iter().any(|a| a == "--occlusion");
+    let twice = args.iter().any(|a| a == "--twice");
     let opts = if args.iter().any(|a| a == "--midpoint") {
         BuildOptions { split: SplitMethod::Midpoint, ..BuildOptions::default() }
     } else if args.iter().any(|a| a == "--sbvh") {
@@ -96,18 +102,35 @@ fn main() {
     let mut count = 0usize;
     for _ in 0..passes {
         let t = now();
+        // `black_box` keeps the first of two traces of a ray from being merged with the second.
         count = if occlusion {
-            rays.iter().filter(|r| bvh.occluded(r)).count()
+            rays.iter()
+                .filter(|r| {
+                    if twice {
+                        std::hint::black_box(bvh.occluded(std::hint::black_box(r)));
+                    }
+                    bvh.occluded(r)
+                })
+                .count()
         } else {
-            rays.iter().filter(|r| bvh.intersect(r).is_some()).count()
+            rays.iter()
+                .filter(|r| {
+                    if twice {
+                        std::hint::black_box(bvh.intersect(std::hint::black_box(r)));
+                    }
+                    bvh.intersect(r).is_some()
+                })
+                .count()
         };
         times.push(now() - t);
     }
     times.sort_by(f64::total_cmp);
+    let traced = rays.len() * if twice { 2 } else { 1 };
     println!(
-        "{} rays, {count} hit: {:.2} Mrays/s (median of {passes})",
+        "{} rays{}, {count} hit: {:.2} Mrays/s (median of {passes})",
         rays.len(),
-        rays.len() as f64 / times[passes / 2] / 1e6
+        if twice { ", each traced twice" } else { "" },
+        traced as f64 / times[passes / 2] / 1e6
     );
     if let Some(h) = files.get(2) {
         let want: Vec<u32> =
