@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Renders CS184 scenes with our path tracer and with Mitsuba 3 (scalar_rgb and llvm_ad_rgb) at
-# the same settings, compares every image with the converged Mitsuba references in
+# Renders CS184 scenes with our path tracer, with Mitsuba 3 (scalar_rgb and llvm_ad_rgb) and
+# with Blender Cycles at the same settings, compares every image with the converged Mitsuba references in
 # shared/refs, and prints a Markdown table (time, samples/s, relMSE, block relMSE, ratios).
 #
 #   benches/mitsuba/run_comparison.sh [WORK_DIR]
@@ -34,6 +34,8 @@ OURS_VARIANTS=${OURS_VARIANTS:-"rr"}
 OURS_SAMPLERS=${OURS_SAMPLERS:-"cmj sobol zsobol stratified independent"}
 MITSUBA_SAMPLERS=${MITSUBA_SAMPLERS:-"independent multijitter ldsampler orthogonal"}
 WARMUP=${WARMUP:-1} # 1: the JIT variants render once untimed first (Dr.Jit kernel cache hot)
+CYCLES_BLENDER=${CYCLES_BLENDER:-blender}          # Blender Cycles (Debian: apt-get install blender)
+CYCLES_SAMPLERS=${CYCLES_SAMPLERS-"sobol pmj"}     # empty: no Cycles rows
 
 log() { printf '== %s\n' "$*" >&2; }
 now() { echo "${EPOCHREALTIME/,/.}"; }
@@ -90,6 +92,19 @@ if [[ " $MITSUBA_VARIANTS " == *" llvm_ad_rgb "* ]]; then
         fi
     fi
     [[ "$LLVM_NOTE" == "not available" ]] || log "llvm_ad_rgb works with $LLVM_NOTE"
+fi
+
+# --- Blender Cycles ----------------------------------------------------------------------------
+CYCLES_NOTE="not run"
+if [[ -n "$CYCLES_SAMPLERS" ]]; then
+    if command -v "$CYCLES_BLENDER" >/dev/null 2>&1; then
+        CYCLES_NOTE="$("$CYCLES_BLENDER" --version 2>/dev/null | head -n 1) ($(command -v "$CYCLES_BLENDER")), samplers $CYCLES_SAMPLERS"
+        log "Cycles: $CYCLES_NOTE"
+    else
+        log "no $CYCLES_BLENDER on PATH: Cycles skipped (Debian: apt-get install blender; or set CYCLES_BLENDER)"
+        CYCLES_SAMPLERS=""
+        CYCLES_NOTE="not available"
+    fi
 fi
 
 # --- our binary ----------------------------------------------------------------------------
@@ -195,6 +210,34 @@ if o.get("jit"):
 print(json.dumps(r))' "$logf.json" "$name" "mitsuba $variant $msmp" "$SPP" "$(elapsed "$t0" "$t1")" "$img" >>"$RESULTS"
     done
     done
+    # Blender Cycles: the same translation (cs184_to_cycles.py prepare, with this venv's numpy),
+    # rendered in a fresh Blender per sampler; diffuse scenes only (a scene it cannot translate
+    # is skipped with a note).
+    if [[ -n "$CYCLES_SAMPLERS" ]]; then
+        cdir=$WORK/cycles/$name
+        if "$PY" "$HERE/cs184_to_cycles.py" prepare "$scene" "$cdir" -r $WIDTH $HEIGHT \
+            >"$WORK/logs/${name}_cycles_prepare.log" 2>&1; then
+            for csmp in $CYCLES_SAMPLERS; do
+                img=$WORK/images/${name}_cycles_$csmp.exr
+                logf=$WORK/logs/${name}_cycles_$csmp.log
+                log "$name: cycles $csmp, $SPP spp"
+                t0=$(now)
+                "$CYCLES_BLENDER" -b --factory-startup --python-exit-code 1 --python "$HERE/cs184_to_cycles.py" -- \
+                    render "$cdir/scene.json" -o "$img" -s "$SPP" -m "$MAX_DEPTH" --seed "$SEED" -t "$THREADS" \
+                    --sampler "$csmp" --json >"$logf" 2>&1 || { tail -n 20 "$logf" >&2; exit 1; }
+                t1=$(now)
+                "$PY" -c '
+import json, sys
+o = json.loads([l for l in open(sys.argv[1]).read().splitlines() if l.startswith("{")][-1])
+print(json.dumps({"scene": sys.argv[2], "renderer": sys.argv[3], "spp": o["spp"], "width": o["width"],
+                  "height": o["height"], "threads": o["threads"], "wall_s": float(sys.argv[4]),
+                  "render_s": o["render_s"], "load_s": o["load_s"], "image": sys.argv[5]}))' \
+                    "$logf" "$name" "cycles $csmp" "$(elapsed "$t0" "$t1")" "$img" >>"$RESULTS"
+            done
+        else
+            log "$name: not translated for Cycles ($(tail -n 1 "$WORK/logs/${name}_cycles_prepare.log")); no Cycles rows"
+        fi
+    fi
     # The yardstick: the 64-spp Mitsuba render shipped with the references (no timing).
     if [[ -f "$REFS/${name}_m5_64spp.exr" ]]; then
         record scene="$name" renderer="reference 64 spp (refs/, other seed)" spp=64 width=$WIDTH \
@@ -207,8 +250,9 @@ MTS_VERSION=$("$PY" -c 'import mitsuba; print(mitsuba.__version__)')
 CPU=$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo 2>/dev/null | head -n 1)
 HEADER="Run $DATE on $(nproc) cores (${CPU:-unknown CPU}); load average (1, 5, 15 min) $LOAD_START at the start, $LOAD_END at the end.
 Ours: $BIN, built from $BUILT_FROM, -t $THREADS, samplers $OURS_SAMPLERS. Mitsuba $MTS_VERSION with $THREADS threads, samplers $MITSUBA_SAMPLERS (JIT variants warmed up: $WARMUP); llvm_ad_rgb: ${LLVM_NOTE:-not run}.
+Cycles: $CYCLES_NOTE; $THREADS threads, CPU, no adaptive sampling, denoising or clamping, box filter, max_bounces $((MAX_DEPTH > 0 ? MAX_DEPTH - 1 : 0)) (benches/mitsuba/cs184_to_cycles.py).
 $SPP spp, CS184 -m $MAX_DEPTH (Mitsuba max_depth $((MAX_DEPTH + 1))), ${WIDTH}x$HEIGHT; errors against $REFS/*_m5.exr.
-time = the whole process (wall clock, less Mitsuba's warm-up render); render = the render alone (ours: its \"render\" figure; Mitsuba: mi.render); samples/s = W·H·spp / render; render × relMSE = cost at equal error.
+time = the whole process (wall clock, less Mitsuba's warm-up render); render = the render alone (ours: its \"render\" figure; Mitsuba: mi.render; Cycles: Blender's render call, with its scene sync, BVH build and EXR write); samples/s = W·H·spp / render; render × relMSE = cost at equal error.
 
 "
 log "comparing"
