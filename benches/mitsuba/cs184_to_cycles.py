@@ -12,7 +12,8 @@ Two steps, so that Blender's own Python needs nothing beyond the standard librar
       render DIR/scene.json -o OUT.exr [-s 64] [-m 5] [--seed 0] [-t 2] [--sampler sobol] [--json]
       builds the scene in an empty Blender file and renders it with Cycles on the CPU.
 
-The Cycles settings: `-s` samples per pixel, no adaptive sampling, no denoising, no clamping
+The Cycles settings: `-s` samples per pixel, no adaptive sampling (`--adaptive T`: Cycles' own,
+with noise threshold T, at most `-s` samples), no denoising, no clamping
 (direct and indirect), no glossy filter, a box pixel filter one pixel wide, `--seed`, `-t`
 threads, `--sampler` Cycles' `sobol` (Sobol-Burley) or `pmj` (progressive multi-jitter, Blender
 3.4's default). CS184's `-m M` (M bounces: paths of up to M + 1 segments, Mitsuba's max_depth
@@ -249,7 +250,9 @@ def render(args):
     c = scene.cycles
     c.device = "CPU"
     c.samples = args.spp
-    c.use_adaptive_sampling = False
+    c.use_adaptive_sampling = args.adaptive is not None
+    if args.adaptive is not None:
+        c.adaptive_threshold = args.adaptive
     c.use_denoising = False
     c.sample_clamp_direct = 0.0
     c.sample_clamp_indirect = 0.0
@@ -287,6 +290,8 @@ def main(argv):
     pr.add_argument("--seed", type=int, default=0)
     pr.add_argument("-t", "--threads", type=int, default=2)
     pr.add_argument("--sampler", choices=("sobol", "pmj"), default="sobol")
+    pr.add_argument("--adaptive", type=float, default=None, metavar="THRESHOLD",
+                    help="Cycles' adaptive sampling with this noise threshold (its default 0.01), -s samples at most")
     pr.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     if args.cmd == "prepare":
