@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Renders CS184 scenes with our path tracer, with Mitsuba 3 (scalar_rgb and llvm_ad_rgb) and
-# with Blender Cycles at the same settings, compares every image with the converged Mitsuba references in
-# shared/refs, and prints a Markdown table (time, samples/s, relMSE, block relMSE, ratios).
+# with Blender Cycles (where `blender` is installed) at the same settings, compares every image
+# with the converged Mitsuba references in shared/refs, and prints a Markdown table (time,
+# samples/s, relMSE, block relMSE, ratios).
 #
 #   benches/mitsuba/run_comparison.sh [WORK_DIR]
 #
@@ -250,7 +251,7 @@ MTS_VERSION=$("$PY" -c 'import mitsuba; print(mitsuba.__version__)')
 CPU=$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo 2>/dev/null | head -n 1)
 HEADER="Run $DATE on $(nproc) cores (${CPU:-unknown CPU}); load average (1, 5, 15 min) $LOAD_START at the start, $LOAD_END at the end.
 Ours: $BIN, built from $BUILT_FROM, -t $THREADS, samplers $OURS_SAMPLERS. Mitsuba $MTS_VERSION with $THREADS threads, samplers $MITSUBA_SAMPLERS (JIT variants warmed up: $WARMUP); llvm_ad_rgb: ${LLVM_NOTE:-not run}.
-Cycles: $CYCLES_NOTE; $THREADS threads, CPU, no adaptive sampling, denoising or clamping, box filter, max_bounces $((MAX_DEPTH > 0 ? MAX_DEPTH - 1 : 0)) (benches/mitsuba/cs184_to_cycles.py).
+Cycles: $CYCLES_NOTE${CYCLES_SAMPLERS:+; $THREADS threads, CPU, no adaptive sampling, denoising or clamping, box filter, max_bounces $((MAX_DEPTH > 0 ? MAX_DEPTH - 1 : 0)) (benches/mitsuba/cs184_to_cycles.py)}.
 $SPP spp, CS184 -m $MAX_DEPTH (Mitsuba max_depth $((MAX_DEPTH + 1))), ${WIDTH}x$HEIGHT; errors against $REFS/*_m5.exr.
 time = the whole process (wall clock, less Mitsuba's warm-up render); render = the render alone (ours: its \"render\" figure; Mitsuba: mi.render; Cycles: Blender's render call, with its scene sync, BVH build and EXR write); samples/s = W·H·spp / render; render × relMSE = cost at equal error.
 
