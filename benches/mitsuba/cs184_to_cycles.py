@@ -9,7 +9,8 @@ Two steps, so that Blender's own Python needs nothing beyond the standard librar
       with area-weighted vertex normals, the one-sided CGL area light, the camera fitted as
       CS184 fits it), and writes DIR/scene.json and one binary file per mesh.
   blender -b --factory-startup --python-exit-code 1 --python cs184_to_cycles.py -- \\
-      render DIR/scene.json -o OUT.exr [-s 64] [-m 5] [--seed 0] [-t 2] [--sampler sobol] [--json]
+      render DIR/scene.json -o OUT.exr [-s 64] [-m 5] [--seed 0] [-t 2] [--sampler sobol]
+             [--envmap MAP] [--adaptive T] [--json]
       builds the scene in an empty Blender file and renders it with Cycles on the CPU.
 
 The Cycles settings: `-s` samples per pixel, no adaptive sampling (`--adaptive T`: Cycles' own,
@@ -21,7 +22,10 @@ M + 1) is Cycles' max_bounces M - 1 (Cycles counts the bounces after the first h
 kind of bounce. Materials: Cycles' Diffuse BSDF (roughness 0: Lambertian, two-sided like
 every Cycles BSDF); the area light is a quad with an Emission shader (strength 1: radiance =
 the CGL colour) on its front side and black behind. Spheres are Cycles point-cloud spheres
-(exact, as in ours and Mitsuba) made by a geometry-nodes Points node. The background is black.
+(exact, as in ours and Mitsuba) made by a geometry-nodes Points node. The background is black,
+or with `--envmap MAP` the lat-long map, looked up as ours looks it up: Cycles reads a map at
+u = 1/2 − atan2(b.y, b.x)/2π, v = 1 − acos(b.z)/π (Z up), ours at u = 1/2 + atan2(x, −z)/2π
+with Y up (the centre column along −Z, the top row up), so Cycles is given b = (−z, −x, y).
 
 `render` prints (with --json) one JSON line: the scene build time in Blender (`load_s`) and
 the render (`render_s`: Blender's render call, which includes Cycles' scene sync and BVH build
@@ -36,6 +40,11 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+
+# Blender looks lat-long maps up in a Z-up world; the scenes are Y-up. The direction Cycles'
+# environment texture gets, axis by axis: (axis of the scene's direction, sign); see the module
+# documentation.
+ENVMAP_AXES = (("Z", -1), ("X", -1), ("Y", 1))
 
 
 # --- prepare (outside Blender) ------------------------------------------------------------
@@ -180,6 +189,33 @@ def _sphere_object(bpy, name, center, radius, mat):
     return ob
 
 
+def _envmap(tree, background, path):
+    """The lat-long map `path` as the world, oriented as ours reads it (see ENVMAP_AXES)."""
+    import bpy
+
+    nodes, links = tree.nodes, tree.links
+    coords = nodes.new("ShaderNodeTexCoord")
+    split = nodes.new("ShaderNodeSeparateXYZ")
+    join = nodes.new("ShaderNodeCombineXYZ")
+    links.new(coords.outputs["Generated"], split.inputs["Vector"])
+    for axis, (src, sign) in zip("XYZ", ENVMAP_AXES):
+        if sign > 0:
+            links.new(split.outputs[src], join.inputs[axis])
+        else:
+            neg = nodes.new("ShaderNodeMath")
+            neg.operation = "MULTIPLY"
+            neg.inputs[1].default_value = -1.0
+            links.new(split.outputs[src], neg.inputs[0])
+            links.new(neg.outputs["Value"], join.inputs[axis])
+    tex = nodes.new("ShaderNodeTexEnvironment")
+    tex.image = bpy.data.images.load(path)
+    tex.projection = "EQUIRECTANGULAR"
+    tex.interpolation = "Linear"
+    links.new(join.outputs["Vector"], tex.inputs["Vector"])
+    links.new(tex.outputs["Color"], background.inputs["Color"])
+    background.inputs["Strength"].default_value = 1.0
+
+
 def _look_at(eye, target, up):
     from mathutils import Matrix, Vector
 
@@ -225,9 +261,13 @@ def render(args):
     cam.matrix_world = _look_at(d["camera"]["eye"], d["camera"]["target"], d["camera"]["up"])
     scene.camera = cam
 
-    world = bpy.data.worlds.new("black")
+    world = bpy.data.worlds.new("world")
     world.use_nodes = True
-    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    background = world.node_tree.nodes["Background"]
+    if args.envmap is None:
+        background.inputs["Strength"].default_value = 0.0
+    else:
+        _envmap(world.node_tree, background, os.path.abspath(args.envmap))
     scene.world = world
 
     r = scene.render
@@ -292,6 +332,7 @@ def main(argv):
     pr.add_argument("--sampler", choices=("sobol", "pmj"), default="sobol")
     pr.add_argument("--adaptive", type=float, default=None, metavar="THRESHOLD",
                     help="Cycles' adaptive sampling with this noise threshold (its default 0.01), -s samples at most")
+    pr.add_argument("--envmap", default=None, help="a lat-long map as the world, oriented as ours reads it")
     pr.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     if args.cmd == "prepare":

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Environment-map lighting against Mitsuba 3: renders a CS184 scene (default bunny_unlit.dae)
-# under lat-long maps with our path tracer and with Mitsuba llvm_ad_rgb at the same settings,
+# Environment-map lighting against Mitsuba 3 and Blender Cycles: renders a CS184 scene (default
+# bunny_unlit.dae) under lat-long maps with our path tracer, with Mitsuba llvm_ad_rgb and (where
+# `blender` is installed) with Cycles at the same settings,
 # and measures both against a converged reference that Mitsuba renders itself (cached), on the
 # pixels whose camera rays all hit a surface (a coverage mask Mitsuba renders, cached).
 #
@@ -32,6 +33,8 @@ SEED=${SEED:-0}
 # Mitsuba's sampler for its 64-spp render: its best at this count in run_comparison.sh (ours
 # runs with its default, cmj). The references use Mitsuba's independent sampler.
 MITSUBA_SAMPLER=${MITSUBA_SAMPLER:-multijitter}
+CYCLES_BLENDER=${CYCLES_BLENDER:-blender}          # Blender Cycles (Debian: apt-get install blender)
+CYCLES_SAMPLERS=${CYCLES_SAMPLERS-"sobol pmj"}     # empty: no Cycles rows
 WIDTH=480
 HEIGHT=360
 
@@ -90,6 +93,22 @@ mitsuba() { # OUT SPP SEED [extra args]
         -r $WIDTH $HEIGHT -t "$THREADS" --seed "$seed" --mesh-dir "$WORK/meshes/$name" --json "$@"
 }
 
+# Blender Cycles (see run_comparison.sh): the scene translated once, the map given per render.
+CYCLES_NOTE="not run"
+if [[ -n "$CYCLES_SAMPLERS" ]]; then
+    if ! command -v "$CYCLES_BLENDER" >/dev/null 2>&1; then
+        log "no $CYCLES_BLENDER on PATH: Cycles skipped (Debian: apt-get install blender; or set CYCLES_BLENDER)"
+        CYCLES_SAMPLERS="" CYCLES_NOTE="not available"
+    elif ! "$PY" "$HERE/cs184_to_cycles.py" prepare "$SCENE" "$WORK/cycles/$name" -r $WIDTH $HEIGHT \
+        >"$WORK/logs/cycles_prepare.log" 2>&1; then
+        log "$name: not translated for Cycles ($(tail -n 1 "$WORK/logs/cycles_prepare.log")); no Cycles rows"
+        CYCLES_SAMPLERS="" CYCLES_NOTE="scene not translated"
+    else
+        CYCLES_NOTE="$("$CYCLES_BLENDER" --version 2>/dev/null | head -n 1), samplers $CYCLES_SAMPLERS, $THREADS threads"
+        log "Cycles: $CYCLES_NOTE"
+    fi
+fi
+
 MASK=$WORK/refs/${name}_mask.exr
 if [[ ! -f "$MASK" ]]; then
     log "$name: surface mask (Mitsuba, 256 spp)"
@@ -141,11 +160,27 @@ print(json.dumps({"scene": sys.argv[2], "renderer": "mitsuba llvm_ad_rgb " + sys
     "height": o["height"], "threads": o["threads"], "wall_s": float(sys.argv[4]), "render_s": o["render_s"],
     "image": sys.argv[5], "reference": sys.argv[6], "mask": sys.argv[7]}))' \
         "$WORK/logs/${m}_mitsuba.json" "$scene" "$SPP" "$(elapsed "$t0" "$t1")" "$img" "$ref" "$MASK" "$MITSUBA_SAMPLER" >>"$RESULTS"
+    for csmp in $CYCLES_SAMPLERS; do
+        img=$WORK/images/${name}_${m}_cycles_$csmp.exr
+        logf=$WORK/logs/${m}_cycles_$csmp.log
+        log "$scene: cycles $csmp, $SPP spp"
+        t0=$(now)
+        "$CYCLES_BLENDER" -b --factory-startup --python-exit-code 1 --python "$HERE/cs184_to_cycles.py" -- \
+            render "$WORK/cycles/$name/scene.json" -o "$img" -s "$SPP" -m "$MAX_DEPTH" --seed "$SEED" \
+            -t "$THREADS" --sampler "$csmp" --envmap "$map" --json >"$logf" 2>&1 || { tail -n 20 "$logf" >&2; exit 1; }
+        t1=$(now)
+        "$PY" -c 'import json, sys
+o = json.loads([l for l in open(sys.argv[1]).read().splitlines() if l.startswith("{")][-1])
+print(json.dumps({"scene": sys.argv[2], "renderer": "cycles " + sys.argv[7], "spp": o["spp"], "width": o["width"],
+    "height": o["height"], "threads": o["threads"], "wall_s": float(sys.argv[3]), "render_s": o["render_s"],
+    "image": sys.argv[4], "reference": sys.argv[5], "mask": sys.argv[6]}))' \
+            "$logf" "$scene" "$(elapsed "$t0" "$t1")" "$img" "$ref" "$MASK" "$csmp" >>"$RESULTS"
+    done
 done
 
 LOAD_END=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo '?')
 HEADER="Run $(date -u '+%Y-%m-%d %H:%M UTC') on $(nproc) cores; load average $LOAD_START at the start, $LOAD_END at the end.
-Ours: $BIN${BASELINE_BIN:+ (baseline: $BASELINE_BIN)}, -t $THREADS. Mitsuba llvm_ad_rgb, sampler $MITSUBA_SAMPLER, $THREADS threads, envmap rotated 180 deg about +Y.
+Ours: $BIN${BASELINE_BIN:+ (baseline: $BASELINE_BIN)}, -t $THREADS. Mitsuba llvm_ad_rgb, sampler $MITSUBA_SAMPLER, $THREADS threads, envmap rotated 180 deg about +Y. Cycles: $CYCLES_NOTE (the map looked up at (-z, -x, y) of the scene's direction, benches/mitsuba/cs184_to_cycles.py).
 $SPP spp, CS184 -m $MAX_DEPTH (Mitsuba max_depth $((MAX_DEPTH + 1))), ${WIDTH}x$HEIGHT; references: Mitsuba, $REF_SPP spp, seed $REF_SEED.
 Errors and lum ratio on the surface pixels only (every camera ray of the pixel hits the scene); block relMSE on the 8x8 blocks made only of them.
 
