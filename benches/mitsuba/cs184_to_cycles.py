@@ -112,25 +112,27 @@ def _read(path, code, count):
     return a
 
 
-def _diffuse(bpy, name, color):
+def _material(bpy, name):
+    """An empty node material: (material, nodes, links, its output node)."""
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes = mat.node_tree.nodes
     nodes.clear()
+    return mat, nodes, mat.node_tree.links, nodes.new("ShaderNodeOutputMaterial")
+
+
+def _diffuse(bpy, name, color):
+    mat, nodes, links, out = _material(bpy, name)
     bsdf = nodes.new("ShaderNodeBsdfDiffuse")
     bsdf.inputs["Color"].default_value = (*color, 1.0)
     bsdf.inputs["Roughness"].default_value = 0.0
-    outp = nodes.new("ShaderNodeOutputMaterial")
-    links.new(bsdf.outputs["BSDF"], outp.inputs["Surface"])
+    links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
     return mat
 
 
 def _one_sided_emitter(bpy, name, radiance):
     """Emission (strength 1) seen from the front, black from behind; reflects nothing."""
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    nodes.clear()
+    mat, nodes, links, out = _material(bpy, name)
     emit = nodes.new("ShaderNodeEmission")
     emit.inputs["Color"].default_value = (*radiance, 1.0)
     emit.inputs["Strength"].default_value = 1.0
@@ -141,8 +143,7 @@ def _one_sided_emitter(bpy, name, radiance):
     links.new(geo.outputs["Backfacing"], mix.inputs["Fac"])
     links.new(emit.outputs["Emission"], mix.inputs[1])
     links.new(black.outputs["Emission"], mix.inputs[2])
-    outp = nodes.new("ShaderNodeOutputMaterial")
-    links.new(mix.outputs["Shader"], outp.inputs["Surface"])
+    links.new(mix.outputs["Shader"], out.inputs["Surface"])
     return mat
 
 
