@@ -6,6 +6,7 @@
 #   benches/embree/compare_builds.sh callgrind BIN_A BIN_B [SLICE]  [MESH:SET ...]
 #   benches/embree/compare_builds.sh build     BIN_A BIN_B [ROUNDS] [MESH:SET ...]
 #   benches/embree/compare_builds.sh peers     BIN   WORK  [ROUNDS] [MESH:SET ...]
+#   benches/embree/compare_builds.sh peer-instructions BIN WORK [SLICE] [MESH:SET ...]
 #
 # `time` alternates the two binaries ROUNDS times (default 5) per set, one tracing thread
 # pinned to CPU 0, and prints the median CPU-time throughput of each and their ratio.
@@ -22,6 +23,11 @@
 # CPU-time throughput and the ratios:
 # run_comparison.sh times each engine once, minutes apart, while this host's speed drifts by
 # tens of per cent over minutes, so its ratios move by as much between runs.
+# `peer-instructions` counts, under callgrind, the instructions per ray of BIN's queries and
+# of tinybvh's `BVH8_CPU::Intersect` / `IsOccluded` on the middle SLICE rays (default 60,000)
+# of each set, both on AVX2 kernels: valgrind cannot run AVX-512, so the tinybvh harness is
+# compiled again from WORK/tinybvh/tiny_bvh.h with `-mavx2 -mfma -mbmi -mbmi2 -mlzcnt -mpopcnt`
+# instead of `-march=native` (into WORK/tinybvh_bench_avx2).
 # Sets default to all nine (for `build`: the three meshes); the ray sets come from $SETS (default
 # /tmp/pathtracer-bench/sets, as run_comparison.sh leaves them). $A_ARGS and $B_ARGS are extra
 # `bench` arguments for each side (split on spaces), so that one binary can be compared with
@@ -39,7 +45,16 @@ shift 3
 N=${1:-}
 [[ $N =~ ^[0-9]+$ ]] && shift || N=""
 SETS_DIR=${SETS:-/tmp/pathtracer-bench/sets}
-[[ $MODE == peers ]] && SETS_DIR=${SETS:-$B/sets}
+[[ $MODE == peers || $MODE == peer-instructions ]] && SETS_DIR=${SETS:-$B/sets}
+if [[ $MODE == peer-instructions ]]; then
+    HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+    TINY_AVX2=$B/tinybvh_bench_avx2
+    [[ -f $B/tinybvh/tiny_bvh.h ]] || { echo "compare_builds.sh: no $B/tinybvh/tiny_bvh.h (run run_comparison.sh first)" >&2; exit 1; }
+    if [[ ! -x $TINY_AVX2 || $TINY_AVX2 -ot $B/tinybvh/tiny_bvh.h || $TINY_AVX2 -ot $HERE/tinybvh_bench.cpp ]]; then
+        ${CXX:-c++} -O3 -mavx2 -mfma -mbmi -mbmi2 -mlzcnt -mpopcnt -std=c++17 -pthread -w -I "$B/tinybvh" \
+            "$HERE/tinybvh_bench.cpp" -o "$TINY_AVX2"
+    fi
+fi
 PYTHON=${PYTHON:-python3}
 ALL="CBbunny:primary CBbunny:diffuse CBbunny:shadow stanford_dragon_100k:primary stanford_dragon_100k:diffuse stanford_dragon_100k:shadow building:primary building:diffuse building:shadow"
 [[ $MODE == build ]] && ALL="CBbunny:primary stanford_dragon_100k:primary building:primary"
@@ -160,8 +175,34 @@ col = lambda name, v: f"{name} {st.median(v):7.2f} (ours/{name} {m / st.median(v
 print(f"{sys.argv[1]:32s} ours {m:7.2f}  {col('Embree', emb)}  {col('tinybvh', tiny)}  Mrays/s (CPU time, medians)")
 EOF
         ;;
+    peer-instructions)
+        slice=$TMP/$m-$s.rays
+        "$PYTHON" - "$rays" "$slice" "${N:-60000}" <<'EOF'
+import struct, sys
+d = open(sys.argv[1], "rb").read()
+n = struct.unpack("<Q", d[8:16])[0]; c = min(n, int(sys.argv[3])); a = (n - c) // 2
+open(sys.argv[2], "wb").write(d[:8] + struct.pack("<Q", c) + d[16 + 32 * a:16 + 32 * (a + c)])
+EOF
+        # Instructions inside the toggled functions (each harness traces the slice once). Only
+        # tinybvh's per-octant kernels are toggled: its dispatcher calls them, and a toggle
+        # inside a toggled function would switch the collection off again.
+        count() {
+            valgrind --tool=callgrind --callgrind-out-file="$TMP/cg.out" "$@" >/dev/null 2>&1
+            callgrind_annotate "$TMP/cg.out" 2>/dev/null | awk '/PROGRAM TOTALS/ && !done { gsub(",", "", $1); print $1; done = 1 }'
+        }
+        ours=$(count --toggle-collect='*Bvh::intersect*' --toggle-collect='*Bvh::occluded*' \
+            "$A" bench --mesh "$tris" --rays "$slice" "${occ[@]}" -t 1 --passes 1)
+        tiny=$(count --toggle-collect='*BVH8_CPU::Intersect<*' --toggle-collect='*BVH8_CPU::IsOccluded<*' \
+            "$TINY_AVX2" "$tris" "$slice" "${occ[@]}" --passes 1)
+        "$PYTHON" - "$ms" "$slice" "$ours" "$tiny" <<'EOF'
+import struct, sys
+n = struct.unpack("<Q", open(sys.argv[2], "rb").read()[8:16])[0]
+o, t = int(sys.argv[3]), int(sys.argv[4])
+print(f"{sys.argv[1]:32s} instructions per ray: ours {o / n:7.0f}  tinybvh {t / n:7.0f}  ours/tinybvh {o / t:.2f}  ({n} rays)")
+EOF
+        ;;
     *)
-        echo "compare_builds.sh: MODE is time, callgrind, build or peers" >&2
+        echo "compare_builds.sh: MODE is time, callgrind, build, peers or peer-instructions" >&2
         exit 2
         ;;
     esac
