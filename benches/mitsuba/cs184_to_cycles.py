@@ -55,6 +55,9 @@ def prepare(args):
     from cs184_to_mitsuba import Cs184Scene, area_weighted_normals
 
     scene = Cs184Scene(args.scene)
+    # Checked before anything is written, so that a scene it cannot translate leaves no files.
+    if any(isinstance(x["reflectance"], dict) for x in scene.meshes + scene.spheres):
+        raise SystemExit(f"{args.scene}: glass is not translated for Cycles (diffuse scenes only)")
     width, height = args.resolution
     cam = scene.camera_setup(width, height)
     os.makedirs(args.dir, exist_ok=True)
@@ -69,8 +72,6 @@ def prepare(args):
     }
 
     def material(refl):
-        if isinstance(refl, dict):
-            raise SystemExit(f"{args.scene}: glass is not translated for Cycles (diffuse scenes only)")
         return [float(x) for x in refl]
 
     for k, m in enumerate(scene.meshes):
