@@ -17,12 +17,16 @@
 //!   clamped; a caustic (diffuse → glass → light) is. Paths and random numbers are the same with
 //!   and without it, so each pixel can only get darker as `L` falls; the bias is the energy of
 //!   the fireflies it removes.
-use crate::bsdf::{Bsdf, Bxdf, BxdfOptions};
+use crate::bsdf::{Bsdf, BsdfSample, Bxdf, BxdfOptions};
 use crate::geometry::{RayCounters, SurfaceInteraction};
 use crate::light::LightDistribution;
 use crate::render_scene::RenderScene;
 use crate::sampler::{Dims, Sampler};
 use pathtracer_math::{Frame, Ray, Vec2, Vec3, warp};
+
+mod lanes;
+mod wide;
+pub use lanes::LANES;
 
 /// The integrators the renderer offers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -341,112 +345,136 @@ impl Integrator<'_> {
     /// [`DirectStrategy::Bsdf`] there is no next-event estimation: emission counts in full
     /// wherever a continuation ray finds it.
     fn li_path(&self, ray: &Ray, sampler: &mut Sampler, counters: &mut RayCounters, out: &mut Contributions) {
-        let n_light = self.light_samples.max(1);
-        let mis = self.direct == DirectStrategy::Mis;
-        let nee = self.direct != DirectStrategy::Bsdf;
-        let mut ray = *ray;
-        let mut beta = Vec3::ONE;
-        let mut eta_scale = 1.0f32;
-        // The previous vertex: position, shading normal, BSDF pdf of the sampled direction,
-        // whether it was a delta.
-        let mut prev: Option<(Vec3, Vec3, f32, bool)> = None;
-        // Whether the path has scattered at a non-specular vertex (for the clamp).
-        let mut scattered = false;
-        let mut depth = 0u32;
+        self.continue_path(PathState::camera(*ray), sampler, counters, out);
+    }
+
+    /// The path tracer's loop from `s` on: [`Self::path_trace`], [`Self::path_emission`],
+    /// [`Self::path_scatter`] until the path ends.
+    #[inline]
+    fn continue_path(
+        &self,
+        mut s: PathState,
+        sampler: &mut Sampler,
+        counters: &mut RayCounters,
+        out: &mut Contributions,
+    ) {
         loop {
-            let hit = if depth < self.max_depth {
-                self.scene.geometry.intersect(&self.scene.scene, &ray, counters)
-            } else {
-                // The path's last ray counts only for the emission it finds: not traced where
-                // that would get no weight (NEE without MIS counted it), and otherwise traced
-                // only as far as it can find any.
-                if nee && !mis && matches!(prev, Some((_, _, _, false))) {
-                    return;
-                }
-                match self.trace_for_emission(&ray, counters) {
-                    Some(hit) => hit,
-                    None => return,
-                }
-            };
-            // Emission found along the ray: counted in full at the camera and after specular
-            // bounces, MIS-weighted after others (and not at all without MIS: NEE counted it).
-            let weight_of = |p_light: f32| match prev {
-                None | Some((_, _, _, true)) => 1.0,
-                Some((_, _, pdf, false)) if mis => power_heuristic(1.0, pdf, n_light as f32, p_light),
-                Some(_) if !nee => 1.0,
-                Some(_) => 0.0,
-            };
-            let from = prev.map(|(p, n, _, _)| (p, n));
-            let (le, p_light) = self.emission_along(from, ray.d, hit.as_ref());
-            if le != Vec3::ZERO {
-                out.add_path(depth, beta * le * weight_of(p_light), scattered);
-            }
+            let Some(hit) = self.path_trace(&s, counters) else { return };
+            self.path_emission(&s, hit.as_ref(), out);
             let Some(si) = hit else { return };
-            let wo = -ray.d;
-            if depth >= self.max_depth {
+            if s.depth >= self.max_depth || !self.path_scatter(&mut s, &si, sampler, counters, out) {
                 return;
-            }
-            let bsdf = self.bsdf(&si);
-            // This vertex's dimensions (fixed whatever is drawn, see crate::sampler).
-            let dims = Dims::bounce(depth, n_light);
-            let nee_here = nee && !bsdf.is_delta();
-            // With MIS, the first light sample is prepared, then the continuation's BSDF sample
-            // drawn, then the light sample's shadow ray traced (neither sample depends on the
-            // other; each draws its own dimensions): the two chains of dependent arithmetic
-            // overlap, and the light sample's is not thrown away with the work after a
-            // mispredicted branch of the BSDF sampling.
-            let first_light = if nee_here && mis {
-                sampler.set_dimension(dims);
-                self.prepare_light_sample(&si, &bsdf, wo, sampler, Some(n_light as f32))
-            } else {
-                None
-            };
-            sampler.set_dimension(Dims::bsdf(dims, n_light));
-            let (uc, u) = bsdf_numbers(&bsdf, sampler);
-            let sampled = bsdf.sample_f(wo, uc, u);
-            if nee_here {
-                let direct = if mis {
-                    // The light samples of `light_samples_mis`, the first one prepared above.
-                    let mut sum = Vec3::ZERO;
-                    sum += first_light.map_or(Vec3::ZERO, |s| s.trace(self, counters));
-                    sampler.set_dimension(dims + 3);
-                    for _ in 1..n_light {
-                        sum += self.sample_light_weighted(&si, &bsdf, wo, sampler, counters, Some(n_light as f32));
-                    }
-                    mean_of(sum, n_light)
-                } else {
-                    self.estimate_direct(&si, &bsdf, wo, sampler, counters)
-                };
-                out.add_path(depth + 1, beta * direct, true);
-            }
-            let Some(bs) = sampled else { return };
-            let weight = bs.f * bsdf.abs_cos(bs.wi) / bs.pdf;
-            if !(weight.max_element() > 0.0) || !weight.is_finite() {
-                return;
-            }
-            beta *= weight;
-            if bs.eta != 1.0 {
-                eta_scale *= bs.eta * bs.eta;
-            }
-            prev = Some((si.p, si.ns, bs.pdf, bs.is_delta));
-            scattered |= !bs.is_delta;
-            ray = si.spawn_ray(bs.wi);
-            depth += 1;
-            // Russian roulette on the throughput (with the η² of refractions taken out, so
-            // that paths inside glass are not killed for their radiance scaling).
-            if let Some(rr) = self.rr_depth
-                && depth >= rr
-            {
-                let survive = (beta * eta_scale).max_element().min(1.0);
-                if survive < 1.0 {
-                    sampler.set_dimension(Dims::roulette(dims, n_light));
-                    if sampler.get_1d() >= survive {
-                        return;
-                    }
-                    beta /= survive;
-                }
             }
         }
+    }
+
+    /// The hit of the path's current ray (`Some(None)`: it escapes), or `None` where the path
+    /// ends without it. Below the maximum depth the closest hit; the path's last ray counts
+    /// only for the emission it finds: not traced where that would get no weight (NEE without
+    /// MIS counted it), and otherwise traced only as far as it can find any.
+    #[inline]
+    fn path_trace(&self, s: &PathState, counters: &mut RayCounters) -> Option<Option<SurfaceInteraction>> {
+        if s.depth < self.max_depth {
+            return Some(self.scene.geometry.intersect(&self.scene.scene, &s.ray, counters));
+        }
+        let (nee, mis) = (self.direct != DirectStrategy::Bsdf, self.direct == DirectStrategy::Mis);
+        if nee && !mis && matches!(s.prev, Some((_, _, _, false))) {
+            return None;
+        }
+        self.trace_for_emission(&s.ray, counters)
+    }
+
+    /// Emission found along the path's current ray: counted in full at the camera and after
+    /// specular bounces, MIS-weighted after others (and not at all without MIS: NEE counted it).
+    #[inline]
+    fn path_emission(&self, s: &PathState, hit: Option<&SurfaceInteraction>, out: &mut Contributions) {
+        let n_light = self.light_samples.max(1);
+        let (nee, mis) = (self.direct != DirectStrategy::Bsdf, self.direct == DirectStrategy::Mis);
+        let weight_of = |p_light: f32| match s.prev {
+            None | Some((_, _, _, true)) => 1.0,
+            Some((_, _, pdf, false)) if mis => power_heuristic(1.0, pdf, n_light as f32, p_light),
+            Some(_) if !nee => 1.0,
+            Some(_) => 0.0,
+        };
+        let from = s.prev.map(|(p, n, _, _)| (p, n));
+        let (le, p_light) = self.emission_along(from, s.ray.d, hit);
+        if le != Vec3::ZERO {
+            out.add_path(s.depth, s.beta * le * weight_of(p_light), s.scattered);
+        }
+    }
+
+    /// The scattering at `si`, the hit of the path's current ray below the maximum depth:
+    /// next-event estimation, then the BSDF-sampled continuation (made the path's next ray) and
+    /// Russian roulette. `false` where the path ends here.
+    #[inline]
+    fn path_scatter(
+        &self,
+        s: &mut PathState,
+        si: &SurfaceInteraction,
+        sampler: &mut Sampler,
+        counters: &mut RayCounters,
+        out: &mut Contributions,
+    ) -> bool {
+        let n_light = self.light_samples.max(1);
+        let (nee, mis) = (self.direct != DirectStrategy::Bsdf, self.direct == DirectStrategy::Mis);
+        let wo = -s.ray.d;
+        let bsdf = self.bsdf(si);
+        // This vertex's dimensions (fixed whatever is drawn, see crate::sampler).
+        let dims = Dims::bounce(s.depth, n_light);
+        let nee_here = nee && !bsdf.is_delta();
+        // With MIS, the first light sample is prepared, then the continuation's BSDF sample
+        // drawn, then the light sample's shadow ray traced (neither sample depends on the
+        // other; each draws its own dimensions): the two chains of dependent arithmetic
+        // overlap, and the light sample's is not thrown away with the work after a
+        // mispredicted branch of the BSDF sampling.
+        let first_light = if nee_here && mis {
+            sampler.set_dimension(dims);
+            self.prepare_light_sample(si, &bsdf, wo, sampler, Some(n_light as f32))
+        } else {
+            None
+        };
+        sampler.set_dimension(Dims::bsdf(dims, n_light));
+        let (uc, u) = bsdf_numbers(&bsdf, sampler);
+        let sampled = bsdf.sample_f(wo, uc, u);
+        if nee_here {
+            let direct = if mis {
+                // The light samples of `light_samples_mis`, the first one prepared above.
+                let mut sum = Vec3::ZERO;
+                sum += first_light.map_or(Vec3::ZERO, |l| l.trace(self, counters));
+                sampler.set_dimension(dims + 3);
+                for _ in 1..n_light {
+                    sum += self.sample_light_weighted(si, &bsdf, wo, sampler, counters, Some(n_light as f32));
+                }
+                mean_of(sum, n_light)
+            } else {
+                self.estimate_direct(si, &bsdf, wo, sampler, counters)
+            };
+            out.add_path(s.depth + 1, s.beta * direct, true);
+        }
+        let Some(bs) = sampled else { return false };
+        let weight = bs.f * bsdf.abs_cos(bs.wi) / bs.pdf;
+        s.advance(si, &bs, weight) && self.roulette(s, dims, sampler)
+    }
+
+    /// Russian roulette on the throughput after the bounce into `s.depth` (with the η² of
+    /// refractions taken out, so that paths inside glass are not killed for their radiance
+    /// scaling), on the roulette dimension of the vertex whose dimensions start at `dims`.
+    /// `false` where the path is killed.
+    #[inline]
+    fn roulette(&self, s: &mut PathState, dims: u32, sampler: &mut Sampler) -> bool {
+        if let Some(rr) = self.rr_depth
+            && s.depth >= rr
+        {
+            let survive = (s.beta * s.eta_scale).max_element().min(1.0);
+            if survive < 1.0 {
+                sampler.set_dimension(Dims::roulette(dims, self.light_samples.max(1)));
+                if sampler.get_1d() >= survive {
+                    return false;
+                }
+                s.beta /= survive;
+            }
+        }
+        true
     }
 
     /// Direct light reflected toward `wo` at `si`: the average of `light_samples` estimates
@@ -611,6 +639,21 @@ impl Integrator<'_> {
             0.5
         };
         let u = sampler.get_2d();
+        self.light_sample_with(si, bsdf, wo, u_light, u, mis_count)
+    }
+
+    /// [`Integrator::prepare_light_sample`] from its numbers: `u_light` chooses the light, `u`
+    /// the point on it.
+    #[inline]
+    fn light_sample_with(
+        &self,
+        si: &SurfaceInteraction,
+        bsdf: &Bsdf,
+        wo: Vec3,
+        u_light: f32,
+        u: Vec2,
+        mis_count: Option<f32>,
+    ) -> Option<ShadowTest> {
         if bsdf.is_delta() {
             return None;
         }
@@ -664,6 +707,57 @@ impl Integrator<'_> {
             _ => 1.0,
         };
         f * le * weight / bs.pdf
+    }
+}
+
+/// A path between its vertices: what the path tracer carries from one to the next.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PathState {
+    /// The ray to the next vertex.
+    pub(crate) ray: Ray,
+    /// The throughput: the product of `f·|cos θ| / pdf` (and roulette weights) so far.
+    pub(crate) beta: Vec3,
+    /// The product of η² over the refractions so far (taken out for the roulette).
+    pub(crate) eta_scale: f32,
+    /// The previous vertex: position, shading normal, BSDF pdf of the sampled direction,
+    /// whether it was a delta (`None` for the camera ray).
+    pub(crate) prev: Option<(Vec3, Vec3, f32, bool)>,
+    /// Whether the path has scattered at a non-specular vertex (for the clamp).
+    pub(crate) scattered: bool,
+    /// The bounces so far (the depth convention of the module docs).
+    pub(crate) depth: u32,
+}
+
+impl PathState {
+    /// A path that starts with the camera ray `ray`.
+    #[inline]
+    pub(crate) fn camera(ray: Ray) -> Self {
+        Self { ray, beta: Vec3::ONE, eta_scale: 1.0, prev: None, scattered: false, depth: 0 }
+    }
+
+    /// The bounce at `si` along the sample `bs` whose weight `f·|cos θ| / pdf` is `weight`:
+    /// the next ray, the throughput and the previous vertex. `false` (and nothing changed)
+    /// where the weight is zero or not finite: the path ends.
+    #[inline]
+    pub(crate) fn advance(&mut self, si: &SurfaceInteraction, bs: &BsdfSample, weight: Vec3) -> bool {
+        self.advance_along(si, bs, weight, si.spawn_ray(bs.wi))
+    }
+
+    /// [`PathState::advance`] with the next ray given: `si.spawn_ray(bs.wi)`, made by the caller.
+    #[inline]
+    pub(crate) fn advance_along(&mut self, si: &SurfaceInteraction, bs: &BsdfSample, weight: Vec3, next: Ray) -> bool {
+        if !(weight.max_element() > 0.0) || !weight.is_finite() {
+            return false;
+        }
+        self.beta *= weight;
+        if bs.eta != 1.0 {
+            self.eta_scale *= bs.eta * bs.eta;
+        }
+        self.prev = Some((si.p, si.ns, bs.pdf, bs.is_delta));
+        self.scattered |= !bs.is_delta;
+        self.ray = next;
+        self.depth += 1;
+        true
     }
 }
 

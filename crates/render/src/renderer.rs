@@ -2,12 +2,12 @@
 use crate::bsdf::BxdfOptions;
 use crate::camera::Camera;
 use crate::geometry::RayCounters;
-use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind};
+use crate::integrator::{BounceFilter, DirectStrategy, Integrator, IntegratorKind, LANES};
 use crate::render_scene::RenderScene;
 use crate::sampler::{Sampler, SamplerKind};
 
 use pathtracer_film::{AovPixel, Aovs, Film, FilmState, PixelState};
-use pathtracer_math::{DVec3, Vec2, Vec3, luminance};
+use pathtracer_math::{DVec3, Ray, Vec2, Vec3, luminance};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -188,6 +188,19 @@ fn converged(adaptive: Option<Adaptive>, p: &PixelState) -> bool {
     1.96 * (var / nf).sqrt() <= f64::from(a.tolerance) * mean
 }
 
+/// The camera ray of the sample `sampler` was started at, in pixel (x, y): through the pixel's
+/// centre where `centre` is set, else through the sampler's point in it (and on the lens).
+#[inline]
+fn camera_ray(camera: &Camera, sampler: &mut Sampler, x: u32, y: u32, centre: bool) -> Ray {
+    let offset = if centre { Vec2::splat(0.5) } else { sampler.get_pixel_2d() };
+    let film_p = Vec2::new(x as f32, y as f32) + offset;
+    if camera.lens.radius > 0.0 {
+        camera.generate_ray_lens(film_p, sampler.get_2d())
+    } else {
+        camera.generate_ray(film_p)
+    }
+}
+
 /// One progressive pass: every pixel of the film's region takes samples until it holds
 /// `until` (at most [`RenderSettings::spp`]) or adaptive sampling stops it, continuing at its
 /// own next sample index ([`FilmState::next_index`]); the caller opens the film's sample range
@@ -229,6 +242,7 @@ pub fn render_pass(
         .flat_map(|ty| (0..rw.div_ceil(TILE_SIZE)).map(move |tx| (rx + tx * TILE_SIZE, ry + ty * TILE_SIZE)))
         .collect();
     let adaptive = settings.adaptive.filter(|a| a.batch > 0 && a.tolerance > 0.0);
+    let lanes_apply = integrator.lanes_apply();
     let centre = settings.spp <= 1;
     let taken = AtomicU64::new(0);
     let film_ref = &*film;
@@ -259,39 +273,83 @@ pub fn render_pass(
             };
             let mut sampler = sampler.clone();
             let mut layer_buf = vec![Vec3::ZERO; n_layers];
-            for (k, &i) in idx.iter().enumerate() {
-                let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
-                let mut index = film_ref.next_index(i);
-                let p = &mut t.pixels[k];
-                while p.count < until && !converged(adaptive, p) {
-                    sampler.start_pixel_sample([x, y], u64::from(index));
-                    let offset = if centre { Vec2::splat(0.5) } else { sampler.get_pixel_2d() };
-                    let film_p = Vec2::new(x as f32, y as f32) + offset;
-                    let ray = if camera.lens.radius > 0.0 {
-                        camera.generate_ray_lens(film_p, sampler.get_2d())
-                    } else {
-                        camera.generate_ray(film_p)
-                    };
-                    if with_aovs && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, &mut t.counters) {
-                        let a = &mut t.aovs[k];
-                        a.albedo += albedo.as_dvec3();
-                        a.normal += normal.as_dvec3();
-                        a.depth += f64::from(depth);
-                        a.hits += 1;
-                    }
-                    let l = if n_layers > 0 {
-                        layer_buf.fill(Vec3::ZERO);
-                        let l = integrator.li(&ray, &mut sampler, &mut t.counters, Some(&mut layer_buf));
-                        for (b, v) in t.bounces[k * n_layers..(k + 1) * n_layers].iter_mut().zip(&layer_buf) {
-                            *b += v.as_dvec3();
+            // The tile's samples in lanes where the integrator can (the same values): each lane
+            // takes a pixel and all its samples of the pass, in order, then the next pixel left,
+            // so that a pixel's values are summed in sample order and its sampler keeps the
+            // pixel's cached draws.
+            if lanes_apply && n_layers == 0 && adaptive.is_none() {
+                let mut lane_samplers: Box<[Sampler; LANES]> = Box::new(std::array::from_fn(|_| sampler.clone()));
+                // Per lane: its pixel (tile slot, film index), next sample index, samples left.
+                let mut current = [(0usize, 0usize, 0u32, 0u32); LANES];
+                // The tile's pixels with samples left, the first last (taken by `pop`).
+                let mut next_pixel: Vec<_> = idx
+                    .iter()
+                    .enumerate()
+                    .rev()
+                    .filter_map(|(k, &i)| {
+                        let left = until.saturating_sub(t.pixels[k].count);
+                        (left > 0).then(|| (k, i, film_ref.next_index(i), left))
+                    })
+                    .collect();
+                let (pixels, aovs, samples) = (&mut t.pixels, &mut t.aovs, &mut t.samples);
+                integrator.li_stream(
+                    &mut lane_samplers,
+                    &mut t.counters,
+                    |lane, s, counters| {
+                        let c = &mut current[lane];
+                        if c.3 == 0 {
+                            *c = next_pixel.pop()?;
                         }
-                        l
-                    } else {
-                        integrator.li(&ray, &mut sampler, &mut t.counters, None)
-                    };
-                    p.add(l, luminance(l));
-                    t.samples += 1;
-                    index += 1;
+                        let (k, i, index) = (c.0, c.1, c.2);
+                        c.2 += 1;
+                        c.3 -= 1;
+                        let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+                        s.start_pixel_sample([x, y], u64::from(index));
+                        let ray = camera_ray(camera, s, x, y, centre);
+                        if with_aovs && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, counters) {
+                            let a = &mut aovs[k];
+                            a.albedo += albedo.as_dvec3();
+                            a.normal += normal.as_dvec3();
+                            a.depth += f64::from(depth);
+                            a.hits += 1;
+                        }
+                        Some((ray, k))
+                    },
+                    |k, l| {
+                        pixels[k].add(l, luminance(l));
+                        *samples += 1;
+                    },
+                );
+            } else {
+                for (k, &i) in idx.iter().enumerate() {
+                    let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+                    let mut index = film_ref.next_index(i);
+                    let p = &mut t.pixels[k];
+                    while p.count < until && !converged(adaptive, p) {
+                        sampler.start_pixel_sample([x, y], u64::from(index));
+                        let ray = camera_ray(camera, &mut sampler, x, y, centre);
+                        if with_aovs && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, &mut t.counters)
+                        {
+                            let a = &mut t.aovs[k];
+                            a.albedo += albedo.as_dvec3();
+                            a.normal += normal.as_dvec3();
+                            a.depth += f64::from(depth);
+                            a.hits += 1;
+                        }
+                        let l = if n_layers > 0 {
+                            layer_buf.fill(Vec3::ZERO);
+                            let l = integrator.li(&ray, &mut sampler, &mut t.counters, Some(&mut layer_buf));
+                            for (b, v) in t.bounces[k * n_layers..(k + 1) * n_layers].iter_mut().zip(&layer_buf) {
+                                *b += v.as_dvec3();
+                            }
+                            l
+                        } else {
+                            integrator.li(&ray, &mut sampler, &mut t.counters, None)
+                        };
+                        p.add(l, luminance(l));
+                        t.samples += 1;
+                        index += 1;
+                    }
                 }
             }
             let n = taken.fetch_add(t.samples, Ordering::Relaxed) + t.samples;
