@@ -13,8 +13,9 @@
 //!
 //! The stage (light sample with its BSDF value, density and MIS weight, cosine-weighted BSDF
 //! sample, both rays' origins) is written on the lane vectors of [`super::wide`] and compiled
-//! twice: for AVX2 where the CPU has it (chosen at run time) and for the x86-64 baseline; no
-//! fused multiply-adds are enabled, so both give the same bits.
+//! three times: for AVX-512 (F, VL, DQ) or AVX2 where the CPU has them (chosen at run time)
+//! and for the x86-64 baseline; LLVM fuses no multiply-adds on its own, so all three give the
+//! same bits (tested).
 use super::wide::{self, F, M, V};
 use super::{Contributions, Integrator, IntegratorKind, PathState, ShadowTest, mean_of};
 use crate::bsdf::{Bsdf, BsdfSample, Bxdf};
@@ -228,6 +229,7 @@ impl Integrator<'_> {
 }
 
 /// What the vector stage computes for the diffuse lanes.
+#[derive(Debug)]
 struct Stage {
     /// The rectangle light's sample (lanes with `light_ok`): direction, distance, and what it
     /// adds if its shadow ray is unoccluded.
@@ -247,9 +249,9 @@ struct Stage {
     bsdf_o: V,
 }
 
-/// [`diffuse_stage`] compiled for the widest vector instructions this CPU has (AVX2: one
-/// instruction per lane vector; the x86-64 baseline, SSE2: two). The same operations either
-/// way, so the same bits (no fused multiply-adds are enabled).
+/// [`diffuse_stage`] compiled for the widest vector instructions this CPU has (AVX-512 or
+/// AVX2: one instruction per lane vector, AVX-512 with twice the registers; the x86-64
+/// baseline, SSE2: two). The same operations every way, so the same bits.
 #[inline]
 fn diffuse_stage_dispatch(
     v: &[DiffuseVertex; LANES],
@@ -258,9 +260,16 @@ fn diffuse_stage_dispatch(
     n_mis: f32,
 ) -> Stage {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 is available (checked just above).
-        return unsafe { diffuse_stage_avx2(v, rect, lights, n_mis) };
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("avx512vl") && has!("avx512dq") {
+            // SAFETY: the features are available (checked just above).
+            return unsafe { diffuse_stage_avx512(v, rect, lights, n_mis) };
+        }
+        if has!("avx2") {
+            // SAFETY: AVX2 is available (checked just above).
+            return unsafe { diffuse_stage_avx2(v, rect, lights, n_mis) };
+        }
     }
     diffuse_stage(v, rect, lights, n_mis)
 }
@@ -272,6 +281,22 @@ fn diffuse_stage_dispatch(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn diffuse_stage_avx2(
+    v: &[DiffuseVertex; LANES],
+    rect: &[Option<(usize, f32)>; LANES],
+    lights: &[Light],
+    n_mis: f32,
+) -> Stage {
+    diffuse_stage(v, rect, lights, n_mis)
+}
+
+/// [`diffuse_stage`] with AVX-512 enabled (the eight lanes in 256-bit registers, of which
+/// AVX-512 VL has 32).
+///
+/// # Safety
+/// The CPU must support AVX-512 F, VL and DQ.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+unsafe fn diffuse_stage_avx512(
     v: &[DiffuseVertex; LANES],
     rect: &[Option<(usize, f32)>; LANES],
     lights: &[Light],
@@ -579,6 +604,79 @@ mod tests {
         // The rooms are lit, and lanes overtake each other.
         assert!(lit > 2000, "only {lit} samples found light");
         assert!(out_of_order > 100, "only {out_of_order} samples finished early");
+    }
+
+    /// Every compiled version of the stage this CPU can run gives the same bits: random
+    /// vertices (some without a rectangle light) against random rectangle lights.
+    #[test]
+    fn every_vector_path_of_the_stage_gives_the_same_bits() {
+        let mut rng = Pcg32::new(5, 8);
+        let lights: Vec<Light> = (0..3)
+            .map(|k| {
+                let c = Vec3::new(rng.next_f32() - 0.5, 1.9, rng.next_f32() - 0.5);
+                Light::rect(
+                    c,
+                    Vec3::X * (0.3 + rng.next_f32()),
+                    Vec3::Z * 0.5,
+                    Vec3::NEG_Y,
+                    Vec3::splat(1.0 + k as f32),
+                )
+            })
+            .collect();
+        let unit = |rng: &mut Pcg32| (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
+        let bits = |st: &Stage| {
+            let v = |v: V| [v.x.0, v.y.0, v.z.0].concat();
+            let f = [
+                v(st.light_wi),
+                v(st.contribution),
+                v(st.light_o),
+                st.light_t_max.0.to_vec(),
+                v(st.bsdf_wi),
+                st.bsdf_pdf.0.to_vec(),
+                v(st.bsdf_weight),
+                v(st.bsdf_o),
+            ]
+            .concat();
+            let m = [st.light_ok.0, st.bsdf_ok.0].concat();
+            // Values of lanes that are not ok are never read; compare them anyway (the
+            // operations are the same on every lane).
+            (f.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), m)
+        };
+        let mut compared = 0;
+        for _ in 0..3000 {
+            let v: [DiffuseVertex; LANES] = std::array::from_fn(|_| {
+                let n = unit(&mut rng);
+                DiffuseVertex {
+                    p: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 3.8 - 1.9,
+                    n,
+                    ns: (n + unit(&mut rng) * 0.3).normalize(),
+                    wo: unit(&mut rng),
+                    r: Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()),
+                    u_light: rng.next_f32(),
+                    u_l: Vec2::new(rng.next_f32(), rng.next_f32()),
+                    u_b: Vec2::new(rng.next_f32(), rng.next_f32()),
+                }
+            });
+            let rect: [Option<(usize, f32)>; LANES] = std::array::from_fn(|_| {
+                (rng.next_f32() < 0.8).then(|| ((rng.next_u32() % 3) as usize, 0.25 + rng.next_f32()))
+            });
+            let want = bits(&diffuse_stage(&v, &rect, &lights, 1.0));
+            #[cfg(target_arch = "x86_64")]
+            {
+                use std::arch::is_x86_feature_detected as has;
+                if has!("avx2") {
+                    // SAFETY: AVX2 is available.
+                    assert_eq!(bits(&unsafe { diffuse_stage_avx2(&v, &rect, &lights, 1.0) }), want);
+                    compared += 1;
+                }
+                if has!("avx512f") && has!("avx512vl") && has!("avx512dq") {
+                    // SAFETY: the features are available.
+                    assert_eq!(bits(&unsafe { diffuse_stage_avx512(&v, &rect, &lights, 1.0) }), want);
+                    compared += 1;
+                }
+            }
+        }
+        println!("{compared} comparisons with the baseline stage");
     }
 
     /// The settings the lanes do not compute are left to `Integrator::li`.
