@@ -16,7 +16,7 @@
 //! three times: for AVX-512 (F, VL, DQ) or AVX2 where the CPU has them (chosen at run time)
 //! and for the x86-64 baseline; LLVM fuses no multiply-adds on its own, so all three give the
 //! same bits (tested).
-use super::wide::{self, F, M, V};
+use super::wide::{self, F, M, V, W};
 use super::{Contributions, Integrator, IntegratorKind, PathState, ShadowTest, mean_of};
 use crate::bsdf::{Bsdf, BsdfSample, Bxdf};
 use crate::geometry::{RayCounters, SurfaceInteraction};
@@ -27,8 +27,13 @@ use pathtracer_math::{Ray, Vec2, Vec3};
 use pathtracer_scene::MaterialKind;
 use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
 
-/// The number of paths that step together.
-pub const LANES: usize = 8;
+/// The number of paths that step together: four vectors of [`W`] lanes for the stage, which
+/// runs its code once per vertex for all of them (so that its instructions, evicted by the ray
+/// queries in between, are fetched once for 32 lanes rather than for 8).
+pub const LANES: usize = 32;
+
+/// The vectors of lanes.
+const CHUNKS: usize = LANES / W;
 
 /// A lane's diffuse vertex, gathered for the vector stage.
 #[derive(Clone, Copy, Debug, Default)]
@@ -78,6 +83,7 @@ impl Integrator<'_> {
         let mut out: [Contributions; LANES] = std::array::from_fn(|_| new_out());
         let mut tags = [None::<T>; LANES];
         let mut hits = [None::<SurfaceInteraction>; LANES];
+        let mut stages: Box<[Stage; CHUNKS]> = Box::default();
         let mut diffuse = [None::<Vec3>; LANES];
         // Whether the lane's path goes on (false: it needs a new sample), and whether the lane
         // has had its last one.
@@ -128,7 +134,7 @@ impl Integrator<'_> {
             if diffuse.iter().all(Option::is_none) {
                 return;
             }
-            self.scatter_diffuse(&mut s, &hits, &diffuse, samplers, counters, &mut out, &mut active);
+            self.scatter_diffuse(&mut s, &hits, &diffuse, samplers, counters, &mut out, &mut active, &mut stages);
         }
     }
 
@@ -144,6 +150,7 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         out: &mut [Contributions; LANES],
         active: &mut [bool; LANES],
+        stages: &mut [Stage; CHUNKS],
     ) {
         let n_light = self.light_samples.max(1);
         let choose = self.scene.light_distribution.len() > 1;
@@ -185,19 +192,21 @@ impl Integrator<'_> {
                 None => {}
             }
         }
-        let stage = diffuse_stage_dispatch(&v, &rect, &self.scene.lights, n_light as f32);
+        let busy: [bool; CHUNKS] = std::array::from_fn(|c| diffuse[c * W..(c + 1) * W].iter().any(Option::is_some));
+        diffuse_stage_dispatch(&v, &rect, &busy, &self.scene.lights, n_light as f32, stages);
         // The shadow rays, further light samples, the continuation and the roulette.
         for l in 0..LANES {
             let (Some(r), Some(si)) = (diffuse[l], hits[l].as_ref()) else { continue };
             let x = &v[l];
+            let (stage, i) = (&stages[l / W], l % W);
             let sampler = &mut samplers[l];
             let dims = Dims::bounce(s[l].depth, n_light);
             let mut sum = Vec3::ZERO;
             if rect[l].is_some() {
-                if stage.light_ok.get(l) {
-                    let o = stage.light_o.lane(l);
-                    let shadow = Ray::with_interval(o, stage.light_wi.lane(l), 0.0, stage.light_t_max.0[l]);
-                    let test = ShadowTest { ray: shadow, contribution: stage.contribution.lane(l) };
+                if stage.light_ok.get(i) {
+                    let o = stage.light_o.lane(i);
+                    let shadow = Ray::with_interval(o, stage.light_wi.lane(i), 0.0, stage.light_t_max.0[i]);
+                    let test = ShadowTest { ray: shadow, contribution: stage.contribution.lane(i) };
                     sum += test.trace(self, counters);
                 } else {
                     sum += Vec3::ZERO;
@@ -214,22 +223,22 @@ impl Integrator<'_> {
             }
             let direct = mean_of(sum, n_light);
             out[l].add_path(s[l].depth + 1, s[l].beta * direct, true);
-            if !stage.bsdf_ok.get(l) {
+            if !stage.bsdf_ok.get(i) {
                 active[l] = false;
                 continue;
             }
-            let wi = stage.bsdf_wi.lane(l);
-            let bs = BsdfSample { f: r * FRAC_1_PI, wi, pdf: stage.bsdf_pdf.0[l], is_delta: false, eta: 1.0 };
+            let wi = stage.bsdf_wi.lane(i);
+            let bs = BsdfSample { f: r * FRAC_1_PI, wi, pdf: stage.bsdf_pdf.0[i], is_delta: false, eta: 1.0 };
             // f·|cos θ| / pdf with the shading normal's cosine (`Bsdf::abs_cos`), from the stage.
-            let weight = stage.bsdf_weight.lane(l);
-            let next = Ray::new(stage.bsdf_o.lane(l), wi);
+            let weight = stage.bsdf_weight.lane(i);
+            let next = Ray::new(stage.bsdf_o.lane(i), wi);
             active[l] = s[l].advance_along(si, &bs, weight, next) && self.roulette(&mut s[l], dims, sampler);
         }
     }
 }
 
-/// What the vector stage computes for the diffuse lanes.
-#[derive(Debug)]
+/// What the vector stage computes for the diffuse lanes of one vector.
+#[derive(Debug, Default)]
 struct Stage {
     /// The rectangle light's sample (lanes with `light_ok`): direction, distance, and what it
     /// adds if its shadow ray is unoccluded.
@@ -249,60 +258,86 @@ struct Stage {
     bsdf_o: V,
 }
 
-/// [`diffuse_stage`] compiled for the widest vector instructions this CPU has (AVX-512 or
+/// [`diffuse_stages`] compiled for the widest vector instructions this CPU has (AVX-512 or
 /// AVX2: one instruction per lane vector, AVX-512 with twice the registers; the x86-64
 /// baseline, SSE2: two). The same operations every way, so the same bits.
 #[inline]
 fn diffuse_stage_dispatch(
     v: &[DiffuseVertex; LANES],
     rect: &[Option<(usize, f32)>; LANES],
+    busy: &[bool; CHUNKS],
     lights: &[Light],
     n_mis: f32,
-) -> Stage {
+    out: &mut [Stage; CHUNKS],
+) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;
         if has!("avx512f") && has!("avx512vl") && has!("avx512dq") {
             // SAFETY: the features are available (checked just above).
-            return unsafe { diffuse_stage_avx512(v, rect, lights, n_mis) };
+            return unsafe { diffuse_stages_avx512(v, rect, busy, lights, n_mis, out) };
         }
         if has!("avx2") {
             // SAFETY: AVX2 is available (checked just above).
-            return unsafe { diffuse_stage_avx2(v, rect, lights, n_mis) };
+            return unsafe { diffuse_stages_avx2(v, rect, busy, lights, n_mis, out) };
         }
     }
-    diffuse_stage(v, rect, lights, n_mis)
+    diffuse_stages(v, rect, busy, lights, n_mis, out);
 }
 
-/// [`diffuse_stage`] with AVX2 enabled.
+/// [`diffuse_stages`] with AVX2 enabled.
 ///
 /// # Safety
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn diffuse_stage_avx2(
+unsafe fn diffuse_stages_avx2(
     v: &[DiffuseVertex; LANES],
     rect: &[Option<(usize, f32)>; LANES],
+    busy: &[bool; CHUNKS],
     lights: &[Light],
     n_mis: f32,
-) -> Stage {
-    diffuse_stage(v, rect, lights, n_mis)
+    out: &mut [Stage; CHUNKS],
+) {
+    diffuse_stages(v, rect, busy, lights, n_mis, out);
 }
 
-/// [`diffuse_stage`] with AVX-512 enabled (the eight lanes in 256-bit registers, of which
+/// [`diffuse_stages`] with AVX-512 enabled (the lane vectors in 256-bit registers, of which
 /// AVX-512 VL has 32).
 ///
 /// # Safety
 /// The CPU must support AVX-512 F, VL and DQ.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
-unsafe fn diffuse_stage_avx512(
+unsafe fn diffuse_stages_avx512(
     v: &[DiffuseVertex; LANES],
     rect: &[Option<(usize, f32)>; LANES],
+    busy: &[bool; CHUNKS],
     lights: &[Light],
     n_mis: f32,
-) -> Stage {
-    diffuse_stage(v, rect, lights, n_mis)
+    out: &mut [Stage; CHUNKS],
+) {
+    diffuse_stages(v, rect, busy, lights, n_mis, out);
+}
+
+/// [`diffuse_stage`] into `out` for each vector of lanes that has work (`busy`; the others
+/// keep what they held, which nothing reads).
+#[inline(always)]
+fn diffuse_stages(
+    v: &[DiffuseVertex; LANES],
+    rect: &[Option<(usize, f32)>; LANES],
+    busy: &[bool; CHUNKS],
+    lights: &[Light],
+    n_mis: f32,
+    out: &mut [Stage; CHUNKS],
+) {
+    let (v, _) = v.as_chunks::<W>();
+    let (rect, _) = rect.as_chunks::<W>();
+    for c in 0..CHUNKS {
+        if busy[c] {
+            out[c] = diffuse_stage(&v[c], &rect[c], lights, n_mis);
+        }
+    }
 }
 
 /// `Frame::from_normal(n)`'s tangents, lane by lane.
@@ -347,12 +382,7 @@ fn sample_linear(u: F, a: F, b: F) -> F {
 /// `Bsdf::sample_f` for a diffuse BSDF, and of `Integrator::light_sample_with` with
 /// `Light::sample_li` for a rectangle and `Bsdf::eval_pdf`.
 #[inline(always)]
-fn diffuse_stage(
-    v: &[DiffuseVertex; LANES],
-    rect: &[Option<(usize, f32)>; LANES],
-    lights: &[Light],
-    n_mis: f32,
-) -> Stage {
+fn diffuse_stage(v: &[DiffuseVertex; W], rect: &[Option<(usize, f32)>; W], lights: &[Light], n_mis: f32) -> Stage {
     let zero = F::splat(0.0);
     let p = V::from_fn(|l| v[l].p);
     let ng = V::from_fn(|l| v[l].n);
@@ -386,7 +416,7 @@ fn diffuse_stage(
         }
         _ => (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::Z, Vec3::ZERO, 0.0, 0.0),
     };
-    let params: [_; LANES] = std::array::from_fn(param);
+    let params: [_; W] = std::array::from_fn(param);
     let corner = V::from_fn(|l| params[l].0);
     let e1 = V::from_fn(|l| params[l].1);
     let e2 = V::from_fn(|l| params[l].2);
@@ -643,7 +673,7 @@ mod tests {
             (f.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), m)
         };
         let mut compared = 0;
-        for _ in 0..3000 {
+        for _ in 0..1000 {
             let v: [DiffuseVertex; LANES] = std::array::from_fn(|_| {
                 let n = unit(&mut rng);
                 DiffuseVertex {
@@ -660,18 +690,26 @@ mod tests {
             let rect: [Option<(usize, f32)>; LANES] = std::array::from_fn(|_| {
                 (rng.next_f32() < 0.8).then(|| ((rng.next_u32() % 3) as usize, 0.25 + rng.next_f32()))
             });
-            let want = bits(&diffuse_stage(&v, &rect, &lights, 1.0));
+            let busy: [bool; CHUNKS] = std::array::from_fn(|c| c != 1);
+            let all = |st: &[Stage; CHUNKS]| st.iter().map(bits).collect::<Vec<_>>();
+            let mut got: [Stage; CHUNKS] = Default::default();
+            diffuse_stages(&v, &rect, &busy, &lights, 1.0, &mut got);
+            let want = all(&got);
             #[cfg(target_arch = "x86_64")]
             {
                 use std::arch::is_x86_feature_detected as has;
                 if has!("avx2") {
+                    let mut got: [Stage; CHUNKS] = Default::default();
                     // SAFETY: AVX2 is available.
-                    assert_eq!(bits(&unsafe { diffuse_stage_avx2(&v, &rect, &lights, 1.0) }), want);
+                    unsafe { diffuse_stages_avx2(&v, &rect, &busy, &lights, 1.0, &mut got) };
+                    assert_eq!(all(&got), want);
                     compared += 1;
                 }
                 if has!("avx512f") && has!("avx512vl") && has!("avx512dq") {
+                    let mut got: [Stage; CHUNKS] = Default::default();
                     // SAFETY: the features are available.
-                    assert_eq!(bits(&unsafe { diffuse_stage_avx512(&v, &rect, &lights, 1.0) }), want);
+                    unsafe { diffuse_stages_avx512(&v, &rect, &busy, &lights, 1.0, &mut got) };
+                    assert_eq!(all(&got), want);
                     compared += 1;
                 }
             }

@@ -1,21 +1,23 @@
-//! Lane vectors for the vector stage of [`super::lanes`]: [`LANES`] `f32`s ([`F`]), masks
+//! Lane vectors for the vector stage of [`super::lanes`]: [`W`] `f32`s ([`F`]), masks
 //! ([`M`]) and 3-vectors of lanes ([`V`]), each operation lane by lane with exactly the scalar
 //! operation (IEEE `+ − × ÷ √`, `f32::min`/`max`/`abs`/`copysign`), so that a lane's result is bit
 //! for bit what the scalar code computes. The fixed-length loops compile to vector
 //! instructions.
 #![allow(clippy::needless_range_loop, reason = "indexed loops over the lanes are what vectorizes")]
-use super::LANES;
 use pathtracer_math::Vec3;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
+/// The lanes of one vector: eight `f32`s (one AVX register).
+pub(super) const W: usize = 8;
+
 /// One `f32` per lane.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(super) struct F(pub(super) [f32; LANES]);
+pub(super) struct F(pub(super) [f32; W]);
 
 /// One condition per lane, as a word of all ones (true) or zeros (false), so that masks
 /// combine and select with bitwise vector instructions.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub(super) struct M(pub(super) [u32; LANES]);
+pub(super) struct M(pub(super) [u32; W]);
 
 /// A 3-vector per lane, by components.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -29,36 +31,36 @@ pub(super) struct V {
 // not for `array::from_fn` and `array::map`).
 
 #[inline(always)]
-fn map1(a: [f32; LANES], f: impl Fn(f32) -> f32) -> [f32; LANES] {
-    let mut r = [0.0; LANES];
-    for i in 0..LANES {
+fn map1(a: [f32; W], f: impl Fn(f32) -> f32) -> [f32; W] {
+    let mut r = [0.0; W];
+    for i in 0..W {
         r[i] = f(a[i]);
     }
     r
 }
 
 #[inline(always)]
-fn map2(a: [f32; LANES], b: [f32; LANES], f: impl Fn(f32, f32) -> f32) -> [f32; LANES] {
-    let mut r = [0.0; LANES];
-    for i in 0..LANES {
+fn map2(a: [f32; W], b: [f32; W], f: impl Fn(f32, f32) -> f32) -> [f32; W] {
+    let mut r = [0.0; W];
+    for i in 0..W {
         r[i] = f(a[i], b[i]);
     }
     r
 }
 
 #[inline(always)]
-fn mask2(a: [u32; LANES], b: [u32; LANES], f: impl Fn(u32, u32) -> u32) -> M {
-    let mut r = [0; LANES];
-    for i in 0..LANES {
+fn mask2(a: [u32; W], b: [u32; W], f: impl Fn(u32, u32) -> u32) -> M {
+    let mut r = [0; W];
+    for i in 0..W {
         r[i] = f(a[i], b[i]);
     }
     M(r)
 }
 
 #[inline(always)]
-fn cmp(a: [f32; LANES], b: [f32; LANES], f: impl Fn(f32, f32) -> bool) -> M {
-    let mut r = [0; LANES];
-    for i in 0..LANES {
+fn cmp(a: [f32; W], b: [f32; W], f: impl Fn(f32, f32) -> bool) -> M {
+    let mut r = [0; W];
+    for i in 0..W {
         r[i] = mask(f(a[i], b[i]));
     }
     M(r)
@@ -73,7 +75,7 @@ fn mask(c: bool) -> u32 {
 impl F {
     #[inline(always)]
     pub(super) fn splat(v: f32) -> Self {
-        Self([v; LANES])
+        Self([v; W])
     }
 
     #[inline(always)]
@@ -163,8 +165,8 @@ impl M {
     /// `a` where the lane's condition holds, else `b` (bitwise, so exactly `a` or `b`).
     #[inline(always)]
     pub(super) fn select(self, a: F, b: F) -> F {
-        let mut r = [0.0; LANES];
-        for i in 0..LANES {
+        let mut r = [0.0; W];
+        for i in 0..W {
             r[i] = f32::from_bits((self.0[i] & a.0[i].to_bits()) | (!self.0[i] & b.0[i].to_bits()));
         }
         F(r)
@@ -313,8 +315,8 @@ impl V {
 pub(super) fn offset_ray_origin(p: V, n: V) -> V {
     #[inline(always)]
     fn axis(p: F, n: F) -> F {
-        let mut r = [0.0; LANES];
-        for i in 0..LANES {
+        let mut r = [0.0; W];
+        for i in 0..W {
             let (p, n) = (p.0[i], n.0[i]);
             let of_i = (256.0 * n) as i32;
             let bits = p.to_bits() as i32;
@@ -340,10 +342,10 @@ mod tests {
         for round in 0..2000 {
             let scale = [1e-3, 0.05, 1.0, 300.0][round % 4];
             let v = |rng: &mut Pcg32| Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0;
-            let p: [Vec3; LANES] = std::array::from_fn(|_| v(&mut rng) * scale);
-            let n: [Vec3; LANES] = std::array::from_fn(|_| v(&mut rng).normalize());
+            let p: [Vec3; W] = std::array::from_fn(|_| v(&mut rng) * scale);
+            let n: [Vec3; W] = std::array::from_fn(|_| v(&mut rng).normalize());
             let got = offset_ray_origin(V::from_fn(|l| p[l]), V::from_fn(|l| n[l]));
-            for l in 0..LANES {
+            for l in 0..W {
                 let want = crate::geometry::offset_ray_origin(p[l], n[l]);
                 assert_eq!(got.lane(l).to_array().map(f32::to_bits), want.to_array().map(f32::to_bits));
             }
@@ -359,7 +361,7 @@ mod tests {
         assert_eq!(m.0.map(|x| x != 0), a.0.map(|x| x >= 0.0));
         assert_eq!(a.lt(b).0.map(|x| x != 0), a.0.map(|x| x < 0.0));
         let s = m.select(a, F::splat(7.0));
-        for i in 0..LANES {
+        for i in 0..W {
             let want = if a.0[i] >= 0.0 { a.0[i] } else { 7.0 };
             assert_eq!(s.0[i].to_bits(), want.to_bits());
         }
