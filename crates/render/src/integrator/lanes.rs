@@ -27,7 +27,7 @@ use pathtracer_math::{Ray, Vec2, Vec3};
 use pathtracer_scene::MaterialKind;
 use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
 
-/// The number of paths that step together: four vectors of [`W`] lanes for the stage, which
+/// The number of paths that step together: four vectors of eight lanes for the stage, which
 /// runs its code once per vertex for all of them (so that its instructions, evicted by the ray
 /// queries in between, are fetched once for 32 lanes rather than for 8).
 pub const LANES: usize = 32;
@@ -193,7 +193,8 @@ impl Integrator<'_> {
             }
         }
         let busy: [bool; CHUNKS] = std::array::from_fn(|c| diffuse[c * W..(c + 1) * W].iter().any(Option::is_some));
-        diffuse_stage_dispatch(&v, &rect, &busy, &self.scene.lights, n_light as f32, stages);
+        let input = StageInput { v: &v, rect: &rect, busy: &busy, lights: &self.scene.lights, n_mis: n_light as f32 };
+        diffuse_stage_dispatch(&input, stages);
         // The shadow rays, further light samples, the continuation and the roulette.
         for l in 0..LANES {
             let (Some(r), Some(si)) = (diffuse[l], hits[l].as_ref()) else { continue };
@@ -258,31 +259,35 @@ struct Stage {
     bsdf_o: V,
 }
 
+/// What the vector stage reads: the lanes' vertices, the rectangle light each lane chose
+/// (index and probability; `None`: the lane's light sample is not the stage's), which vectors
+/// of lanes have work, the scene's lights and the MIS sample count of the light samples.
+struct StageInput<'a> {
+    v: &'a [DiffuseVertex; LANES],
+    rect: &'a [Option<(usize, f32)>; LANES],
+    busy: &'a [bool; CHUNKS],
+    lights: &'a [Light],
+    n_mis: f32,
+}
+
 /// [`diffuse_stages`] compiled for the widest vector instructions this CPU has (AVX-512 or
 /// AVX2: one instruction per lane vector, AVX-512 with twice the registers; the x86-64
 /// baseline, SSE2: two). The same operations every way, so the same bits.
 #[inline]
-fn diffuse_stage_dispatch(
-    v: &[DiffuseVertex; LANES],
-    rect: &[Option<(usize, f32)>; LANES],
-    busy: &[bool; CHUNKS],
-    lights: &[Light],
-    n_mis: f32,
-    out: &mut [Stage; CHUNKS],
-) {
+fn diffuse_stage_dispatch(input: &StageInput, out: &mut [Stage; CHUNKS]) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;
         if has!("avx512f") && has!("avx512vl") && has!("avx512dq") {
             // SAFETY: the features are available (checked just above).
-            return unsafe { diffuse_stages_avx512(v, rect, busy, lights, n_mis, out) };
+            return unsafe { diffuse_stages_avx512(input, out) };
         }
         if has!("avx2") {
             // SAFETY: AVX2 is available (checked just above).
-            return unsafe { diffuse_stages_avx2(v, rect, busy, lights, n_mis, out) };
+            return unsafe { diffuse_stages_avx2(input, out) };
         }
     }
-    diffuse_stages(v, rect, busy, lights, n_mis, out);
+    diffuse_stages(input, out);
 }
 
 /// [`diffuse_stages`] with AVX2 enabled.
@@ -291,15 +296,8 @@ fn diffuse_stage_dispatch(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn diffuse_stages_avx2(
-    v: &[DiffuseVertex; LANES],
-    rect: &[Option<(usize, f32)>; LANES],
-    busy: &[bool; CHUNKS],
-    lights: &[Light],
-    n_mis: f32,
-    out: &mut [Stage; CHUNKS],
-) {
-    diffuse_stages(v, rect, busy, lights, n_mis, out);
+unsafe fn diffuse_stages_avx2(input: &StageInput, out: &mut [Stage; CHUNKS]) {
+    diffuse_stages(input, out);
 }
 
 /// [`diffuse_stages`] with AVX-512 enabled (the lane vectors in 256-bit registers, of which
@@ -309,33 +307,19 @@ unsafe fn diffuse_stages_avx2(
 /// The CPU must support AVX-512 F, VL and DQ.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq")]
-unsafe fn diffuse_stages_avx512(
-    v: &[DiffuseVertex; LANES],
-    rect: &[Option<(usize, f32)>; LANES],
-    busy: &[bool; CHUNKS],
-    lights: &[Light],
-    n_mis: f32,
-    out: &mut [Stage; CHUNKS],
-) {
-    diffuse_stages(v, rect, busy, lights, n_mis, out);
+unsafe fn diffuse_stages_avx512(input: &StageInput, out: &mut [Stage; CHUNKS]) {
+    diffuse_stages(input, out);
 }
 
 /// [`diffuse_stage`] into `out` for each vector of lanes that has work (`busy`; the others
 /// keep what they held, which nothing reads).
 #[inline(always)]
-fn diffuse_stages(
-    v: &[DiffuseVertex; LANES],
-    rect: &[Option<(usize, f32)>; LANES],
-    busy: &[bool; CHUNKS],
-    lights: &[Light],
-    n_mis: f32,
-    out: &mut [Stage; CHUNKS],
-) {
-    let (v, _) = v.as_chunks::<W>();
-    let (rect, _) = rect.as_chunks::<W>();
+fn diffuse_stages(input: &StageInput, out: &mut [Stage; CHUNKS]) {
+    let (v, _) = input.v.as_chunks::<W>();
+    let (rect, _) = input.rect.as_chunks::<W>();
     for c in 0..CHUNKS {
-        if busy[c] {
-            out[c] = diffuse_stage(&v[c], &rect[c], lights, n_mis);
+        if input.busy[c] {
+            out[c] = diffuse_stage(&v[c], &rect[c], input.lights, input.n_mis);
         }
     }
 }
@@ -693,7 +677,8 @@ mod tests {
             let busy: [bool; CHUNKS] = std::array::from_fn(|c| c != 1);
             let all = |st: &[Stage; CHUNKS]| st.iter().map(bits).collect::<Vec<_>>();
             let mut got: [Stage; CHUNKS] = Default::default();
-            diffuse_stages(&v, &rect, &busy, &lights, 1.0, &mut got);
+            let input = StageInput { v: &v, rect: &rect, busy: &busy, lights: &lights, n_mis: 1.0 };
+            diffuse_stages(&input, &mut got);
             let want = all(&got);
             #[cfg(target_arch = "x86_64")]
             {
@@ -701,14 +686,14 @@ mod tests {
                 if has!("avx2") {
                     let mut got: [Stage; CHUNKS] = Default::default();
                     // SAFETY: AVX2 is available.
-                    unsafe { diffuse_stages_avx2(&v, &rect, &busy, &lights, 1.0, &mut got) };
+                    unsafe { diffuse_stages_avx2(&input, &mut got) };
                     assert_eq!(all(&got), want);
                     compared += 1;
                 }
                 if has!("avx512f") && has!("avx512vl") && has!("avx512dq") {
                     let mut got: [Stage; CHUNKS] = Default::default();
                     // SAFETY: the features are available.
-                    unsafe { diffuse_stages_avx512(&v, &rect, &busy, &lights, 1.0, &mut got) };
+                    unsafe { diffuse_stages_avx512(&input, &mut got) };
                     assert_eq!(all(&got), want);
                     compared += 1;
                 }
