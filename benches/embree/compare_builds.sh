@@ -64,6 +64,15 @@ read -r -a B_EXTRA <<<"${B_ARGS:-}"
 # The extra arguments of side A or B (by binary position 0 or 1).
 extra() { if [[ $1 == A ]]; then echo "${A_EXTRA[@]}"; else echo "${B_EXTRA[@]}"; fi; }
 TMP=$(mktemp -d)
+# middle_rays IN OUT: the middle N (default 60,000) rays of the ray file IN, as a ray file OUT.
+middle_rays() {
+    "$PYTHON" - "$1" "$2" "${N:-60000}" <<'EOF'
+import struct, sys
+d = open(sys.argv[1], "rb").read()
+n = struct.unpack("<Q", d[8:16])[0]; c = min(n, int(sys.argv[3])); a = (n - c) // 2
+open(sys.argv[2], "wb").write(d[:8] + struct.pack("<Q", c) + d[16 + 32 * a:16 + 32 * (a + c)])
+EOF
+}
 trap 'rm -rf "$TMP"' EXIT
 
 for ms in $LIST; do
@@ -93,12 +102,7 @@ EOF
         ;;
     callgrind)
         slice=$TMP/$m-$s.rays
-        "$PYTHON" - "$rays" "$slice" "${N:-60000}" <<'EOF'
-import struct, sys
-d = open(sys.argv[1], "rb").read()
-n = struct.unpack("<Q", d[8:16])[0]; c = min(n, int(sys.argv[3])); a = (n - c) // 2
-open(sys.argv[2], "wb").write(d[:8] + struct.pack("<Q", c) + d[16 + 32 * a:16 + 32 * (a + c)])
-EOF
+        middle_rays "$rays" "$slice"
         out=()
         for w in A B; do
             bin=$A
@@ -177,12 +181,7 @@ EOF
         ;;
     peer-instructions)
         slice=$TMP/$m-$s.rays
-        "$PYTHON" - "$rays" "$slice" "${N:-60000}" <<'EOF'
-import struct, sys
-d = open(sys.argv[1], "rb").read()
-n = struct.unpack("<Q", d[8:16])[0]; c = min(n, int(sys.argv[3])); a = (n - c) // 2
-open(sys.argv[2], "wb").write(d[:8] + struct.pack("<Q", c) + d[16 + 32 * a:16 + 32 * (a + c)])
-EOF
+        middle_rays "$rays" "$slice"
         # Instructions inside the toggled functions (each harness traces the slice once). Only
         # tinybvh's per-octant kernels are toggled: its dispatcher calls them, and a toggle
         # inside a toggled function would switch the collection off again.
