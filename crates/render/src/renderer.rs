@@ -201,6 +201,17 @@ fn camera_ray(camera: &Camera, sampler: &mut Sampler, x: u32, y: u32, centre: bo
     }
 }
 
+/// Adds the auxiliary buffers' view of `ray` ([`Integrator::first_hit`]) to a pixel's sums.
+#[inline]
+fn add_first_hit(a: &mut AovPixel, integrator: &Integrator, ray: &Ray, counters: &mut RayCounters) {
+    if let Some((albedo, normal, depth)) = integrator.first_hit(ray, counters) {
+        a.albedo += albedo.as_dvec3();
+        a.normal += normal.as_dvec3();
+        a.depth += f64::from(depth);
+        a.hits += 1;
+    }
+}
+
 /// One progressive pass: every pixel of the film's region takes samples until it holds
 /// `until` (at most [`RenderSettings::spp`]) or adaptive sampling stops it, continuing at its
 /// own next sample index ([`FilmState::next_index`]); the caller opens the film's sample range
@@ -306,12 +317,8 @@ pub fn render_pass(
                         let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
                         s.start_pixel_sample([x, y], u64::from(index));
                         let ray = camera_ray(camera, s, x, y, centre);
-                        if with_aovs && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, counters) {
-                            let a = &mut aovs[k];
-                            a.albedo += albedo.as_dvec3();
-                            a.normal += normal.as_dvec3();
-                            a.depth += f64::from(depth);
-                            a.hits += 1;
+                        if with_aovs {
+                            add_first_hit(&mut aovs[k], &integrator, &ray, counters);
                         }
                         Some((ray, k))
                     },
@@ -328,13 +335,8 @@ pub fn render_pass(
                     while p.count < until && !converged(adaptive, p) {
                         sampler.start_pixel_sample([x, y], u64::from(index));
                         let ray = camera_ray(camera, &mut sampler, x, y, centre);
-                        if with_aovs && let Some((albedo, normal, depth)) = integrator.first_hit(&ray, &mut t.counters)
-                        {
-                            let a = &mut t.aovs[k];
-                            a.albedo += albedo.as_dvec3();
-                            a.normal += normal.as_dvec3();
-                            a.depth += f64::from(depth);
-                            a.hits += 1;
+                        if with_aovs {
+                            add_first_hit(&mut t.aovs[k], &integrator, &ray, &mut t.counters);
                         }
                         let l = if n_layers > 0 {
                             layer_buf.fill(Vec3::ZERO);

@@ -83,6 +83,7 @@ impl Integrator<'_> {
         let mut out: [Contributions; LANES] = std::array::from_fn(|_| new_out());
         let mut tags = [None::<T>; LANES];
         let mut hits = [None::<SurfaceInteraction>; LANES];
+        let mut v = [DiffuseVertex::default(); LANES];
         let mut stages: Box<[Stage; CHUNKS]> = Box::default();
         let mut diffuse = [None::<Vec3>; LANES];
         // Whether the lane's path goes on (false: it needs a new sample), and whether the lane
@@ -134,7 +135,17 @@ impl Integrator<'_> {
             if diffuse.iter().all(Option::is_none) {
                 return;
             }
-            self.scatter_diffuse(&mut s, &hits, &diffuse, samplers, counters, &mut out, &mut active, &mut stages);
+            self.scatter_diffuse(
+                &mut s,
+                &hits,
+                &diffuse,
+                samplers,
+                counters,
+                &mut out,
+                &mut active,
+                &mut v,
+                &mut stages,
+            );
         }
     }
 
@@ -150,12 +161,14 @@ impl Integrator<'_> {
         counters: &mut RayCounters,
         out: &mut [Contributions; LANES],
         active: &mut [bool; LANES],
+        v: &mut [DiffuseVertex; LANES],
         stages: &mut [Stage; CHUNKS],
     ) {
         let n_light = self.light_samples.max(1);
         let choose = self.scene.light_distribution.len() > 1;
-        // The numbers, lane by lane, as `path_scatter` draws them for a diffuse BSDF.
-        let mut v = [DiffuseVertex::default(); LANES];
+        // The numbers, lane by lane, as `path_scatter` draws them for a diffuse BSDF (the
+        // entries of other lanes keep stale values, which the stage computes on and nothing
+        // reads).
         for l in 0..LANES {
             let (Some(r), Some(si)) = (diffuse[l], hits[l].as_ref()) else { continue };
             let sampler = &mut samplers[l];
@@ -193,7 +206,7 @@ impl Integrator<'_> {
             }
         }
         let busy: [bool; CHUNKS] = std::array::from_fn(|c| diffuse[c * W..(c + 1) * W].iter().any(Option::is_some));
-        let input = StageInput { v: &v, rect: &rect, busy: &busy, lights: &self.scene.lights, n_mis: n_light as f32 };
+        let input = StageInput { v, rect: &rect, busy: &busy, lights: &self.scene.lights, n_mis: n_light as f32 };
         diffuse_stage_dispatch(&input, stages);
         // The shadow rays, further light samples, the continuation and the roulette.
         for l in 0..LANES {
@@ -204,13 +217,12 @@ impl Integrator<'_> {
             let dims = Dims::bounce(s[l].depth, n_light);
             let mut sum = Vec3::ZERO;
             if rect[l].is_some() {
+                // (A refused sample adds nothing: `sum` stays +0, as the scalar code's `+= 0`.)
                 if stage.light_ok.get(i) {
                     let o = stage.light_o.lane(i);
                     let shadow = Ray::with_interval(o, stage.light_wi.lane(i), 0.0, stage.light_t_max.0[i]);
                     let test = ShadowTest { ray: shadow, contribution: stage.contribution.lane(i) };
                     sum += test.trace(self, counters);
-                } else {
-                    sum += Vec3::ZERO;
                 }
             } else {
                 sum += first[l].as_ref().map_or(Vec3::ZERO, |t| t.trace(self, counters));
